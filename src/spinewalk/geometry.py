@@ -1,0 +1,127 @@
+"""Rest shape of the spine, natural lengths, the start state (paper Eq. 22-23) and body points."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _kernels as K
+from .params import Config, ParameterError
+
+COORDS = ("x_r", "z_r", "theta_r", "gamma_r", "x_f", "z_f", "theta_f", "gamma_f")
+RATES = tuple("d" + c for c in COORDS)
+WHEELS = ("rear", "front")
+CABLES = K.CABLE_NAMES
+
+# A start state's feet must lie on the ground line and be at rest to this accuracy [m, m/s].
+ON_GROUND_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class State:
+    """Generalized coordinates q and rates qdot in the paper's order (COORDS), SI units."""
+
+    q: np.ndarray
+    qdot: np.ndarray
+
+    def __post_init__(self) -> None:
+        q = np.asarray(self.q, dtype=float).reshape(-1)
+        qd = np.asarray(self.qdot, dtype=float).reshape(-1)
+        if q.shape != (8,) or qd.shape != (8,):
+            raise ParameterError(f"a state has 8 coordinates and 8 rates ({', '.join(COORDS)}); "
+                                 f"got {q.size} and {qd.size}")
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            raise ParameterError("a state must be finite (no NaN or inf)")
+        object.__setattr__(self, "q", q)
+        object.__setattr__(self, "qdot", qd)
+
+    @classmethod
+    def from_reduced(cls, y: np.ndarray, feet: np.ndarray) -> State:
+        """From the kernels' reduced state (angles, rates) and the feet (x_r, z_r, x_f, z_f)."""
+        q = np.array([feet[0], feet[1], y[0], y[1], feet[2], feet[3], y[2], y[3]])
+        qd = np.array([0.0, 0.0, y[4], y[5], 0.0, 0.0, y[6], y[7]])
+        return cls(q, qd)
+
+    def reduced(self) -> tuple[np.ndarray, np.ndarray]:
+        """(y, feet) for the kernels; the damping quadrature starts at 0."""
+        q, qd = self.q, self.qdot
+        y = np.array([q[2], q[3], q[6], q[7], qd[2], qd[3], qd[6], qd[7], 0.0])
+        return y, np.array([q[0], q[1], q[4], q[5]])
+
+    def as_dict(self) -> dict[str, float]:
+        return {**dict(zip(COORDS, map(float, self.q))), **dict(zip(RATES, map(float, self.qdot)))}
+
+
+def natural_lengths(config: Config) -> np.ndarray:
+    """Cable lengths in the rest shape (MODEL.md, Spine), in cable order: top, front side,
+    bottom, rear side."""
+    L = config.walker.L
+    a = config.spine.a
+    d = config.d
+    alpha = math.radians(config.spine.alpha)
+    top = 2 * (L - d) * math.sin(alpha / 2)
+    side = math.sqrt((L - d) ** 2 + (d - a) ** 2 + 2 * (L - d) * (d - a) * math.cos(alpha))
+    bottom = 2 * (d - a) * math.sin(alpha / 2)
+    return np.array([top, side, bottom, side])
+
+
+def rest_state(config: Config, rate: float = 2.0) -> State:
+    """Paper Eq. 22: both feet on the ground, legs vertical, spine in its rest shape, both wheels
+    turning at ``rate`` rad/s (2 in the paper)."""
+    phi = config.walker.phi
+    half = math.radians(config.spine.alpha) / 2
+    d = config.d
+    q = np.array([0.0, 0.0, 0.0, phi + half,
+                  2 * d * math.cos(phi) * math.sin(half), -2 * d * math.sin(phi) * math.sin(half),
+                  0.0, phi - half])
+    qd = np.zeros(8)
+    qd[2] = qd[6] = rate
+    return State(q, qd)
+
+
+def check_start(state: State, config: Config) -> None:
+    """A start state must be a stance state: feet on the ground, at rest, legs in stance range."""
+    w = config.walker
+    sp, cp = math.sin(w.phi), math.cos(w.phi)
+    for i, wheel in enumerate(WHEELS):
+        x, z = state.q[4 * i], state.q[4 * i + 1]
+        if abs(x * sp + z * cp) > ON_GROUND_TOL * max(1.0, abs(x), abs(z)):
+            raise ParameterError(f"the {wheel} foot ({x:g}, {z:g}) is not on the ground line "
+                                 f"z = -x tan(phi)")
+        if abs(state.qdot[4 * i]) > ON_GROUND_TOL or abs(state.qdot[4 * i + 1]) > ON_GROUND_TOL:
+            raise ParameterError(f"the {wheel} stance foot must be at rest (dx = dz = 0)")
+        theta = state.q[4 * i + 2]
+        lo, hi = w.phi - w.alpha0, w.phi + w.alpha0
+        if not lo - 1e-12 <= theta <= hi + 1e-12:
+            raise ParameterError(f"theta_{wheel[0]} = {theta:g} rad is outside the stance range "
+                                 f"[phi - pi/N, phi + pi/N] = [{lo:g}, {hi:g}]")
+
+
+def hubs(state: State, config: Config) -> np.ndarray:
+    """Hub positions [[x_r, z_r], [x_f, z_f]] (MODEL.md, Frame and bodies)."""
+    R = config.walker.R
+    q = state.q
+    return np.array([[q[0] + R * math.sin(q[2]), q[1] + R * math.cos(q[2])],
+                     [q[4] + R * math.sin(q[6]), q[5] + R * math.cos(q[6])]])
+
+
+def rod_point(state: State, config: Config, wheel: int, s: float) -> np.ndarray:
+    """The point at distance s [m] along upper body ``wheel`` (0 rear, 1 front)."""
+    h = hubs(state, config)[wheel]
+    gamma = state.q[4 * wheel + 3]
+    return h + s * np.array([math.sin(gamma), math.cos(gamma)])
+
+
+def cable_endpoints(state: State, config: Config) -> np.ndarray:
+    """(4, 2, 2): the two end points of each cable (top, front side, bottom, rear side)."""
+    L, a = config.walker.L, config.spine.a
+    Tr, Ar = rod_point(state, config, 0, L), rod_point(state, config, 0, a)
+    Tf, Af = rod_point(state, config, 1, L), rod_point(state, config, 1, a)
+    return np.array([[Tf, Tr], [Tr, Af], [Af, Ar], [Ar, Tf]])
+
+
+def cable_lengths(state: State, config: Config) -> np.ndarray:
+    ends = cable_endpoints(state, config)
+    return np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)

@@ -1,0 +1,97 @@
+"""MODEL.md's measures, computed from a run's touchdown events.
+
+All take the raw event records of the kernels (one row per impact, columns ``_kernels.EV_*``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _kernels as K
+from .params import Config
+
+N_EVAL_STEPS = 10  # the paper evaluates the last 10 steps
+
+
+def forward_steps(events: np.ndarray, wheel: int) -> np.ndarray:
+    """Rows of the forward touchdowns of ``wheel`` (0 rear, 1 front)."""
+    mask = (events[:, K.EV_WHEEL] == wheel) & (events[:, K.EV_DIR] == 1)
+    return events[mask]
+
+
+def _hub_midpoint_along_slope(rows: np.ndarray, config: Config) -> np.ndarray:
+    R = config.walker.R
+    phi = config.walker.phi
+    y = rows[:, K.EV_Y_AFTER:K.EV_Y_AFTER + K.NY]
+    feet = rows[:, K.EV_FEET_AFTER:K.EV_FEET_AFTER + 4]
+    hx = 0.5 * (feet[:, 0] + R * np.sin(y[:, 0]) + feet[:, 2] + R * np.sin(y[:, 2]))
+    hz = 0.5 * (feet[:, 1] + R * np.cos(y[:, 0]) + feet[:, 3] + R * np.cos(y[:, 2]))
+    return hx * math.cos(phi) - hz * math.sin(phi)
+
+
+def walking_measures(events: np.ndarray, config: Config, n_steps: int = N_EVAL_STEPS) -> dict:
+    """Speed, step periods, step length and phase lag over the last ``n_steps`` front steps.
+
+    Speed (MODEL.md): mean velocity along the slope of the hubs' midpoint between the front
+    wheel's (n+1)-th-last and last forward impacts. None where fewer than n+1 front steps exist.
+    """
+    out = {"speed_mps": None, "step_period_s": None, "step_period_rear_s": None,
+           "step_length_m": None, "phase_lag": None}
+    front = forward_steps(events, 1)
+    if len(front) < n_steps + 1:
+        return out
+    window = front[-(n_steps + 1):]
+    t = window[:, K.EV_T]
+    duration = t[-1] - t[0]
+    s = _hub_midpoint_along_slope(window[[0, -1]], config)
+    out["speed_mps"] = float((s[1] - s[0]) / duration)
+    out["step_period_s"] = float(duration / n_steps)
+    phi = config.walker.phi
+    feet = window[:, K.EV_FEET_AFTER + 2:K.EV_FEET_AFTER + 4]
+    advance = (feet[-1, 0] - feet[0, 0]) * math.cos(phi) - (feet[-1, 1] - feet[0, 1]) * math.sin(phi)
+    out["step_length_m"] = float(advance / n_steps)
+    rear_t = forward_steps(events, 0)[:, K.EV_T]
+    rear_in = rear_t[(rear_t >= t[0]) & (rear_t <= t[-1])]
+    if len(rear_in) >= 2:
+        out["step_period_rear_s"] = float((rear_in[-1] - rear_in[0]) / (len(rear_in) - 1))
+    lags = []
+    for tk in t[:-1]:
+        later = rear_t[rear_t >= tk]
+        if len(later):
+            lags.append((later[0] - tk) / out["step_period_s"])
+    if lags:
+        out["phase_lag"] = float(np.mean(lags))
+    return out
+
+
+def poincare_states(events: np.ndarray, config: Config) -> np.ndarray:
+    """Section states right after each front forward impact.
+
+    Columns: theta_r, gamma_r, gamma_f, dtheta_r, dgamma_r, dtheta_f, dgamma_f, foot gap along the
+    slope (theta_f = phi - pi/N is fixed on the section).
+    """
+    front = forward_steps(events, 1)
+    y = front[:, K.EV_Y_AFTER:K.EV_Y_AFTER + K.NY]
+    feet = front[:, K.EV_FEET_AFTER:K.EV_FEET_AFTER + 4]
+    phi = config.walker.phi
+    gap = (feet[:, 2] - feet[:, 0]) * math.cos(phi) - (feet[:, 3] - feet[:, 1]) * math.sin(phi)
+    return np.column_stack([y[:, 0], y[:, 1], y[:, 3], y[:, 4], y[:, 5], y[:, 6], y[:, 7], gap])
+
+
+def gait_period(states: np.ndarray, max_period: int, tol: float,
+                n_steps: int = N_EVAL_STEPS) -> int | None:
+    """Smallest n <= max_period with P[k+n] = P[k] (within tol) over the evaluation window.
+
+    The window holds the last n_steps + 1 section states, and at least max_period + 1; None when
+    no n fits (multi-period, quasi-periodic or chaotic) or the run is too short.
+    """
+    size = max(n_steps, max_period) + 1
+    if len(states) < size:
+        return None
+    window = states[-size:]
+    for n in range(1, max_period + 1):
+        if np.max(np.abs(window[n:] - window[:-n])) <= tol:
+            return n
+    return None

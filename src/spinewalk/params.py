@@ -1,0 +1,295 @@
+"""What a walker is: validated parameters of the walker, the spine and the run (MODEL.md).
+
+Each symbol of MODEL.md is a field with its unit, default and source in its description. The names
+are the same in Python, in TOML files and on the command line (``--set NAME=VALUE``). Bad input
+raises :class:`ParameterError` (a ``ValueError``) naming the field and its allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from . import _kernels as K
+
+
+class ParameterError(ValueError):
+    """A parameter, a configuration file or a start state that spinewalk cannot run."""
+
+
+_STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, validate_default=True)
+
+
+class Walker(BaseModel):
+    """The two identical halves: rimless wheel (hub, legs) plus upper-body rod, and the slope."""
+
+    model_config = _STRICT
+
+    m: float = Field(0.5, gt=0, description="hub mass of each rimless wheel [kg] (Table I)")
+    I: float = Field(0.0625, ge=0, description="hub inertia about the hub [kg m^2] (Table I)")
+    R: float = Field(0.5, gt=0, description="leg length [m] (Table I)")
+    L: float = Field(1.5, gt=0, description="upper-body rod length [m] (Table I)")
+    m_l: float = Field(0.5, gt=0, description="rod mass [kg] (MODEL.md: leg/spine mass ratio 1)")
+    l_c: float | None = Field(None, ge=0, description="hub to rod centre of mass [m]; default L/2")
+    I_l: float | None = Field(None, ge=0, description="rod inertia about its centre of mass "
+                              "[kg m^2]; default m_l L^2 / 12 (uniform rod)")
+    N: int = Field(8, ge=3, description="legs per wheel (MODEL.md; 4 or 6 cannot walk at phi=0.1)")
+    g: float = Field(9.81, gt=0, description="gravity [m/s^2] (Table I)")
+    phi: float = Field(0.1, gt=-math.pi / 2, lt=math.pi / 2, description="slope angle [rad] "
+                       "(Table I), downhill is +x")
+
+    @model_validator(mode="after")
+    def _rod(self) -> Walker:
+        if self.l_c is not None and self.l_c > self.L:
+            raise ValueError(f"l_c must lie on the rod, 0 <= l_c <= L = {self.L}; got {self.l_c}")
+        if self.m_l * self.lc ** 2 + self.Il <= 0:
+            raise ValueError("the rod needs inertia about the hub: I_l > 0 when l_c = 0")
+        return self
+
+    @property
+    def lc(self) -> float:
+        """Hub to rod centre of mass [m] (``l_c``, or L/2 when unset)."""
+        return self.L / 2 if self.l_c is None else self.l_c
+
+    @property
+    def Il(self) -> float:
+        """Rod inertia about its centre of mass [kg m^2] (``I_l``, or m_l L^2/12 when unset)."""
+        return self.m_l * self.L ** 2 / 12 if self.I_l is None else self.I_l
+
+    @property
+    def alpha0(self) -> float:
+        """Half the inter-leg angle, pi / N [rad]."""
+        return math.pi / self.N
+
+    @property
+    def step_length(self) -> float:
+        """Foot advance per step, 2 R sin(alpha0) [m]."""
+        return 2 * self.R * math.sin(self.alpha0)
+
+
+class Spine(BaseModel):
+    """The tensegrity spine: rest shape of the X (paper Eq. 23) and the four cables."""
+
+    model_config = _STRICT
+
+    alpha: float = Field(150.0, gt=0, lt=180, description="angle between the rods in the rest "
+                         "shape [deg] (paper's best point, Fig. 6)")
+    kappa: float = Field(0.8, gt=0, lt=1, description="d / L, where the rods cross (Eq. 23)")
+    a: float = Field(0.0, ge=0, description="hub to lower cable point A on each rod [m]")
+    k: float = Field(500.0, ge=0, description="cable stiffness [N/m] (Table I, printed N m)")
+    c: float = Field(5.0, ge=0, description="cable damping [N s/m] (Table I)")
+    cable: Literal["linear", "tension_only"] = Field(
+        "linear", description="linear (the paper's, can push) or tension_only (slack cables)")
+
+
+class Run(BaseModel):
+    """How to run: end time, integrator tolerances, outputs and the optional stop rules."""
+
+    model_config = _STRICT
+
+    t_end: float = Field(40.0, gt=0, le=1e5, description="simulated time [s] (paper: 40 s)")
+    rtol: float = Field(1e-10, gt=0, lt=1e-2, description="relative tolerance of DOP853; the "
+                        "default closes the 40 s energy balance to ~1e-9 of E(0)")
+    atol: float = Field(1e-10, gt=0, lt=1e-2, description="absolute tolerance [rad, rad/s, J]")
+    max_step: float = Field(0.05, gt=0, description="largest integration step [s]; bounds how "
+                            "long a guard can cross twice unseen")
+    output_rate: float = Field(200.0, ge=0, le=1e5, description="time-series samples per second "
+                               "[Hz]; 0 keeps events only")
+    event_tol: float = Field(1e-12, gt=0, le=1e-9, description="touchdown and failure times are "
+                             "located to this width [s]")
+    simultaneous: float = Field(1e-10, ge=0, le=1e-6, description="guards crossing within this "
+                                "many seconds of each other fire together [s]")
+    stall_time: float = Field(5.0, gt=0, description="a wheel with no forward step for this long "
+                              "has stalled [s]")
+    rate_max: float = Field(1e3, gt=0, description="an angular rate above this is runaway "
+                            "(diverged) [rad/s]")
+    stop_on_lift_off: bool = Field(False, description="end the run when a stance foot's normal "
+                                   "force turns negative (default: report it and go on)")
+    gait_tol: float = Field(1e-6, gt=0, description="Poincare states repeating within this "
+                            "(rad, rad/s, m) define the gait period")
+    max_period: int = Field(8, ge=1, le=10, description="largest gait period looked for")
+
+
+SECTIONS: dict[str, type[BaseModel]] = {"walker": Walker, "spine": Spine, "run": Run}
+FIELDS: dict[str, str] = {name: section for section, model in SECTIONS.items()
+                          for name in model.model_fields}
+
+
+class Config(BaseModel):
+    """A complete, checked set of parameters: the walker, its spine and the run."""
+
+    model_config = ConfigDict(frozen=True)
+
+    walker: Walker = Walker()
+    spine: Spine = Spine()
+    run: Run = Run()
+
+    @property
+    def d(self) -> float:
+        """Hub to rod crossing in the rest shape, kappa L [m] (Eq. 23)."""
+        return self.spine.kappa * self.walker.L
+
+    def flat(self) -> dict[str, Any]:
+        """Every parameter by its MODEL.md name (unset l_c, I_l resolved)."""
+        out = {**self.walker.model_dump(), **self.spine.model_dump(), **self.run.model_dump()}
+        out["l_c"] = self.walker.lc
+        out["I_l"] = self.walker.Il
+        return out
+
+    def replace(self, **overrides: Any) -> Config:
+        """A new checked Config with some parameters changed by name."""
+        return make_config(self, **overrides)
+
+
+def _explain(err: ValidationError, prefix: str = "") -> str:
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(x) for x in e["loc"]) or "value"
+        name = loc.split(".")[-1]
+        field = prefix + name if name in FIELDS else loc
+        got = e.get("input")
+        msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] == "extra_forbidden":
+            lines.append(f"unknown parameter '{field}' (known: {', '.join(FIELDS)})")
+        elif field in FIELDS:
+            allowed = _allowed(field)
+            lines.append(f"invalid '{field}' = {got!r}: {msg}"
+                         + (f"; allowed: {allowed}" if allowed else "")
+                         + f" ({_describe(field)})")
+        else:
+            lines.append(msg)
+    return "; ".join(lines)
+
+
+def _allowed(name: str) -> str:
+    """The range of a numeric field in interval notation, from its pydantic constraints."""
+    info = SECTIONS[FIELDS[name]].model_fields[name]
+    lo, hi, lo_b, hi_b = "-inf", "inf", "(", ")"
+    for c in info.metadata:
+        for attr, is_lo, bracket in (("gt", True, "("), ("ge", True, "["), ("lt", False, ")"),
+                                     ("le", False, "]")):
+            if hasattr(c, attr):
+                value = f"{getattr(c, attr):.6g}"
+                if is_lo:
+                    lo, lo_b = value, bracket
+                else:
+                    hi, hi_b = value, bracket
+    if lo == "-inf" and hi == "inf":
+        return ""
+    return f"{lo_b}{lo}, {hi}{hi_b}"
+
+
+def _describe(name: str) -> str:
+    info = SECTIONS[FIELDS[name]].model_fields[name]
+    return info.description or ""
+
+
+def make_config(base: Config | None = None, **params: Any) -> Config:
+    """Build a checked :class:`Config` from MODEL.md names (``alpha=140, k=200, t_end=10``).
+
+    Raises :class:`ParameterError` for unknown names, values out of range, NaN/inf, or a spine
+    shape that breaks ``0 <= a < d = kappa L < L``.
+    """
+    base = base or Config()
+    unknown = [k for k in params if k not in FIELDS]
+    if unknown:
+        raise ParameterError(f"unknown parameter '{unknown[0]}' (known: {', '.join(FIELDS)})")
+    parts = {}
+    for section, model in SECTIONS.items():
+        current = getattr(base, section).model_dump(exclude_unset=True)
+        current.update({k: v for k, v in params.items() if FIELDS[k] == section})
+        try:
+            parts[section] = model(**current)
+        except ValidationError as err:
+            raise ParameterError(_explain(err)) from None
+    config = Config(**parts)
+    check_shape(config)
+    return config
+
+
+def check_shape(config: Config) -> None:
+    """The rest shape of the X must exist: 0 <= a < d < L (MODEL.md, Spine)."""
+    d = config.d
+    a = config.spine.a
+    if not a < d:
+        raise ParameterError(f"invalid 'a' = {a}: the lower cable point must lie below the rods' "
+                             f"crossing, 0 <= a < d = kappa L = {d:g} m")
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Parameters from a TOML file, flat (``alpha = 140``) or in [walker]/[spine]/[run] tables."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"config file not found: {path}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise ParameterError(f"config file {path} is not valid TOML: {err}") from None
+    flat: dict[str, Any] = {}
+    for key, value in data.items():
+        if key in SECTIONS and isinstance(value, dict):
+            for name, v in value.items():
+                if FIELDS.get(name) != key:
+                    raise ParameterError(f"{path}: unknown parameter '{name}' in [{key}] "
+                                         f"(known there: {', '.join(SECTIONS[key].model_fields)})")
+                flat[name] = v
+        elif key in FIELDS:
+            flat[key] = value
+        else:
+            raise ParameterError(f"{path}: unknown parameter '{key}' (known: {', '.join(FIELDS)})")
+    return flat
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """``NAME=VALUE`` from the command line, VALUE read as int, float, bool or bare word."""
+    name, sep, raw = text.partition("=")
+    name = name.strip()
+    raw = raw.strip()
+    if not sep or not name or not raw:
+        raise ParameterError(f"malformed --set '{text}': expected NAME=VALUE, e.g. --set k=200")
+    if name not in FIELDS:
+        raise ParameterError(f"unknown parameter '{name}' in --set (known: {', '.join(FIELDS)})")
+    return name, parse_value(raw)
+
+
+def parse_value(raw: str) -> Any:
+    low = raw.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for cast in (int, float):
+        try:
+            return cast(raw)
+        except ValueError:
+            pass
+    return raw
+
+
+def pack(config: Config) -> np.ndarray:
+    """The kernels' parameter vector (layout in ``_kernels``); feet are set from the start state."""
+    from .geometry import natural_lengths
+
+    w, s, r = config.walker, config.spine, config.run
+    p = np.zeros(K.P_SIZE)
+    p[K.P_M] = w.m
+    p[K.P_I] = w.I
+    p[K.P_R] = w.R
+    p[K.P_L] = w.L
+    p[K.P_ML] = w.m_l
+    p[K.P_LC] = w.lc
+    p[K.P_IL] = w.Il
+    p[K.P_G] = w.g
+    p[K.P_PHI] = w.phi
+    p[K.P_K] = s.k
+    p[K.P_C] = s.c
+    p[K.P_A] = s.a
+    p[K.P_ALPHA0] = w.alpha0
+    p[K.P_CABLE] = K.CABLE_TENSION_ONLY if s.cable == "tension_only" else K.CABLE_LINEAR
+    p[K.P_LN:K.P_LN + 4] = natural_lengths(config)
+    p[K.P_STALL_TIME] = r.stall_time
+    p[K.P_RATE_MAX] = r.rate_max
+    return p

@@ -1,0 +1,340 @@
+"""One run of the walker: ``simulate()`` and the :class:`Trajectory` it returns."""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from . import _kernels as K
+from .geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
+from .metrics import gait_period, poincare_states, walking_measures
+from .params import Config, ParameterError, Run, Spine, Walker, make_config, pack
+
+
+class Outcome(str, enum.Enum):
+    """How a run ended (MODEL.md, "Outcomes a run must tell apart")."""
+
+    WALKING = "walking"  # reached t_end still stepping forward
+    FELL = "fell"  # a rod's top reached the ground
+    COLLAPSED = "collapsed"  # the rods no longer cross between their cable points
+    STALLED = "stalled"  # a backward touchdown, or no forward step for stall_time
+    LIFTED_OFF = "lifted_off"  # a normal force turned negative (only with stop_on_lift_off)
+    DIVERGED = "diverged"  # non-finite or runaway state, or the integrator failed
+
+    def __str__(self) -> str:
+        return self.value
+
+
+_OUTCOMES = {K.WALKING: Outcome.WALKING, K.FELL: Outcome.FELL, K.COLLAPSED: Outcome.COLLAPSED,
+             K.STALLED: Outcome.STALLED, K.LIFTED_OFF: Outcome.LIFTED_OFF,
+             K.DIVERGED: Outcome.DIVERGED}
+
+_CAUSES = {
+    -1: "reached t_end",
+    -2: "integrator failure (step size underflow or non-finite state)",
+    -3: "event buffer full (more than 200 touchdowns per second)",
+    -4: "stopped after the requested number of front steps",
+    K.G_BACK_R: "rear wheel rolled back (backward touchdown)",
+    K.G_BACK_F: "front wheel rolled back (backward touchdown)",
+    K.G_FALL_R: "top of the rear rod reached the ground",
+    K.G_FALL_F: "top of the front rod reached the ground",
+    K.G_COLLAPSE + 0: "rods cross below the rear rod's lower cable point",
+    K.G_COLLAPSE + 1: "rods cross above the rear rod's top",
+    K.G_COLLAPSE + 2: "rods cross below the front rod's lower cable point",
+    K.G_COLLAPSE + 3: "rods cross above the front rod's top",
+    K.G_LIFT_R: "rear foot's normal force turned negative",
+    K.G_LIFT_F: "front foot's normal force turned negative",
+    K.G_RUNAWAY: "an angular rate exceeded rate_max",
+    K.G_STALL_R: "rear wheel made no forward step for stall_time",
+    K.G_STALL_F: "front wheel made no forward step for stall_time",
+}
+
+UNITS = {"time": "s", "theta": "rad", "gamma": "rad", "dtheta": "rad/s", "dgamma": "rad/s",
+         "hub_x": "m", "hub_z": "m", "foot_x": "m", "foot_z": "m", "tension": "N",
+         "normal_force": "N", "tangential_force": "N", "kinetic_energy": "J",
+         "gravity_energy": "J", "elastic_energy": "J", "total_energy": "J",
+         "damping_loss": "J", "impact_loss": "J"}
+
+
+@dataclass(frozen=True)
+class RawRun:
+    """What the kernel returned, unconverted (for studies that run thousands of these)."""
+
+    outcome: int
+    cause: int
+    t_final: float
+    y_final: np.ndarray
+    p_final: np.ndarray
+    events: np.ndarray
+    out_times: np.ndarray
+    out_y: np.ndarray
+    out_feet: np.ndarray
+    g_min: np.ndarray
+    lift_off_t: float
+    lift_off_wheel: int
+    n_steps: int
+    n_rhs: int
+
+
+def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) -> RawRun:
+    """Run the compiled hybrid simulation from ``start`` (already checked) for config.run.t_end.
+
+    ``stop_after_front_steps`` > 0 ends the run right after that many front forward touchdowns
+    (their reset applied): one or n iterates of the Poincare return map.
+    """
+    r = config.run
+    p = pack(config)
+    y0, feet = start.reduced()
+    p[K.P_FEET:K.P_FEET + 4] = feet
+    if r.output_rate > 0:
+        n_out = int(math.floor(r.t_end * r.output_rate + 1e-9)) + 1
+        out_times = np.arange(n_out) / r.output_rate
+    else:
+        out_times = np.empty(0)
+    max_events = int(200 * r.t_end) + 64
+    max_steps = 2_000_000 + int(100_000 * r.t_end)
+    (outcome, cause, t_final, y_final, p_final, events, n_events, out_y, out_feet, out_k, g_min,
+     lift_t, lift_w, n_steps, n_rhs) = K.simulate_kernel(
+        p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol, r.simultaneous,
+        out_times, r.stop_on_lift_off, max_events, max_steps, stop_after_front_steps)
+    return RawRun(int(outcome), int(cause), float(t_final), y_final, p_final, events[:n_events],
+                  out_times[:out_k], out_y[:out_k], out_feet[:out_k], g_min, float(lift_t),
+                  int(lift_w), int(n_steps), int(n_rhs))
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The result of one run: outcome, touchdown events, time series and the summary."""
+
+    config: Config
+    start: State
+    raw: RawRun = field(repr=False)
+
+    @property
+    def outcome(self) -> Outcome:
+        return _OUTCOMES[self.raw.outcome]
+
+    @property
+    def cause(self) -> str:
+        """Why the run ended, in words (the guard that fired, or "reached t_end")."""
+        return _CAUSES.get(self.raw.cause, f"guard {self.raw.cause}")
+
+    @property
+    def t_final(self) -> float:
+        """Time at which the run ended [s] (t_end when walking, else the failure time)."""
+        return self.raw.t_final
+
+    @property
+    def final_state(self) -> State:
+        return State.from_reduced(self.raw.y_final, self.raw.p_final[K.P_FEET:K.P_FEET + 4])
+
+    @property
+    def min_normal_force(self) -> float:
+        """Smallest stance normal force seen at integrator steps and after impacts [N]."""
+        return float(min(self.raw.g_min[K.G_LIFT_R], self.raw.g_min[K.G_LIFT_F]))
+
+    @property
+    def lift_off_time(self) -> float | None:
+        """First time a stance normal force went negative [s], or None."""
+        return None if math.isnan(self.raw.lift_off_t) else self.raw.lift_off_t
+
+    @cached_property
+    def energy_balance(self) -> dict[str, float]:
+        """E(0), E(t_final), impact and damping losses and the residual E(t)-E(0)+losses [J]."""
+        p0 = pack(self.config)
+        y0, feet0 = self.start.reduced()
+        p0[K.P_FEET:K.P_FEET + 4] = feet0
+        e0 = sum(K.energy(y0, p0))
+        e1 = sum(K.energy(self.raw.y_final, self.raw.p_final))
+        impact = float(self.raw.events[:, K.EV_KE_LOSS].sum())
+        damping = float(self.raw.y_final[8])
+        w = self.config.walker
+        # Datum of the relative residual: heights from the start's rear foot.
+        e0_datum = e0 - 2 * (w.m + w.m_l) * w.g * feet0[1]
+        residual = e1 - e0 + impact + damping
+        return {"E0_J": e0, "E_final_J": e1, "impact_loss_J": impact, "damping_loss_J": damping,
+                "residual_J": residual, "residual_rel": residual / abs(e0_datum)}
+
+    @cached_property
+    def measures(self) -> dict[str, Any]:
+        m = walking_measures(self.raw.events, self.config)
+        if self.outcome is not Outcome.WALKING:
+            m = {k: None for k in m}
+        return m
+
+    def poincare(self) -> np.ndarray:
+        """Section states after each front forward impact (see metrics.poincare_states)."""
+        return poincare_states(self.raw.events, self.config)
+
+    @cached_property
+    def gait_period(self) -> int | None:
+        if self.outcome is not Outcome.WALKING:
+            return None
+        r = self.config.run
+        return gait_period(self.poincare(), r.max_period, r.gait_tol)
+
+    def n_steps(self, wheel: int) -> int:
+        ev = self.raw.events
+        return int(np.sum((ev[:, K.EV_WHEEL] == wheel) & (ev[:, K.EV_DIR] == 1)))
+
+    def summary(self) -> dict[str, Any]:
+        """MODEL.md's measures of this run, JSON-ready (None where undefined)."""
+        m = self.measures
+        e = self.energy_balance
+        return {
+            "outcome": self.outcome.value,
+            "cause": self.cause,
+            "t_end_s": self.t_final,
+            "speed_mps": m["speed_mps"],
+            "step_period_s": m["step_period_s"],
+            "step_period_rear_s": m["step_period_rear_s"],
+            "step_length_m": m["step_length_m"],
+            "phase_lag": m["phase_lag"],
+            "gait_period": self.gait_period,
+            "n_steps_front": self.n_steps(1),
+            "n_steps_rear": self.n_steps(0),
+            "energy_residual_rel": e["residual_rel"],
+            "min_normal_force_N": self.min_normal_force,
+            "lift_off_time_s": self.lift_off_time,
+            "impact_loss_J": e["impact_loss_J"],
+            "damping_loss_J": e["damping_loss_J"],
+        }
+
+    @cached_property
+    def events(self) -> xr.Dataset:
+        """One row per touchdown: time, wheel, direction, full state before and after, checks."""
+        ev = self.raw.events
+        n = len(ev)
+
+        def full(col_y: int, col_feet: int) -> np.ndarray:
+            out = np.zeros((n, 16))
+            y = ev[:, col_y:col_y + K.NY]
+            f = ev[:, col_feet:col_feet + 4]
+            out[:, [0, 1, 4, 5]] = f
+            out[:, [2, 3, 6, 7]] = y[:, :4]
+            out[:, [10, 11, 14, 15]] = y[:, 4:8]
+            return out
+
+        coords = {"event": np.arange(n), "coordinate": list(COORDS + RATES)}
+        ds = xr.Dataset(
+            {
+                "time": ("event", ev[:, K.EV_T], {"units": "s"}),
+                "wheel": ("event", np.array(WHEELS)[ev[:, K.EV_WHEEL].astype(int)]),
+                "direction": ("event", ev[:, K.EV_DIR].astype(int),
+                              {"description": "+1 forward step, -1 backward"}),
+                "state_before": (("event", "coordinate"), full(K.EV_Y_BEFORE, K.EV_FEET_BEFORE)),
+                "state_after": (("event", "coordinate"), full(K.EV_Y_AFTER, K.EV_FEET_AFTER)),
+                "kinetic_energy_loss": ("event", ev[:, K.EV_KE_LOSS], {"units": "J"}),
+                "old_foot_normal_velocity": ("event", ev[:, K.EV_OLD_FOOT_VN],
+                                             {"units": "m/s", "description": "> 0: it leaves"}),
+                "impulse_normal": ("event", ev[:, K.EV_IMPULSE_N], {"units": "N s"}),
+                "impulse_tangential": ("event", ev[:, K.EV_IMPULSE_T], {"units": "N s"}),
+            },
+            coords=coords,
+        )
+        return ds
+
+    @cached_property
+    def timeseries(self) -> xr.Dataset:
+        """Angles, rates, hub and foot positions, tensions, ground forces, energies over time."""
+        raw = self.raw
+        y, feet, t = raw.out_y, raw.out_feet, raw.out_times
+        p0 = pack(self.config)
+        obs = K.observe(y, feet, p0) if len(t) else np.zeros((0, 15))
+        # Impact losses accumulated up to each sample.
+        ev_t = raw.events[:, K.EV_T]
+        cum = np.concatenate([[0.0], np.cumsum(raw.events[:, K.EV_KE_LOSS])])
+        impact = cum[np.searchsorted(ev_t, t, side="left")]
+        total = obs[:, 12] + obs[:, 13] + obs[:, 14]
+        tw = ("time", "wheel")
+        data = {
+            "theta": (tw, y[:, [0, 2]]),
+            "gamma": (tw, y[:, [1, 3]]),
+            "dtheta": (tw, y[:, [4, 6]]),
+            "dgamma": (tw, y[:, [5, 7]]),
+            "hub_x": (tw, obs[:, [8, 10]]),
+            "hub_z": (tw, obs[:, [9, 11]]),
+            "foot_x": (tw, feet[:, [0, 2]]),
+            "foot_z": (tw, feet[:, [1, 3]]),
+            "tension": (("time", "cable"), obs[:, 0:4]),
+            "normal_force": (tw, obs[:, 4:6]),
+            "tangential_force": (tw, obs[:, 6:8]),
+            "kinetic_energy": ("time", obs[:, 12]),
+            "gravity_energy": ("time", obs[:, 13]),
+            "elastic_energy": ("time", obs[:, 14]),
+            "total_energy": ("time", total),
+            "damping_loss": ("time", y[:, 8]),
+            "impact_loss": ("time", impact),
+        }
+        ds = xr.Dataset({k: (dims, v, {"units": UNITS[k]}) for k, (dims, v) in data.items()},
+                        coords={"time": ("time", t, {"units": "s"}), "wheel": list(WHEELS),
+                                "cable": list(CABLES)})
+        ds.attrs.update({k: _attr(v) for k, v in self.config.flat().items()})
+        ds.attrs.update({f"summary_{k}": _attr(v) for k, v in self.summary().items()})
+        return ds
+
+    def to_netcdf(self, path) -> None:
+        """Time series at the root group, events in group "events"."""
+        self.timeseries.to_netcdf(path, engine="netcdf4")
+        self.events.to_netcdf(path, mode="a", group="events", engine="netcdf4")
+
+    def to_csv(self, path) -> None:
+        """Time series as one flat table (one column per variable and wheel or cable)."""
+        frame = {"time_s": self.timeseries["time"].values}
+        for name, var in self.timeseries.data_vars.items():
+            unit = UNITS[name].replace("/", "_per_").replace(" ", "")
+            if var.ndim == 1:
+                frame[f"{name}_{unit}"] = var.values
+            else:
+                for j, label in enumerate(var[var.dims[1]].values):
+                    frame[f"{name}_{label}_{unit}"] = var.values[:, j]
+        header = ",".join(frame)
+        np.savetxt(path, np.column_stack(list(frame.values())), delimiter=",", header=header,
+                   comments="", fmt="%.10g")
+
+
+def _attr(v: Any) -> Any:
+    if v is None:
+        return "none"
+    if isinstance(v, bool):
+        return int(v)
+    return v
+
+
+def resolve_config(walker: Walker | Config | None = None, spine: Spine | None = None,
+                   run: Run | None = None, **params: Any) -> Config:
+    """A checked Config from optional models and MODEL.md-named overrides."""
+    if isinstance(walker, Config):
+        base = walker
+        if spine is not None or run is not None:
+            base = Config(walker=base.walker, spine=spine or base.spine, run=run or base.run)
+    else:
+        base = Config(walker=walker or Walker(), spine=spine or Spine(), run=run or Run())
+    return make_config(base, **params)
+
+
+def simulate(walker: Walker | Config | None = None, spine: Spine | None = None,
+             run: Run | None = None, *, state: State | None = None, **params: Any) -> Trajectory:
+    """Simulate the walker (MODEL.md) and return its :class:`Trajectory`.
+
+    With no arguments this is the paper's default run (Table I, alpha = 150 deg, kappa = 0.8,
+    40 s from Eq. 22). Parameters can be given as models and/or by name (``simulate(k=200,
+    alpha=140)``); ``state`` starts the run from any stance state instead of Eq. 22.
+
+    Raises :class:`ParameterError` (a ValueError) for bad parameters or start states.
+    """
+    config = resolve_config(walker, spine, run, **params)
+    if state is None:
+        start = rest_state(config)
+    elif isinstance(state, State):
+        start = state
+    else:
+        raise ParameterError("state must be a spinewalk.State")
+    check_start(start, config)
+    return Trajectory(config, start, run_kernel(config, start))
