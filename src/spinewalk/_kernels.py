@@ -45,8 +45,17 @@ G_COLLAPSE = 6  # 6..9: the X crossing leaves (a, L) on a rod, falling
 G_LIFT_R, G_LIFT_F = 10, 11  # normal force, falling
 G_RUNAWAY = 12  # rate margin, falling
 G_STALL_R, G_STALL_F = 13, 14  # time left before a stall, falling
-N_GUARDS = 15
-GUARD_DIRECTION = np.array([1, 1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1])
+# Switches of tension-only cables, watched either way and for those cables only: the force jumps
+# (by c dD/dt) when a cable turns taut (G_SLACK: stretch D - l_n) and kinks where damping would
+# make a taut cable push (G_CLIP: k (D - l_n) + c dD/dt). The integrator steps to each switch.
+G_SLACK = 15  # 15..18
+G_CLIP = 19  # 19..22
+N_GUARDS = 23
+GUARD_DIRECTION = np.array([1, 1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1,
+                            0, 0, 0, 0, 0, 0, 0, 0])
+# A cable switching again this soon after its last switch is chattering (sliding along D = l_n):
+# its guard is then switched off until the next touchdown, and the step-size control takes over.
+CHATTER_S = 1e-6
 
 # ---- outcomes (the values of spinewalk.Outcome) ------------------------------------------------
 WALKING, FELL, COLLAPSED, STALLED, LIFTED_OFF, DIVERGED = range(6)
@@ -107,7 +116,8 @@ def elastic_energy(stretch, k, mode):
 
 @njit(cache=True)
 def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, k, c, mode):
-    """One cable from P to Q (paper Eq. 11-15): (tension, ux, uz, dissipated power, stretch)."""
+    """One cable from P to Q (paper Eq. 11-15): (tension, ux, uz, dissipated power, stretch,
+    dD/dt)."""
     dx = xq - xp
     dz = zq - zp
     D = np.sqrt(dx * dx + dz * dz)
@@ -120,7 +130,7 @@ def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, k, c, mode):
         power = 0.0
     else:
         power = (F - k * stretch) * Ddot  # c Ddot^2 for a linear cable
-    return F, ux, uz, power, stretch
+    return F, ux, uz, power, stretch, Ddot
 
 
 @njit(cache=True)
@@ -131,6 +141,13 @@ def mechanics(y, p):
     (ddtheta_r, ddgamma_r, ddtheta_f, ddgamma_f), the four cable tensions, the total cable force
     (Fx, Fz) on each half and the power dissipated in the cables.
     """
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_full(y, p)
+    return acc, tension, force_r, force_f, power
+
+
+@njit(cache=True)
+def mechanics_full(y, p):
+    """:func:`mechanics`, plus each cable's stretch D - l_n and rate dD/dt."""
     k = p[P_K]
     c = p[P_C]
     mode = p[P_CABLE]
@@ -150,10 +167,10 @@ def mechanics(y, p):
     Afvx, Afvz = hvxf + a * nuf * cgf, hvzf - a * nuf * sgf
     Tfx, Tfz = hxf + L * sgf, hzf + L * cgf
     Tfvx, Tfvz = hvxf + L * nuf * cgf, hvzf - L * nuf * sgf
-    F1, u1x, u1z, w1, s1 = cable(Tfx, Tfz, Tfvx, Tfvz, Trx, Trz, Trvx, Trvz, p[P_LN], k, c, mode)
-    F2, u2x, u2z, w2, s2 = cable(Trx, Trz, Trvx, Trvz, Afx, Afz, Afvx, Afvz, p[P_LN + 1], k, c, mode)
-    F3, u3x, u3z, w3, s3 = cable(Afx, Afz, Afvx, Afvz, Arx, Arz, Arvx, Arvz, p[P_LN + 2], k, c, mode)
-    F4, u4x, u4z, w4, s4 = cable(Arx, Arz, Arvx, Arvz, Tfx, Tfz, Tfvx, Tfvz, p[P_LN + 3], k, c, mode)
+    F1, u1x, u1z, w1, s1, r1 = cable(Tfx, Tfz, Tfvx, Tfvz, Trx, Trz, Trvx, Trvz, p[P_LN], k, c, mode)
+    F2, u2x, u2z, w2, s2, r2 = cable(Trx, Trz, Trvx, Trvz, Afx, Afz, Afvx, Afvz, p[P_LN + 1], k, c, mode)
+    F3, u3x, u3z, w3, s3, r3 = cable(Afx, Afz, Afvx, Afvz, Arx, Arz, Arvx, Arvz, p[P_LN + 2], k, c, mode)
+    F4, u4x, u4z, w4, s4, r4 = cable(Arx, Arz, Arvx, Arvz, Tfx, Tfz, Tfvx, Tfvz, p[P_LN + 3], k, c, mode)
     # Each cable pulls its first end towards the second (+F u) and the second back (-F u).
     fTrx = -F1 * u1x + F2 * u2x
     fTrz = -F1 * u1z + F2 * u2z
@@ -183,7 +200,7 @@ def mechanics(y, p):
     ar_th, ar_ga = _half_acc(y[0], y[1], y[4], y[5], str_, sgr, Qthr, Qgar, M11, M22, ml * R * lc, Mt * g * R, ml * g * lc)
     af_th, af_ga = _half_acc(y[2], y[3], y[6], y[7], stf, sgf, Qthf, Qgaf, M11, M22, ml * R * lc, Mt * g * R, ml * g * lc)
     return ((ar_th, ar_ga, af_th, af_ga), (F1, F2, F3, F4), (Frx, Frz), (Ffx, Ffz),
-            w1 + w2 + w3 + w4)
+            w1 + w2 + w3 + w4, (s1, s2, s3, s4), (r1, r2, r3, r4))
 
 
 @njit(cache=True)
@@ -325,15 +342,18 @@ def guards(t, y, p, g):
     g[G_COLLAPSE + 1] = L * D - Dsr
     g[G_COLLAPSE + 2] = Dsf - a * D
     g[G_COLLAPSE + 3] = L * D - Dsf
-    acc, tension, force_r, force_f, power = mechanics(y, p)
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_full(y, p)
     g[G_LIFT_R] = ground_reaction(y, p, REAR, acc, force_r)[0]
     g[G_LIFT_F] = ground_reaction(y, p, FRONT, acc, force_f)[0]
-    rate = 0.0
+    fastest = 0.0
     for j in range(4, 8):
-        rate = max(rate, abs(y[j]))
-    g[G_RUNAWAY] = p[P_RATE_MAX] - rate
+        fastest = max(fastest, abs(y[j]))
+    g[G_RUNAWAY] = p[P_RATE_MAX] - fastest
     g[G_STALL_R] = p[P_LAST_STEP + 0] + p[P_STALL_TIME] - t
     g[G_STALL_F] = p[P_LAST_STEP + 1] + p[P_STALL_TIME] - t
+    for j in range(4):
+        g[G_SLACK + j] = stretch[j]
+        g[G_CLIP + j] = p[P_K] * stretch[j] + p[P_C] * rate[j]
 
 
 @njit(cache=True)
@@ -445,6 +465,10 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     out_feet = np.empty((n_out, 4))
     direction = GUARD_DIRECTION.copy()
     active = np.ones(N_GUARDS, dtype=np.bool_)
+    tension_only = p[P_CABLE] == CABLE_TENSION_ONLY
+    for j in range(G_SLACK, N_GUARDS):
+        active[j] = tension_only
+    last_switch = np.full(N_GUARDS, -np.inf)
     fired = np.zeros(N_GUARDS, dtype=np.bool_)
     g_min = np.full(N_GUARDS, np.inf)
     g = np.empty(N_GUARDS)
@@ -524,6 +548,11 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
                 cause = G_STALL_R + h_
         if outcome != WALKING:
             break
+        for j in range(G_SLACK, N_GUARDS):
+            if fired[j]:
+                if t - last_switch[j] < CHATTER_S:
+                    active[j] = False
+                last_switch[j] = t
         # Touchdowns: each wheel takes its own impulse; simultaneous ones both happen.
         reset = False
         for h_ in range(2):
@@ -536,6 +565,8 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
                     cause = -3
                     break
                 impact_reset(y, p, h_, step, events[n_events])
+                for j in range(G_SLACK, N_GUARDS):
+                    active[j] = tension_only
                 events[n_events, EV_T] = t
                 n_events += 1
                 reset = True

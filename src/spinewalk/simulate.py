@@ -331,6 +331,11 @@ def simulate(walker: Walker | Config | None = None, spine: Spine | None = None,
     """
     config = resolve_config(walker, spine, run, **params)
     if state is None:
+        w = config.walker
+        if abs(w.phi) > w.alpha0:
+            raise ParameterError(f"the paper's start (Eq. 22) stands both legs vertical, a stance "
+                                 f"state only for |phi| <= pi/N = {w.alpha0:.4g} rad (phi = "
+                                 f"{w.phi:g}); use more legs or pass a start state")
         start = rest_state(config)
     elif isinstance(state, State):
         start = state

@@ -1,0 +1,50 @@
+"""Energy: conservation without damping or impacts, and the energy balance of a full run."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import spinewalk as sw
+
+
+def test_energy_conserved_without_damping_before_first_impact():
+    # The first touchdown of the default start comes at t = 0.21 s; stop before it.
+    traj = sw.simulate(c=0, t_end=0.2, output_rate=2000)
+    assert traj.n_steps(0) == traj.n_steps(1) == 0
+    e = traj.timeseries["total_energy"].values
+    assert np.max(np.abs(e - e[0])) / abs(e[0]) < 1e-9
+    # Energy really moves between its forms (the check is not trivially true).
+    assert np.ptp(traj.timeseries["elastic_energy"].values) > 1e-3
+
+
+def test_default_run_energy_balance(default_run):
+    s = default_run.summary()
+    assert s["n_steps_front"] > 80
+    assert abs(s["energy_residual_rel"]) < 1e-8
+    # The balance holds at every sample, not just at the end: E(t) - E(0) + losses(t) = 0.
+    ts = default_run.timeseries
+    residual = ts["total_energy"] - ts["total_energy"][0] + ts["impact_loss"] + ts["damping_loss"]
+    assert float(np.max(np.abs(residual))) / abs(float(ts["total_energy"][0])) < 1e-8
+
+
+# Linear cables are smooth between impacts: the balance closes to the integrator's accuracy.
+# Tension-only cables switch (slack/taut, clipped damping); the switches are located, but where a
+# cable chatters along D = l_n its guard is turned off and the step control alone handles the
+# kinks: measured worst case 7e-8 over 150 random spines (docs/model.md), so 2e-7 here.
+BALANCE_TOL = {"linear": 1e-8, "tension_only": 2e-7}
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(alpha=st.floats(60, 175), kappa=st.floats(0.1, 0.95), k=st.floats(50, 3000),
+       c=st.floats(0, 20), cable=st.sampled_from(["linear", "tension_only"]))
+def test_energy_balance_closes_for_any_spine(alpha, kappa, k, c, cable):
+    traj = sw.simulate(alpha=alpha, kappa=kappa, k=k, c=c, cable=cable, t_end=2.0,
+                       output_rate=0)
+    assert abs(traj.summary()["energy_residual_rel"]) < BALANCE_TOL[cable]
+
+
+def test_tension_only_cables_never_push():
+    traj = sw.simulate(cable="tension_only", alpha=120, kappa=0.3, t_end=3.0)
+    tension = traj.timeseries["tension"].values
+    assert tension.min() >= 0.0
+    assert tension.max() > 1.0  # and they do pull

@@ -1,0 +1,138 @@
+"""simulate(): outcomes with their times and causes, tolerances, restarts, lift-off."""
+
+import math
+
+import numpy as np
+import pytest
+
+import spinewalk as sw
+from spinewalk import Outcome
+from spinewalk.impact import backward_touchdown, rod_clearance, spine_crossing
+
+
+def test_default_run_walks_period_one(default_run):
+    s = default_run.summary()
+    assert default_run.outcome is Outcome.WALKING and s["outcome"] == "walking"
+    assert s["t_end_s"] == 40.0
+    assert s["gait_period"] == 1
+    # Both wheels step equally often (the foot gap is conserved) and each step is 2 R sin(pi/N).
+    assert abs(s["n_steps_front"] - s["n_steps_rear"]) <= 1
+    assert s["step_length_m"] == pytest.approx(default_run.config.walker.step_length, rel=1e-12)
+    assert s["speed_mps"] == pytest.approx(s["step_length_m"] / s["step_period_s"], rel=1e-3)
+    assert s["min_normal_force_N"] > 0 and s["lift_off_time_s"] is None
+    assert set(s) >= {"outcome", "t_end_s", "speed_mps", "step_period_s", "step_length_m",
+                      "gait_period", "n_steps_front", "n_steps_rear", "energy_residual_rel",
+                      "min_normal_force_N", "impact_loss_J", "damping_loss_J"}
+
+
+def test_halving_tolerances_moves_speed_less_than_claimed(default_run):
+    """At rtol = atol = 1e-10 the speed is claimed good to 1e-9 m/s (measured: 7e-12)."""
+    base = default_run.summary()
+    run = default_run.config.run
+    finer = sw.simulate(rtol=run.rtol / 2, atol=run.atol / 2, output_rate=0).summary()
+    assert abs(finer["speed_mps"] - base["speed_mps"]) < 1e-9
+    assert abs(finer["step_period_s"] - base["step_period_s"]) < 1e-9
+    assert finer["n_steps_front"] == base["n_steps_front"]
+
+
+def test_restart_from_an_event_state_continues_the_same_run():
+    full = sw.simulate(t_end=6, output_rate=0)
+    ev = full.events
+    k = 7
+    t_k = float(ev["time"][k])
+    row = ev["state_after"].values[k]
+    rest = sw.simulate(state=sw.State(row[:8], row[8:]), t_end=6 - t_k, output_rate=0)
+    later = ev["time"].values[k + 1:]
+    n = min(len(later), rest.events.sizes["event"])
+    assert n > 10
+    np.testing.assert_allclose(rest.events["time"].values[:n] + t_k, later[:n], atol=1e-8)
+
+
+def test_collapse_time_and_cause():
+    traj = sw.simulate(alpha=170, kappa=0.9, output_rate=0)
+    assert traj.outcome is Outcome.COLLAPSED
+    assert "cross above" in traj.cause
+    assert 0 < traj.t_final < 1
+    # At the reported time the crossing sits exactly at a rod's end: a collapse guard is 0.
+    g = spine_crossing(traj.final_state, traj.config)
+    assert np.min(np.abs(g)) < 1e-9 and np.all(g > -1e-9)
+
+
+def test_stall_is_a_backward_touchdown_on_a_shallow_slope():
+    traj = sw.simulate(phi=0.02, output_rate=0)
+    assert traj.outcome is Outcome.STALLED
+    assert "rolled back" in traj.cause
+    wheel = 0 if "rear" in traj.cause else 1
+    ev = traj.events.isel(event=-1)
+    assert int(ev["direction"]) == -1 and str(ev["wheel"].values) == ("rear", "front")[wheel]
+    row = ev["state_before"].values
+    assert abs(backward_touchdown(sw.State(row[:8], row[8:]), traj.config, wheel)) < 1e-10
+
+
+def test_stall_timeout_when_no_forward_step():
+    # Held still on a flat slope with a spring-loaded spine, nothing steps forward.
+    cfg = sw.make_config(phi=0.0, stall_time=0.5, t_end=3)
+    start = sw.rest_state(cfg, rate=0.0)
+    traj = sw.simulate(cfg, state=start, output_rate=0)
+    assert traj.outcome is Outcome.STALLED
+    assert "no forward step" in traj.cause
+    assert traj.t_final == pytest.approx(0.5, abs=1e-9)
+
+
+def test_lift_off_reported_and_optionally_terminal():
+    going_on = sw.simulate(phi=0.3, t_end=3, output_rate=0)
+    s = going_on.summary()
+    assert s["outcome"] == "walking" and s["min_normal_force_N"] < 0
+    t_lift = s["lift_off_time_s"]
+    stopped = sw.simulate(phi=0.3, t_end=3, output_rate=0, stop_on_lift_off=True)
+    assert stopped.outcome is Outcome.LIFTED_OFF
+    assert stopped.t_final == pytest.approx(t_lift, abs=1e-9)
+    assert abs(stopped.min_normal_force) < 1e-6  # located where the normal force is 0
+
+
+def test_fall_detected_at_start():
+    # A start whose front rod's top is under the ground line ends at once as "fell".
+    cfg = sw.make_config(alpha=178, kappa=0.05, phi=0.1)
+    start = sw.rest_state(cfg)
+    q = start.q.copy()
+    q[7] = -math.pi / 2 - 0.6
+    tilted = sw.State(q, start.qdot)
+    assert rod_clearance(tilted, cfg, 1) < 0
+    traj = sw.simulate(cfg, state=tilted, output_rate=0)
+    assert traj.outcome is Outcome.FELL and traj.t_final == 0.0
+    assert "front rod" in traj.cause
+
+
+def test_bad_start_states_are_refused():
+    cfg = sw.make_config()
+    good = sw.rest_state(cfg)
+    q = good.q.copy()
+    q[5] += 0.1  # front foot above the ground
+    with pytest.raises(sw.ParameterError, match="front foot"):
+        sw.simulate(cfg, state=sw.State(q, good.qdot))
+    qd = good.qdot.copy()
+    qd[0] = 0.5
+    with pytest.raises(sw.ParameterError, match="at rest"):
+        sw.simulate(cfg, state=sw.State(good.q, qd))
+    q = good.q.copy()
+    q[2] = 1.0
+    with pytest.raises(sw.ParameterError, match="stance range"):
+        sw.simulate(cfg, state=sw.State(q, good.qdot))
+    with pytest.raises(sw.ParameterError, match="8 coordinates"):
+        sw.State(np.zeros(7), np.zeros(8))
+    with pytest.raises(sw.ParameterError, match="finite"):
+        sw.State(np.full(8, np.nan), np.zeros(8))
+    with pytest.raises(sw.ParameterError, match="Eq. 22"):
+        sw.simulate(phi=0.5)
+
+
+def test_timeseries_has_units_and_consistent_shapes(default_run):
+    ts = default_run.timeseries
+    assert ts.sizes["time"] == 40 * 200 + 1
+    assert ts["tension"].attrs["units"] == "N" and ts["theta"].attrs["units"] == "rad"
+    assert list(ts["cable"].values) == ["top", "front_side", "bottom", "rear_side"]
+    # Hub = foot + R (sin theta, cos theta) at every sample.
+    R = default_run.config.walker.R
+    np.testing.assert_allclose(ts["hub_x"], ts["foot_x"] + R * np.sin(ts["theta"]), atol=1e-12)
+    # Normal forces stay positive throughout this gait.
+    assert float(ts["normal_force"].min()) > 0
