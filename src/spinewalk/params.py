@@ -221,15 +221,25 @@ def check_shape(config: Config) -> None:
                              f"crossing, 0 <= a < d = kappa L = {d:g} m")
 
 
-def load_toml(path: str | Path) -> dict[str, Any]:
-    """Parameters from a TOML file, flat (``alpha = 140``) or in [walker]/[spine]/[run] tables."""
+def read_toml(path: str | Path, what: str = "config file") -> dict[str, Any]:
+    """A TOML file's tables, or a ParameterError saying why it cannot be read."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
-        raise ParameterError(f"config file not found: {path}") from None
+        raise ParameterError(f"{what} not found: {path}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise ParameterError(f"config file {path} is not valid TOML: {err}") from None
+        raise ParameterError(f"{what} {path} is not valid TOML: {err}") from None
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Parameters from a TOML file, flat (``alpha = 140``) or in [walker]/[spine]/[run] tables."""
+    return flatten_params(read_toml(path), path)
+
+
+def flatten_params(data: dict[str, Any], path: str | Path) -> dict[str, Any]:
+    """Parameters by MODEL.md name from TOML tables, flat or in [walker]/[spine]/[run] sections;
+    unknown names are a ParameterError citing ``path``."""
     flat: dict[str, Any] = {}
     for key, value in data.items():
         if key in SECTIONS and isinstance(value, dict):
