@@ -440,9 +440,38 @@ def impact_reset(y, p, half, step, record):
 
 
 @njit(cache=True)
-def normal_forces(y, p):
-    acc, tension, force_r, force_f, power = mechanics(y, p)
-    return ground_reaction(y, p, REAR, acc, force_r)[0], ground_reaction(y, p, FRONT, acc, force_f)[0]
+def _violated(g):
+    """Guards already on their far side: terminal ones at or below 0, normal forces below 0."""
+    out = g <= 0.0
+    out[G_LIFT_R] = g[G_LIFT_R] < 0.0
+    out[G_LIFT_F] = g[G_LIFT_F] < 0.0
+    return out
+
+
+@njit(cache=True)
+def judge(crossed, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off):
+    """The run's fate from the guards in ``crossed``, in priority order: fall and collapse,
+    runaway, lift-off (recorded once; terminal only on request), stall. Touchdowns are not here:
+    they are resets. Returns (outcome, cause, lift_off_t, lift_off_wheel)."""
+    for i in range(G_FALL_R, G_COLLAPSE + 4):
+        if crossed[i] and outcome == WALKING:
+            outcome = FELL if i < G_COLLAPSE else COLLAPSED
+            cause = i
+    if crossed[G_RUNAWAY] and outcome == WALKING:
+        outcome = DIVERGED
+        cause = G_RUNAWAY
+    for h in range(2):
+        if crossed[G_LIFT_R + h] and lift_off_wheel < 0:
+            lift_off_t = t
+            lift_off_wheel = h
+            if stop_on_lift_off and outcome == WALKING:
+                outcome = LIFTED_OFF
+                cause = G_LIFT_R + h
+    for h in range(2):
+        if crossed[G_STALL_R + h] and outcome == WALKING:
+            outcome = STALLED
+            cause = G_STALL_R + h
+    return outcome, cause, lift_off_t, lift_off_wheel
 
 
 @njit(cache=True)
@@ -488,25 +517,17 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     guards(t, y, p, g)
     for i in range(N_GUARDS):
         g_min[i] = g[i]
-    for i in range(G_FALL_R, G_COLLAPSE + 4):
-        if g[i] <= 0.0 and outcome == WALKING:
-            outcome = FELL if i < G_COLLAPSE else COLLAPSED
-            cause = i
-    for h_ in range(2):
-        if g[G_LIFT_R + h_] < 0.0 and lift_off_wheel < 0:
-            lift_off_t = t
-            lift_off_wheel = h_
-            active[G_LIFT_R] = False
-            active[G_LIFT_F] = False
-            if stop_on_lift_off and outcome == WALKING:
-                outcome = LIFTED_OFF
-                cause = G_LIFT_R + h_
+    outcome, cause, lift_off_t, lift_off_wheel = judge(
+        _violated(g), t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
     if outcome != WALKING:
         return (outcome, cause, t, y, p, events, n_events, out_y, out_feet, out_k, g_min,
                 lift_off_t, lift_off_wheel, n_steps, n_rhs)
 
     while True:
         k_before = out_k
+        if lift_off_wheel >= 0:  # only the first lift-off is reported
+            active[G_LIFT_R] = False
+            active[G_LIFT_F] = False
         code, t, h, out_k, ns, nr = integrate_to_event(
             rhs, guards, direction, active, t, y, t_end, h, p, rtol, atol, h_max, t_tol,
             simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps - n_steps)
@@ -526,26 +547,8 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
             cause = -2
             break
         # Terminal guards first: a fall or collapse ends the run before any reset.
-        for i in range(G_FALL_R, G_COLLAPSE + 4):
-            if fired[i] and outcome == WALKING:
-                outcome = FELL if i < G_COLLAPSE else COLLAPSED
-                cause = i
-        if fired[G_RUNAWAY] and outcome == WALKING:
-            outcome = DIVERGED
-            cause = G_RUNAWAY
-        for h_ in range(2):
-            if fired[G_LIFT_R + h_] and lift_off_wheel < 0:
-                lift_off_t = t
-                lift_off_wheel = h_
-                active[G_LIFT_R] = False
-                active[G_LIFT_F] = False
-                if stop_on_lift_off and outcome == WALKING:
-                    outcome = LIFTED_OFF
-                    cause = G_LIFT_R + h_
-        for h_ in range(2):
-            if fired[G_STALL_R + h_] and outcome == WALKING:
-                outcome = STALLED
-                cause = G_STALL_R + h_
+        outcome, cause, lift_off_t, lift_off_wheel = judge(
+            fired, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
         if outcome != WALKING:
             break
         for j in range(G_SLACK, N_GUARDS):
@@ -584,25 +587,18 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
                     cause = gi
         if outcome != WALKING:
             break
-        if reset and lift_off_wheel < 0:
-            nr_, nf_ = normal_forces(y, p)
-            for h_ in range(2):
-                nh = nr_ if h_ == 0 else nf_
-                g_min[G_LIFT_R + h_] = min(g_min[G_LIFT_R + h_], nh)
-                if nh < 0.0 and lift_off_wheel < 0:
-                    lift_off_t = t
-                    lift_off_wheel = h_
-                    active[G_LIFT_R] = False
-                    active[G_LIFT_F] = False
-                    if stop_on_lift_off:
-                        outcome = LIFTED_OFF
-                        cause = G_LIFT_R + h_
+        if reset:
+            # A new stance can start with a negative normal force: no crossing to locate then.
+            guards(t, y, p, g)
+            g_min[G_LIFT_R] = min(g_min[G_LIFT_R], g[G_LIFT_R])
+            g_min[G_LIFT_F] = min(g_min[G_LIFT_F], g[G_LIFT_F])
+            lifted = np.zeros(N_GUARDS, dtype=np.bool_)
+            lifted[G_LIFT_R] = g[G_LIFT_R] < 0.0
+            lifted[G_LIFT_F] = g[G_LIFT_F] < 0.0
+            outcome, cause, lift_off_t, lift_off_wheel = judge(
+                lifted, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
             if outcome != WALKING:
                 break
-        elif reset:
-            nr_, nf_ = normal_forces(y, p)
-            g_min[G_LIFT_R] = min(g_min[G_LIFT_R], nr_)
-            g_min[G_LIFT_F] = min(g_min[G_LIFT_F], nf_)
         if stop_after_front_steps > 0 and n_front_steps >= stop_after_front_steps:
             cause = -4
             break
