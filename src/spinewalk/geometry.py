@@ -17,6 +17,9 @@ CABLES = K.CABLE_NAMES
 
 # A start state's feet must lie on the ground line and be at rest to this accuracy [m, m/s].
 ON_GROUND_TOL = 1e-9
+# A start leg may lie this far outside the stance range [rad]: states taken right at a touchdown
+# (from events or a Poincare section) sit on its border up to rounding.
+STANCE_RANGE_TOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -94,7 +97,7 @@ def check_start(state: State, config: Config) -> None:
             raise ParameterError(f"the {wheel} stance foot must be at rest (dx = dz = 0)")
         theta = state.q[4 * i + 2]
         lo, hi = w.phi - w.alpha0, w.phi + w.alpha0
-        if not lo - 1e-12 <= theta <= hi + 1e-12:
+        if not lo - STANCE_RANGE_TOL <= theta <= hi + STANCE_RANGE_TOL:
             raise ParameterError(f"theta_{wheel[0]} = {theta:g} rad is outside the stance range "
                                  f"[phi - pi/N, phi + pi/N] = [{lo:g}, {hi:g}]")
 

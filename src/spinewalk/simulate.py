@@ -158,8 +158,9 @@ class Trajectory:
         # Datum of the relative residual: heights from the start's rear foot.
         e0_datum = e0 - 2 * (w.m + w.m_l) * w.g * feet0[1]
         residual = e1 - e0 + impact + damping
-        return {"E0_J": e0, "E_final_J": e1, "impact_loss_J": impact, "damping_loss_J": damping,
-                "residual_J": residual, "residual_rel": residual / abs(e0_datum)}
+        return {"E0_J": float(e0), "E_final_J": float(e1), "impact_loss_J": impact,
+                "damping_loss_J": damping, "residual_J": float(residual),
+                "residual_rel": float(residual / abs(e0_datum))}
 
     @cached_property
     def measures(self) -> dict[str, Any]:
