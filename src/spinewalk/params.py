@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Mapping
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -210,6 +210,18 @@ def make_config(base: Config | None = None, **params: Any) -> Config:
     config = Config(**parts)
     check_shape(config)
     return config
+
+
+def as_config(config: Config | Mapping[str, Any] | None, params: Mapping[str, Any]) -> Config:
+    """A checked Config from a Config, a dict of MODEL.md-named parameters or None (defaults),
+    with ``params`` applied on top."""
+    if config is None:
+        return make_config(**params)
+    if isinstance(config, Config):
+        return make_config(config, **params)
+    if isinstance(config, Mapping):
+        return make_config(**{**config, **params})
+    raise ParameterError("config must be a spinewalk Config, a dict of parameters or None")
 
 
 def check_shape(config: Config) -> None:

@@ -1,0 +1,128 @@
+"""An animation of a run: wheels, legs, rods and the four cables coloured by their tension.
+
+:func:`walker_geometry` gives the drawn segments of one time sample (from the run's time series and
+:mod:`spinewalk.geometry`, so the picture is the model's state, not a redrawing of it);
+:func:`draw_walker` puts them on Axes; :func:`animate` writes a GIF with matplotlib's Pillow
+writer. The camera follows the hubs down the slope.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
+from matplotlib.colors import TwoSlopeNorm  # noqa: E402
+
+from .geometry import CABLES, State, cable_endpoints, hubs, rod_point  # noqa: E402
+
+TENSION_CMAP = "coolwarm"  # blue: the cable pushes (linear cables can), red: it pulls
+
+
+def walker_geometry(traj, i: int) -> dict[str, np.ndarray]:
+    """Segments of time sample ``i``: ``legs`` (2, N, 2, 2) hub to foot of every leg of the rear
+    and front wheel, ``rods`` (2, 2, 2) hub to top, ``cables`` (4, 2, 2) in CABLES order,
+    ``hubs`` (2, 2), ``tension`` (4,) [N], ``time`` [s]."""
+    ts, config = traj.timeseries, traj.config
+    w = config.walker
+    theta, gamma = ts["theta"].values[i], ts["gamma"].values[i]
+    fx, fz = ts["foot_x"].values[i], ts["foot_z"].values[i]
+    q = np.array([fx[0], fz[0], theta[0], gamma[0], fx[1], fz[1], theta[1], gamma[1]])
+    state = State(q, np.zeros(8))
+    hub = hubs(state, config)
+    legs = np.empty((2, w.N, 2, 2))
+    for wheel in range(2):
+        # Leg j points from the hub to its foot at theta + 2 j pi/N (j = 0: the stance leg).
+        angles = theta[wheel] + 2 * np.arange(w.N) * w.alpha0
+        legs[wheel, :, 0] = hub[wheel]
+        legs[wheel, :, 1, 0] = hub[wheel, 0] - w.R * np.sin(angles)
+        legs[wheel, :, 1, 1] = hub[wheel, 1] - w.R * np.cos(angles)
+    rods = np.array([[hub[wheel], rod_point(state, config, wheel, w.L)] for wheel in range(2)])
+    return {"legs": legs, "rods": rods, "cables": cable_endpoints(state, config), "hubs": hub,
+            "tension": ts["tension"].values[i], "time": float(ts["time"].values[i])}
+
+
+def tension_norm(traj) -> TwoSlopeNorm:
+    """Colour scale of the tensions over the whole run, centred on zero."""
+    t = traj.timeseries["tension"].values
+    top = float(np.nanmax(np.abs(t))) if t.size else 1.0
+    top = top if top > 0 else 1.0
+    return TwoSlopeNorm(vcenter=0.0, vmin=-top, vmax=top)
+
+
+def draw_walker(ax, traj, i: int, artists: dict | None = None, norm=None,
+                half_width: float = 2.0) -> dict:
+    """Draw (or, given ``artists`` from an earlier call, update) sample ``i`` on ``ax``."""
+    geo = walker_geometry(traj, i)
+    norm = norm or tension_norm(traj)
+    cmap = plt.get_cmap(TENSION_CMAP)
+    if artists is None:
+        phi = traj.config.walker.phi
+        x = np.array([-1e3, 1e3])
+        ax.plot(x, -x * math.tan(phi), color="0.35", lw=1.5)
+        artists = {
+            "legs": [ax.plot([], [], color=c, lw=1.4)[0] for c in ("0.25", "0.45")
+                     for _ in range(traj.config.walker.N)],
+            "rods": [ax.plot([], [], color="k", lw=3, solid_capstyle="round")[0]
+                     for _ in range(2)],
+            "cables": [ax.plot([], [], lw=2.2)[0] for _ in CABLES],
+            "hubs": ax.plot([], [], "o", color="k", ms=6)[0],
+            "label": ax.text(0.02, 0.95, "", transform=ax.transAxes, fontsize=9, va="top"),
+        }
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m] (downhill)")
+        ax.set_ylabel("z [m]")
+        sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
+        ax.figure.colorbar(sm, ax=ax, label="cable tension [N]", shrink=0.8)
+    n_legs = traj.config.walker.N
+    for wheel in range(2):
+        for j in range(n_legs):
+            seg = geo["legs"][wheel, j]
+            artists["legs"][wheel * n_legs + j].set_data(seg[:, 0], seg[:, 1])
+        artists["rods"][wheel].set_data(geo["rods"][wheel][:, 0], geo["rods"][wheel][:, 1])
+    for line, seg, tension in zip(artists["cables"], geo["cables"], geo["tension"]):
+        line.set_data(seg[:, 0], seg[:, 1])
+        line.set_color(cmap(norm(tension)))
+    artists["hubs"].set_data(geo["hubs"][:, 0], geo["hubs"][:, 1])
+    artists["label"].set_text(f"t = {geo['time']:.2f} s")
+    cx, cz = geo["hubs"].mean(axis=0)
+    ax.set_xlim(cx - half_width, cx + half_width)
+    ax.set_ylim(cz - 1.0, cz + traj.config.walker.L + 0.4)
+    return artists
+
+
+def frame_indices(traj, seconds: float, fps: float) -> np.ndarray:
+    """Samples of the last ``seconds`` of the run, about ``fps`` of them per second."""
+    t = traj.timeseries["time"].values
+    if len(t) < 2:
+        raise ValueError("the run has no time series to animate (simulate with output_rate > 0)")
+    start = np.searchsorted(t, t[-1] - seconds)
+    every = max(1, int(round(1.0 / (fps * (t[1] - t[0])))))
+    return np.arange(start, len(t), every)
+
+
+def animate(traj, path: str | Path, seconds: float = 3.0, fps: float = 20.0,
+            dpi: int = 80) -> Path:
+    """A GIF of the last ``seconds`` of ``traj`` (which needs a time series) at ``fps``."""
+    path = Path(path)
+    frames = frame_indices(traj, seconds, fps)
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    norm = tension_norm(traj)
+    artists = draw_walker(ax, traj, int(frames[0]), norm=norm)
+    c = traj.config
+    ax.set_title(f"alpha = {c.spine.alpha:g} deg, kappa = {c.spine.kappa:.3g}, "
+                 f"k = {c.spine.k:g} N/m", fontsize=10)
+
+    def update(i):
+        draw_walker(ax, traj, int(i), artists, norm)
+        return []
+
+    anim = FuncAnimation(fig, update, frames=frames, blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
+    plt.close(fig)
+    return path

@@ -1,0 +1,285 @@
+"""Poincare map, limit cycles, Floquet multipliers, continuation, bifurcations (spinewalk.gait)."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+import spinewalk as sw
+from spinewalk import gait
+
+
+@pytest.fixture(scope="module")
+def default_cycle():
+    return gait.limit_cycle()
+
+
+@pytest.fixture(scope="module")
+def pd_branch():
+    """k = 1000 N/m, phi continued down from 0.05: an unstable period-1 cycle that regains
+    stability through a period doubling near phi = 0.0481 (docs/gait.md)."""
+    start = gait.limit_cycle(k=1000, phi=0.05)
+    return gait.continuation(start, "phi", 0.046, max_points=40)
+
+
+def test_section_state_round_trip():
+    config = sw.make_config()
+    z = np.array([0.3, 1.4, -1.2, 2.0, 0.1, 2.2, -0.9])
+    state = gait.section_state(z, 2.7, config)
+    z2, gap = gait.section_of(state, config)
+    np.testing.assert_allclose(z2, z, atol=1e-15)
+    assert gap == pytest.approx(2.7, abs=1e-12)
+    sw.geometry.check_start(state, config)
+    with pytest.raises(sw.ParameterError, match="not on the section"):
+        gait.section_of(sw.rest_state(config), config)
+
+
+def test_default_cycle_matches_simulation(default_cycle):
+    c = default_cycle
+    traj = sw.simulate()
+    last = traj.poincare()[-1]
+    np.testing.assert_allclose(c.fixed_point, last[:7], atol=1e-8)
+    assert c.gap_m == pytest.approx(last[7], abs=1e-12)
+    assert c.speed_mps == pytest.approx(0.9087479276, abs=1e-8)
+    assert c.step_period_s == pytest.approx(0.42111065208, abs=1e-9)
+    assert c.stable and c.minimal_period == 1
+    assert c.spectral_radius == pytest.approx(0.6182035, abs=1e-6)
+    assert c.multiplier_error < 1e-6
+    assert c.min_normal_force_N > 0
+    d = c.to_dict()
+    assert set(d["fixed_point"]) >= set(gait.SECTION_COORDS) | {"theta_f", "gap_m"}
+    assert len(d["multipliers"]) == 7 and all(len(m) == 2 for m in d["multipliers"])
+    assert d["stable"] is True
+
+
+def test_fixed_point_is_a_fixed_point_of_plain_simulation(default_cycle):
+    c = default_cycle
+    traj = sw.simulate(c.config.replace(t_end=5.0, output_rate=0), state=c.state)
+    sec = traj.poincare()
+    np.testing.assert_allclose(sec[:, :7], np.tile(c.fixed_point, (len(sec), 1)), atol=1e-8)
+
+
+def rimless_closed_form(config):
+    """MODEL.md's plain rimless wheel with the rod mass at the hub (l_c = 0): m_eff = m + m_l."""
+    w = config.walker
+    M, R, I, a0, phi, g = w.m + w.m_l, w.R, w.I, w.alpha0, w.phi, w.g
+    eps = (M * R**2 * math.cos(2 * a0) + I) / (M * R**2 + I)
+    dE = 2 * M * g * R * math.sin(a0) * math.sin(phi)
+    J = M * R**2 + I
+    w_minus = math.sqrt(2 * dE / (1 - eps**2) / J)
+    w_plus = eps * w_minus
+
+    def rate(theta):  # energy: 1/2 J w^2 + M g R cos(theta) is constant in stance
+        return math.sqrt(w_plus**2 + 2 * M * g * R * (math.cos(phi - a0) - math.cos(theta)) / J)
+
+    period = quad(lambda th: 1 / rate(th), phi - a0, phi + a0, epsabs=1e-13, epsrel=1e-13)[0]
+    return eps, w_plus, rate, period
+
+
+def test_rimless_wheel_limit_matches_closed_form():
+    config = sw.make_config(l_c=0.0, k=0.0, c=0.0)
+    eps, w_plus, rate, period = rimless_closed_form(config)
+    # Start the wheels out of phase, so that they never land together.
+    start = sw.rest_state(config)
+    q = start.q.copy()
+    q[6] = -0.1
+    c = gait.limit_cycle(config, guess=sw.State(q, start.qdot))
+    fp = c.named_fixed_point
+    assert fp["dtheta_f"] == pytest.approx(w_plus, abs=1e-6)
+    # The rear wheel is on its own cycle at some phase: its rate matches the energy there.
+    assert fp["dtheta_r"] == pytest.approx(rate(fp["theta_r"]), abs=1e-6)
+    assert fp["dgamma_r"] == pytest.approx(0.0, abs=1e-9)
+    assert fp["dgamma_f"] == pytest.approx(0.0, abs=1e-9)
+    assert c.step_period_s == pytest.approx(period, abs=1e-6)
+    # Two wheels, each with multiplier eps^2; five structurally neutral ones (rear phase, rods).
+    assert int(c.neutral.sum()) == 5
+    np.testing.assert_allclose(np.sort(c.multipliers[~c.neutral].real), [eps**2] * 2, atol=1e-6)
+    np.testing.assert_allclose(c.multipliers[c.neutral], 1.0, atol=gait.NEUTRAL_TOL)
+    assert c.stable
+
+
+def test_newton_converges_quadratically(default_cycle):
+    c = default_cycle
+    z0 = c.fixed_point + 1e-2 * np.array([-1, -1, 1, 1, -1, 1, 1.0])
+    c2 = gait.limit_cycle(guess=(z0, c.gap_m))
+    r = np.array(c2.newton_residuals)
+    assert len(r) >= 4 and r[-1] <= gait.NEWTON_TOL
+    np.testing.assert_allclose(c2.fixed_point, c.fixed_point, atol=1e-8)
+    # Quadratic: r_{k+1} <= C r_k^2 while the residual is above the noise floor (e.g. 3.8e-2,
+    # 5.4e-3, 1.0e-5, 3.8e-10), the contraction r_{k+1}/r_k itself shrinking, and the observed
+    # order log(r_{k+1}/r_k) / log(r_k/r_{k-1}) about 2 on average.
+    for a, b in zip(r[:-1], r[1:]):
+        if a > 1e-8:
+            assert b <= 10 * a * a, r
+    ratios = r[1:] / r[:-1]
+    assert np.all(np.diff(ratios) < 0), r
+    orders = [math.log(r[k + 1] / r[k]) / math.log(r[k] / r[k - 1])
+              for k in range(1, len(r) - 1) if r[k + 1] > 1e-11]
+    assert orders and 1.7 < np.mean(orders) < 3.0, (r, orders)
+
+
+def test_multipliers_predict_decay_of_a_perturbation(default_cycle):
+    c = default_cycle
+    rng = np.random.default_rng(4)
+    e0 = rng.standard_normal(7)
+    e0 *= 1e-6 / np.max(np.abs(e0))
+    state = gait.section_state(c.fixed_point + e0, c.gap_m, c.config)
+    sec = sw.simulate(c.config.replace(t_end=8.0, output_rate=0), state=state).poincare()
+    e = sec[:12, :7] - c.fixed_point
+    predicted = np.array([np.linalg.matrix_power(c.jacobian, k + 1) @ e0 for k in range(12)])
+    np.testing.assert_allclose(e, predicted, atol=1e-3 * 1e-6)
+    # Asymptotically the deviation shrinks by the spectral radius per step.
+    big = gait.section_state(c.fixed_point + 1e3 * e0, c.gap_m, c.config)
+    sec = sw.simulate(c.config.replace(t_end=15.0, output_rate=0), state=big).poincare()
+    norms = np.linalg.norm(sec[:30, :7] - c.fixed_point, axis=1)
+    rate = (norms[28] / norms[8]) ** (1 / 20) if norms[28] > 1e-13 else 0
+    assert rate == pytest.approx(c.spectral_radius, rel=0.1)
+
+
+def test_guess_that_does_not_walk_is_an_error():
+    with pytest.raises(gait.GaitError, match="does not walk"):
+        gait.limit_cycle(k=50)
+    assert issubclass(gait.GaitError, sw.ParameterError)
+
+
+def test_newton_failure_is_an_error(default_cycle):
+    c = default_cycle
+    z0 = c.fixed_point + 1e-2 * np.array([-1, -1, 1, 1, -1, 1, 1.0])
+    with pytest.raises(gait.GaitError, match="did not converge"):
+        gait.limit_cycle(guess=(z0, c.gap_m), max_iter=1)
+
+
+def test_unequal_steps_are_reported(default_cycle):
+    c = default_cycle
+    rmap = gait.ReturnMap(c.config, c.gap_m + 0.3)  # feet too far apart: the X collapses
+    with pytest.raises(gait.GaitError):
+        rmap(c.fixed_point)
+
+
+def test_finds_unstable_cycle_that_simulation_does_not_show():
+    c = gait.limit_cycle(k=1000, phi=0.05)
+    assert not c.stable
+    assert c.multipliers[0].real < -1.5 and c.multipliers[0].imag == 0
+    assert sw.simulate(k=1000, phi=0.05).gait_period != 1
+
+
+def test_continuation_through_a_fold():
+    b = gait.continuation(gait.limit_cycle(k=1000, phi=0.06), "phi", 0.048, max_points=50)
+    folds = [x for x in b.bifurcations if x.kind == "fold"]
+    assert len(folds) == 1
+    fold = folds[0]
+    assert fold.critical.real == pytest.approx(1.0, abs=1e-5)
+    assert fold.value == pytest.approx(0.0505638, abs=1e-6)
+    # The branch turned: it reaches below the fold value only at the fold itself.
+    assert min(b.values) >= fold.value - 1e-8
+    i = fold.index
+    assert b.stable[i - 1] and not b.stable[i + 1]
+
+
+def test_neimark_sacker_detected():
+    b = gait.continuation(gait.limit_cycle(c=0.9, t_end=80), "c", 0.8, max_points=60)
+    ns = [x for x in b.bifurcations if x.kind == "neimark_sacker"]
+    assert len(ns) == 1
+    assert abs(ns[0].critical) == pytest.approx(1.0, abs=1e-5)
+    assert abs(ns[0].critical.imag) > 0.1
+    assert 0.84 < ns[0].value < 0.86
+
+
+def test_period_doubling_is_where_brute_force_splits(pd_branch):
+    pds = [x for x in pd_branch.bifurcations if x.kind == "period_doubling"]
+    assert len(pds) == 1
+    pd = pds[0]
+    assert pd.critical.real == pytest.approx(-1.0, abs=1e-5)
+    # Brute force, each run from where the previous ended, starting on the stable period-1
+    # cycle below the PD: period 1 below it, period 2 above, and the split amplitude A grows as
+    # sqrt(phi - phi_pd): extrapolating A^2 to zero gives the PD point.
+    start = gait.limit_cycle(k=1000, phi=0.0477, guess=(pd.fixed_point, pd.gap_m))
+    values = np.array([0.0477, 0.0484, 0.0485, 0.0486, 0.0487])
+    bf = gait.brute_force("phi", values, dict(k=1000, t_end=60), start=start, follow=True,
+                          n_last=10)
+    assert bf.gait_periods == [1, 2, 2, 2, 2]
+    amp2 = [(sec[-1, 5] - sec[-2, 5]) ** 2 for sec in bf.sections[1:]]
+    slope, intercept = np.polyfit(values[1:], amp2, 1)
+    assert -intercept / slope == pytest.approx(pd.value, abs=3e-5)
+    assert values[0] < pd.value < values[1]
+
+
+def test_switch_to_the_doubled_branch(pd_branch):
+    pd = next(x for x in pd_branch.bifurcations if x.kind == "period_doubling")
+    b2 = gait.switch_at_period_doubling(pd_branch, pd, bounds=(0.046, 0.0486), max_points=20)
+    assert b2.period == 2 and len(b2) >= 3
+    assert b2.end_reason.startswith("reached the end of the range")
+    # Born at the PD point, on the side where the period-1 cycle is unstable.
+    assert b2.values[0] == pytest.approx(pd.value, abs=1e-4)
+    assert all(v >= pd.value - 1e-6 for v in b2.values)
+    split = b2.coordinate("dtheta_f")
+    assert abs(split[-1, 0] - split[-1, 1]) > 0.02
+    # The period-2 cycle at phi = 0.0486 is the one plain simulation settles on.
+    c2 = b2.cycle(len(b2) - 1)
+    assert c2.stable and c2.minimal_period == 2
+    sec = sw.simulate(c2.config.replace(t_end=5.0), state=c2.state).poincare()[:, :7]
+    np.testing.assert_allclose(sec[0::2], np.tile(c2.orbit[1], (len(sec[0::2]), 1)), atol=1e-7)
+    np.testing.assert_allclose(sec[1::2], np.tile(c2.orbit[0], (len(sec[1::2]), 1)), atol=1e-7)
+
+
+def test_continuation_parameter_errors():
+    with pytest.raises(sw.ParameterError, match="cannot continue"):
+        gait.continuation(None, "N", 10)
+    with pytest.raises(gait.GaitError, match="isolated"):
+        gait.continuation(sw.make_config(l_c=0.0, k=0.0, c=0.0), "phi", 0.12)
+
+
+def test_mass_ratio_parameter():
+    config = sw.make_config()
+    assert gait.param_value(config, "mass_ratio") == pytest.approx(1.0)
+    assert gait.with_param(config, "mass_ratio", 2.0).walker.m_l == pytest.approx(0.25)
+
+
+def test_cli_gait_json_and_errors(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from spinewalk.cli import app
+
+    runner = CliRunner()
+    plot = tmp_path / "mult.png"
+    result = runner.invoke(app, ["gait", "--json", "--plot", str(plot)])
+    assert result.exit_code == 0, result.output
+    d = json.loads(result.stdout)
+    assert set(d) >= {"fixed_point", "step_period_s", "speed_mps", "multipliers", "stable"}
+    assert d["speed_mps"] == pytest.approx(0.9087479276, abs=1e-8)
+    assert d["stable"] is True and all(len(m) == 2 for m in d["multipliers"])
+    assert plot.stat().st_size > 0
+    result = runner.invoke(app, ["gait", "--json", "--period", "2"])
+    assert result.exit_code == 0, result.output
+    d2 = json.loads(result.stdout)
+    assert d2["period"] == 2 and d2["minimal_period"] == 1
+    assert d2["step_period_s"] == pytest.approx(d["step_period_s"], abs=1e-9)
+    result = runner.invoke(app, ["gait", "--set", "k=50"])
+    assert result.exit_code == 2 and "does not walk" in result.output
+    result = runner.invoke(app, ["gait"])
+    assert result.exit_code == 0 and "Floquet multipliers" in result.output
+
+
+def test_cli_continue(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from spinewalk.cli import app
+
+    runner = CliRunner()
+    plot = tmp_path / "bif.png"
+    result = runner.invoke(app, ["continue", "phi", "--to", "0.0478", "--set", "k=1000",
+                                 "--set", "phi=0.0482", "--max-points", "12", "--brute", "3",
+                                 "--plot", str(plot), "--json"])
+    assert result.exit_code == 0, result.output
+    d = json.loads(result.stdout)
+    branch = d["branches"][0]
+    assert [b["kind"] for b in branch["bifurcations"]] == ["period_doubling"]
+    assert len(d["brute_force"]["values"]) == 3
+    assert plot.stat().st_size > 0
+    result = runner.invoke(app, ["continue", "N", "--to", "10"])
+    assert result.exit_code == 2 and "cannot continue" in result.output

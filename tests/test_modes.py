@@ -1,0 +1,127 @@
+"""Linearised spine modes about the rest shape and the resonance study (spinewalk.modes)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import spinewalk as sw
+from spinewalk import modes
+from spinewalk.geometry import cable_lengths
+
+
+def cable_stiffness(config):
+    """Independent K of the cables at the rest shape: k sum_i g_i g_i^T with g_i = dD_i/dq
+    (no tension there, so no geometric-stiffness term), from geometry.cable_lengths."""
+    start = sw.rest_state(config, rate=0.0)
+    idx = [2, 3, 6, 7]
+    h = 1e-6
+    G = np.zeros((4, 4))
+    for j, i in enumerate(idx):
+        qp, qm = start.q.copy(), start.q.copy()
+        qp[i] += h
+        qm[i] -= h
+        G[:, j] = (cable_lengths(sw.State(qp, start.qdot), config)
+                   - cable_lengths(sw.State(qm, start.qdot), config)) / (2 * h)
+    return config.spine.k * G.T @ G
+
+
+def test_stiffness_matches_the_cable_formula():
+    config = sw.make_config()
+    m = modes.spine_modes(config)
+    K = cable_stiffness(config)
+    np.testing.assert_allclose(m.stiffness, K, rtol=1e-6, atol=1e-6 * np.abs(K).max())
+    assert m.stiffness_asymmetry < 1e-8
+    # The cables' damping is (c / k) times their stiffness.
+    np.testing.assert_allclose(m.damping, config.spine.c / config.spine.k * K, rtol=1e-6,
+                               atol=1e-6 * np.abs(K).max() * config.spine.c / config.spine.k)
+
+
+def test_default_modes():
+    m = modes.spine_modes()
+    f = m.frequencies_hz
+    assert f[0] == 0.0 and m.labels[0].startswith("rolling")
+    # The rolling mode: both wheels turn together and the rods keep their angles.
+    np.testing.assert_allclose(m.shape(0), [1, 0, 1, 0], atol=1e-6)
+    np.testing.assert_allclose(f[1:], [3.0422, 5.5495, 9.6942], atol=1e-3)
+    assert m.elastic.tolist() == [False, True, True, True]
+    # Stiffness-proportional damping: zeta = (c / k) omega / 2.
+    w = 2 * math.pi * f[1:]
+    np.testing.assert_allclose(m.damping_ratio[1:], 5 / 500 * w / 2, rtol=1e-6)
+    # Mass-orthonormal shapes.
+    np.testing.assert_allclose(m.shapes.T @ m.mass @ m.shapes, np.eye(4), atol=1e-10)
+
+
+def test_spine_only_modes_are_sway_and_scissor():
+    m = modes.spine_modes(dofs="spine")
+    assert m.dofs == ("gamma_r", "gamma_f")
+    np.testing.assert_allclose(m.shape(0), [1, 1], atol=1e-8)
+    np.testing.assert_allclose(m.shape(1), [-1, 1], atol=1e-8)
+    assert m.labels == ["sway (rods turn together)", "scissor (the X opens and closes)"]
+    np.testing.assert_allclose(m.frequencies_hz, [5.4936, 6.3530], atol=1e-3)
+
+
+def test_frequencies_scale_with_root_stiffness():
+    f1 = modes.spine_modes(k=500).frequencies_hz
+    f4 = modes.spine_modes(k=2000).frequencies_hz
+    np.testing.assert_allclose(f4[1:], 2 * f1[1:], rtol=1e-7)
+
+
+def test_gravity_is_a_small_destabilising_correction():
+    m0 = modes.spine_modes()
+    mg = modes.spine_modes(gravity=True)
+    assert np.isnan(mg.frequencies_hz[0]) and mg.omega2[0] < 0  # the inverted pendulums
+    np.testing.assert_allclose(mg.frequencies_hz[1:], m0.frequencies_hz[1:], rtol=0.02)
+
+
+def test_bad_dofs():
+    with pytest.raises(sw.ParameterError, match="dofs"):
+        modes.spine_modes(dofs="wheels")
+
+
+def test_resonance_study_small_grid():
+    study = modes.resonance_study([140.0, 150.0], [0.7, 0.8], workers=1)
+    assert study.attrs["gait_source"] == "spinewalk.sweep.run_sweep"
+    assert study["ratio"].shape == (2, 2, 3)
+    s = study.sel(alpha=150.0, kappa=0.8)
+    assert float(s["speed_mps"]) == pytest.approx(0.9087479276, abs=1e-8)
+    f1 = modes.spine_modes(alpha=150.0, kappa=0.8).frequencies_hz[1]
+    assert float(s["ratio"].sel(mode=1)) == pytest.approx(f1 * 0.42111065208, rel=1e-8)
+    report = modes.resonance_report(study)
+    assert report["n_walking"] == 4
+    assert set(report["modes"]) == {"mode_1", "mode_2", "mode_3", "spine_1", "spine_2"}
+    assert report["fastest"]["speed_mps"] == pytest.approx(float(study["speed_mps"].max()))
+
+
+def test_cli_modes_json():
+    import json
+
+    from typer.testing import CliRunner
+
+    from spinewalk.cli import app
+
+    result = CliRunner().invoke(app, ["modes", "--json"])
+    assert result.exit_code == 0, result.output
+    d = json.loads(result.stdout)
+    assert d["frequencies_hz"][0] == 0.0
+    assert d["step_frequency_hz"] == pytest.approx(1 / 0.42111065208, rel=1e-8)
+    assert d["frequency_ratios"][1] == pytest.approx(d["frequencies_hz"][1]
+                                                     / d["step_frequency_hz"])
+    result = CliRunner().invoke(app, ["modes", "--dofs", "nope"])
+    assert result.exit_code == 2
+    result = CliRunner().invoke(app, ["modes", "--grid", "alpha=140:150:10", "--grid",
+                                      "kappa=0.8", "--workers", "1", "--json"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["n_walking"] == 2
+
+
+def test_modes_figures(tmp_path):
+    from spinewalk import figures
+
+    m = modes.spine_modes()
+    fig = figures.modes_figure(m, 2.3747)
+    assert len(fig.axes) == 4 and "1.28 x step" in fig.axes[1].get_title()
+    study = modes.resonance_study([150.0], [0.7, 0.8], workers=1)
+    path = tmp_path / "res.png"
+    figures.resonance_figure(study, path)
+    assert path.stat().st_size > 0
