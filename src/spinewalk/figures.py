@@ -270,7 +270,11 @@ def mass_ratio_figure(ds, path: str | Path | None = None, ratio: str = "ratio", 
                 if mask.any():
                     ax.plot(r[mask], values[mask], marker, color=color, ls="none", ms=5)
             if (~walking).any():
+                # Not walking: at the foot of the speed and period panels, at its own row (0) of
+                # the gait panel, where a value would read as a gait period.
                 floor = np.nanmin(values) if np.isfinite(values).any() else 0.0
+                if ax is axes[2]:
+                    floor = 0.0
                 ax.plot(r[~walking], np.full((~walking).sum(), floor), "x", color=color, ms=5)
     from matplotlib.lines import Line2D
 
@@ -282,8 +286,8 @@ def mass_ratio_figure(ds, path: str | Path | None = None, ratio: str = "ratio", 
     axes[0].set_ylabel("speed [m/s]")
     axes[1].set_ylabel("step period [s]")
     axes[2].set_ylabel("gait period [steps]")
-    axes[2].set_yticks(range(1, max_period + 2),
-                       [str(i) for i in range(1, max_period + 1)] + ["none"])
+    axes[2].set_yticks(range(0, max_period + 2),
+                       ["not walking"] + [str(i) for i in range(1, max_period + 1)] + ["none"])
     axes[2].set_xlabel(r"leg/spine mass ratio $m / m_l$")
     axes[0].set_title("walking against the leg/spine mass ratio")
     if path is not None:
