@@ -289,17 +289,28 @@ def _worker_processes() -> list[psutil.Process]:
     return out
 
 
-def test_a_killed_worker_costs_only_its_chunk(tmp_path, kill_reference):
-    store = tmp_path / "s.zarr"
-    killed = []
+def _dask_worker_processes() -> list[psutil.Process]:
+    """The LocalCluster's workers: spawned children of this process."""
+    out = []
+    for p in psutil.Process().children(recursive=True):
+        try:
+            if "spawn_main" in " ".join(p.cmdline()):
+                out.append(p)
+        except psutil.Error:
+            pass
+    return out
+
+
+def _kill_a_busy_worker(store: Path, workers, killed: list) -> threading.Thread:
+    """Start a thread that, once 2 blocks are in the store, SIGKILLs one worker from
+    ``workers()`` that is on the CPU, i.e. inside a block (idle ones wait on a pipe)."""
 
     def killer():
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not killed:
             if blocks_done(store) >= 2:
-                for worker in _worker_processes():
+                for worker in workers():
                     try:
-                        # A worker on the CPU is inside a block (idle ones wait on a pipe).
                         if worker.status() == psutil.STATUS_RUNNING:
                             worker.send_signal(signal.SIGKILL)
                             killed.append(worker.pid)
@@ -310,6 +321,13 @@ def test_a_killed_worker_costs_only_its_chunk(tmp_path, kill_reference):
 
     thread = threading.Thread(target=killer)
     thread.start()
+    return thread
+
+
+def test_a_killed_worker_costs_only_its_chunk(tmp_path, kill_reference):
+    store = tmp_path / "s.zarr"
+    killed = []
+    thread = _kill_a_busy_worker(store, _worker_processes, killed)
     ds = S.run_sweep(KILL_GRID, store=store, workers=2, chunk_size=3)  # 8 blocks of 3 runs
     thread.join()
     assert killed, "the sweep ended before a worker could be killed"
@@ -380,24 +398,7 @@ def test_a_killed_dask_worker_costs_only_its_chunk(tmp_path, kill_reference):
     pytest.importorskip("distributed")
     store = tmp_path / "s.zarr"
     killed = []
-
-    def killer():
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not killed:
-            if blocks_done(store) >= 2:
-                for p in psutil.Process().children(recursive=True):
-                    try:  # the LocalCluster's workers are spawned; kill one inside a block
-                        if p.status() == psutil.STATUS_RUNNING and \
-                                "spawn_main" in " ".join(p.cmdline()):
-                            p.send_signal(signal.SIGKILL)
-                            killed.append(p.pid)
-                            break
-                    except psutil.Error:
-                        pass
-            time.sleep(0.001)
-
-    thread = threading.Thread(target=killer)
-    thread.start()
+    thread = _kill_a_busy_worker(store, _dask_worker_processes, killed)
     ds = S.run_sweep(KILL_GRID, store=store, dask_local=2, chunk_size=3)
     thread.join()
     assert killed, "the sweep ended before a worker could be killed"
