@@ -11,7 +11,7 @@ Timings (wall clock, numba cache warm, median of the repeats):
 - a basin start (one 40 s run and its classification);
 - the spine modes of one walker.
 
-``--study`` adds the resonance study: the alpha x kappa sweep (spinewalk.sweep.run_sweep) with the
+``--study`` adds the resonance study: the alpha x kappa sweep (spinewalk.studies.sweep.run_sweep) with the
 wheel+spine and spine-only modes at every point, the resonance report, and two controlled lines
 continued with spinewalk.gait (cable stiffness k and the leg/spine mass ratio at the paper's best
 shape), where the shape is fixed and only the spine's frequency moves. ``--figures DIR`` writes
@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 import spinewalk as sw
-from spinewalk import basins, gait, modes
+from spinewalk.analysis import basins, gait, modes
 
 
 def timed(fn, repeat: int):
@@ -168,7 +168,7 @@ def study(figures: Path | None, workers: int | None) -> dict:
     report["grid"] = {"alpha": [float(alphas[0]), float(alphas[-1]), 2.5],
                       "kappa": [float(kappas[0]), float(kappas[-1]), 0.025]}
     if figures is not None:
-        from spinewalk import figures as fig
+        from spinewalk.plots import figures as fig
 
         figures.mkdir(parents=True, exist_ok=True)
         fig.resonance_figure(res, figures / "gait_resonance.png")

@@ -37,7 +37,7 @@ def fig4_benchmarks(repeat: int) -> list[dict]:
     from distributed import Client, LocalCluster
 
     import spinewalk as sw
-    from spinewalk.sweep import run_sweep
+    from spinewalk.studies.sweep import run_sweep
 
     sw.simulate(t_end=0.1, output_rate=0).summary()  # warm numba's cache in this process
     n = len(FIG4["alpha"]) * len(FIG4["kappa"])
@@ -91,8 +91,7 @@ def scipy_benchmark(n_points: int) -> dict:
     walk), with the outcome counts of the grid as spinewalk computes it."""
     sys.path.insert(0, str(HERE))
     from scipy_reference import simulate_scipy
-
-    from spinewalk.sweep import outcome_counts, run_sweep
+    from spinewalk.studies.sweep import outcome_counts, run_sweep
 
     counts = outcome_counts(run_sweep(FIG4, workers=1))
     points = [(a, k) for a in FIG4["alpha"] for k in FIG4["kappa"]]
@@ -116,7 +115,7 @@ def scipy_benchmark(n_points: int) -> dict:
 
 BIG_SCRIPT = """
 import json, resource, sys, time
-from spinewalk.sweep import run_sweep
+from spinewalk.studies.sweep import run_sweep
 n_alpha, n_kappa, n_k = (int(v) for v in sys.argv[2:5])
 grid = {"alpha": [90 + 85 * i / max(1, n_alpha - 1) for i in range(n_alpha)],
         "kappa": [0.05 + 0.9 * i / max(1, n_kappa - 1) for i in range(n_kappa)],

@@ -27,7 +27,6 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import scipy_reference  # noqa: E402
-
 import spinewalk as sw  # noqa: E402
 
 

@@ -18,7 +18,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import scipy_reference as ref  # noqa: E402
-
 import spinewalk as sw  # noqa: E402
 
 

@@ -39,7 +39,6 @@ import time
 import numpy as np
 from scipy.integrate import quad, solve_ivp
 
-
 DEFAULTS = dict(
     m=0.5,        # hub mass [kg]
     I=0.0625,     # hub inertia [kg m^2]
@@ -550,7 +549,7 @@ def physics_checks():
 
     rng = np.random.default_rng(1)
     worst = 0.0
-    for trial in range(5):
+    for _trial in range(5):
         y = y0.copy()
         y[:4] += rng.normal(scale=0.2, size=4)
         y[4:8] = rng.normal(scale=2.0, size=4)

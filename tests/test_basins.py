@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import spinewalk as sw
-from spinewalk import basins, gait
+from spinewalk.analysis import basins, gait
 
 
 def test_start_state_axes():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import spinewalk as sw
-from spinewalk import figures
+from spinewalk.plots import figures
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import quad
 
 import spinewalk as sw
-from spinewalk import gait
+from spinewalk.analysis import gait
 
 
 @pytest.fixture(scope="module")

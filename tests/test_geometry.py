@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import spinewalk as sw
-from spinewalk import dynamics, geometry
+from spinewalk.model import dynamics, geometry
 
 
 @pytest.mark.parametrize("alpha, kappa, a", [(150, 0.8, 0.0), (120, 0.6, 0.0), (95, 0.3, 0.2),

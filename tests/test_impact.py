@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import spinewalk as sw
-from spinewalk import _kernels as K
-from spinewalk.dynamics import _kernel_args
-from spinewalk.impact import front_touchdown, impact_reset, rear_touchdown
+from spinewalk import _kernel as K
+from spinewalk.model.dynamics import _kernel_args
+from spinewalk.model.impact import front_touchdown, impact_reset, rear_touchdown
 
 
 def _cross(a, b):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import spinewalk as sw
-from spinewalk import modes
-from spinewalk.geometry import cable_lengths
+from spinewalk.analysis import modes
+from spinewalk.model.geometry import cable_lengths
 
 
 def cable_stiffness(config):
@@ -81,7 +81,7 @@ def test_bad_dofs():
 
 def test_resonance_study_small_grid():
     study = modes.resonance_study([140.0, 150.0], [0.7, 0.8], workers=1)
-    assert study.attrs["gait_source"] == "spinewalk.sweep.run_sweep"
+    assert study.attrs["gait_source"] == "spinewalk.studies.sweep.run_sweep"
     assert study["ratio"].shape == (2, 2, 3)
     s = study.sel(alpha=150.0, kappa=0.8)
     assert float(s["speed_mps"]) == pytest.approx(0.9087479276, abs=1e-8)
@@ -116,7 +116,7 @@ def test_cli_modes_json():
 
 
 def test_modes_figures(tmp_path):
-    from spinewalk import figures
+    from spinewalk.plots import figures
 
     m = modes.spine_modes()
     fig = figures.modes_figure(m, 2.3747)

@@ -7,7 +7,7 @@ from typer.testing import CliRunner
 
 import spinewalk as sw
 from spinewalk.cli import app
-from spinewalk.params import load_toml, parse_assignment
+from spinewalk.model.params import load_toml, parse_assignment
 
 
 def test_defaults_are_model_md():

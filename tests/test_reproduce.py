@@ -5,9 +5,9 @@ import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
-from spinewalk import reproduce as R
-from spinewalk import sweep as S
 from spinewalk.cli import app
+from spinewalk.studies import reproduce as R
+from spinewalk.studies import sweep as S
 
 
 @pytest.fixture(scope="module")

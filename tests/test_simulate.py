@@ -7,7 +7,7 @@ import pytest
 
 import spinewalk as sw
 from spinewalk import Outcome
-from spinewalk.impact import backward_touchdown, rod_clearance, spine_crossing
+from spinewalk.model.impact import backward_touchdown, rod_clearance, spine_crossing
 
 
 def test_default_run_walks_period_one(default_run):

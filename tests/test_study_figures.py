@@ -5,9 +5,9 @@ import pytest
 from PIL import Image
 
 import spinewalk as sw
-from spinewalk import animation, figures
-from spinewalk import sweep as S
-from spinewalk.geometry import cable_endpoints, hubs, rod_point
+from spinewalk.model.geometry import cable_endpoints, hubs, rod_point
+from spinewalk.plots import animation, figures
+from spinewalk.studies import sweep as S
 
 
 @pytest.fixture(scope="module")

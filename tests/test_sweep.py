@@ -19,9 +19,9 @@ import xarray as xr
 from typer.testing import CliRunner
 
 import spinewalk as sw
-from spinewalk import sweep as S
 from spinewalk.cli import app
-from spinewalk.params import ParameterError
+from spinewalk.model.params import ParameterError
+from spinewalk.studies import sweep as S
 
 runner = CliRunner()
 SHORT = {"t_end": 4.0}  # a few steps: enough to walk, fall or collapse; ~2 ms a run
@@ -338,7 +338,7 @@ def test_a_killed_worker_costs_only_its_chunk(tmp_path, kill_reference):
 
 SCRIPT = """
 import sys
-from spinewalk.sweep import run_sweep
+from spinewalk.studies.sweep import run_sweep
 run_sweep({grid!r}, store=sys.argv[1], workers=2, chunk_size=1)
 """
 

@@ -4,21 +4,25 @@ One entry point for one run, :func:`simulate`, returning a :class:`Trajectory`; 
 the validated models :class:`Walker`, :class:`Spine` and :class:`Run` (MODEL.md's names).
 """
 
-from .geometry import State, natural_lengths, rest_state
-from .params import Config, ParameterError, Run, Spine, Walker, load_toml, make_config
+from .model.geometry import State, natural_lengths, rest_state
+from .model.params import Config, ParameterError, Run, Spine, Walker, load_toml, make_config
 from .simulate import Outcome, Trajectory, simulate
 
 __all__ = ["Config", "Outcome", "ParameterError", "Run", "Spine", "State", "Trajectory",
            "Walker", "load_toml", "make_config", "natural_lengths", "rest_state", "simulate"]
 __version__ = "0.1.0"
 
-_STUDIES = ("sweep", "reproduce", "gait", "modes", "basins", "figures", "dynamics", "impact")
+# Layers beyond the walker load on first use, so that `import spinewalk` (and the CLI) stays quick:
+# ``sw.gait`` is ``spinewalk.analysis.gait``, ``sw.sweep`` is ``spinewalk.studies.sweep``, ...
+_LAZY = {"sweep": "studies.sweep", "reproduce": "studies.reproduce", "gait": "analysis.gait",
+         "modes": "analysis.modes", "basins": "analysis.basins", "figures": "plots.figures",
+         "animation": "plots.animation", "dynamics": "model.dynamics", "impact": "model.impact",
+         "geometry": "model.geometry", "params": "model.params"}
 
 
 def __getattr__(name: str):
-    # Study modules load on first use, so that `import spinewalk` (and the CLI) stays quick.
-    if name in _STUDIES:
+    if name in _LAZY:
         import importlib
 
-        return importlib.import_module(f".{name}", __name__)
+        return importlib.import_module(f".{_LAZY[name]}", __name__)
     raise AttributeError(f"module 'spinewalk' has no attribute '{name}'")

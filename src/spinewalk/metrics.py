@@ -1,6 +1,6 @@
 """MODEL.md's measures, computed from a run's touchdown events.
 
-All take the raw event records of the kernels (one row per impact, columns ``_kernels.EV_*``).
+All take the raw event records of the kernels (one row per impact, columns ``_kernel.layout.EV_*``).
 """
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-from . import _kernels as K
-from .params import Config
+from . import _kernel as K
+from .model.params import Config
 
 N_EVAL_STEPS = 10  # the paper evaluates the last 10 steps
 

@@ -11,13 +11,13 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import _kernels as K
-from .geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
+from . import _kernel as K
 from .metrics import gait_period, poincare_states, walking_measures
-from .params import Config, ParameterError, Run, Spine, Walker, make_config, pack
+from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
+from .model.params import Config, ParameterError, Run, Spine, Walker, make_config, pack
 
 
-class Outcome(str, enum.Enum):
+class Outcome(enum.StrEnum):
     """How a run ended (MODEL.md, "Outcomes a run must tell apart")."""
 
     WALKING = "walking"  # reached t_end still stepping forward

@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .geometry import CABLES  # noqa: E402
+from ..model.geometry import CABLES  # noqa: E402
 
 CABLE_LABELS = {"top": "top $T_f$-$T_r$", "front_side": "front side $T_r$-$A_f$",
                 "bottom": "bottom $A_f$-$A_r$", "rear_side": "rear side $A_r$-$T_f$"}
@@ -108,7 +108,7 @@ GAIT_CLASSES = {"period-1": "o", "period-2": "s", "multi-period": "^"}
 
 
 def _is_walking(ds):
-    from .sweep import OUTCOMES
+    from ..studies.sweep import OUTCOMES
 
     return ds["outcome"] == OUTCOMES.index("walking")
 
@@ -166,7 +166,7 @@ def speed_map(ds, ax=None, x: str = "kappa", y: str = "alpha", var: str = "speed
 
 def outcome_categories(ds, x: str = "kappa", y: str = "alpha"):
     """(names, index grid (y, x)): each cell's outcome, with the cause for the failures."""
-    from .sweep import labels
+    from ..studies.sweep import labels
 
     out = labels(ds["outcome"]).transpose(y, x).values
     cause = labels(ds["cause"]).transpose(y, x).values
@@ -194,7 +194,7 @@ def outcome_map(ds, ax=None, x: str = "kappa", y: str = "alpha"):
         mix = (0.0, 0.45, -0.35, 0.7, -0.55, 0.85)[n % 6]
         rgb = np.array(to_rgb(OUTCOME_COLORS.get(outcome, "#000000")))
         colors.append(rgb + mix * (1 - rgb) if mix >= 0 else rgb * (1 + mix))
-    mesh = ax.pcolormesh(ds[x].values, ds[y].values, index, shading="nearest",
+    ax.pcolormesh(ds[x].values, ds[y].values, index, shading="nearest",
                          cmap=ListedColormap(colors), vmin=-0.5, vmax=len(names) - 0.5,
                          edgecolors="w", linewidth=0.3)
     counts = np.bincount(index.ravel(), minlength=len(names))
@@ -227,7 +227,7 @@ def fig4(ds, path: str | Path | None = None, x: str = "kappa", y: str = "alpha",
 def gait_class(outcome_code: int, period: int) -> str:
     """Fig. 8's classes: period-1, period-2, multi-period (no period up to max_period, or >= 3),
     or not walking."""
-    from .sweep import OUTCOMES
+    from ..studies.sweep import OUTCOMES
 
     if outcome_code != OUTCOMES.index("walking"):
         return "not walking"
@@ -344,7 +344,7 @@ def bifurcation_diagram(branches, brute=None, coordinate: str = "dtheta_f", ax=N
     """Brute-force section values (dots, paper Fig. 8 style) with continued branches over them:
     stable solid, unstable dashed, every state of a period-n cycle drawn, bifurcations marked.
     Section borders break the lines (the section coordinates jump there)."""
-    from .gait import SECTION_COORDS
+    from ..analysis.gait import SECTION_COORDS
 
     fig = None
     if ax is None:
@@ -392,7 +392,7 @@ def basin_figure(basin, path: str | Path | None = None, ax=None):
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.patches import Patch
 
-    from .basins import AXES
+    from ..analysis.basins import AXES
 
     fig = None
     if ax is None:

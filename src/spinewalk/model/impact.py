@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernels as K
+from .. import _kernel as K
 from .dynamics import _kernel_args
 from .geometry import State
 from .params import Config

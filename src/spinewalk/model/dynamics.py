@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels as K
+from .. import _kernel as K
 from .geometry import State
 from .params import Config, pack
 

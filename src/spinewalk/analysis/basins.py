@@ -16,16 +16,17 @@ with two of its quantities (:data:`AXES`) set to each pair of values. Each start
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import xarray as xr
 
-from .geometry import State, check_start, rest_state
-from .metrics import gait_period
-from .params import Config, ParameterError, make_config
+from ..metrics import gait_period
+from ..model.geometry import State, check_start, rest_state
+from ..model.params import Config, ParameterError, make_config
 
 AXES = {
     "dtheta_r": "rear wheel's initial rate [rad/s]",
@@ -126,7 +127,7 @@ class Basin:
 
 def _run_start(config: Config, values: dict[str, float], tol: float) -> dict[str, Any]:
     """Simulate one start and describe where it went (picklable, for worker processes)."""
-    from .simulate import simulate
+    from ..simulate import simulate
 
     try:
         state = start_state(config, values)

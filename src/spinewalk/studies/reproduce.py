@@ -28,9 +28,9 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import __version__
-from .params import Config, ParameterError
-from .simulate import Trajectory, simulate
+from .. import __version__
+from ..model.params import Config, ParameterError
+from ..simulate import Trajectory, simulate
 from .sweep import OUTCOMES, best_point, labels, outcome_counts, run_sweep
 
 # What the paper reports (section III-B), in its own coordinates.
@@ -130,7 +130,7 @@ def trace_figure(traj: Trajectory, path: Path, title: str) -> Path:
     """Paper Fig. 6 / 7: (a) the four tensions, (b) theta_f and gamma_f, over the last 3 s."""
     import matplotlib.pyplot as plt
 
-    from .figures import angles, tensions
+    from ..plots.figures import angles, tensions
 
     fig, (a, b) = plt.subplots(2, 1, figsize=(7, 6), constrained_layout=True, sharex=True)
     tensions(traj, a, TRACE_SECONDS)
@@ -146,7 +146,7 @@ def trace_figure(traj: Trajectory, path: Path, title: str) -> Path:
 def phase_figure(traj: Trajectory, path: Path, title: str) -> Path:
     import matplotlib.pyplot as plt
 
-    from .figures import phase_plane
+    from ..plots.figures import phase_plane
 
     fig = phase_plane(traj)
     fig.axes[0].set_title(title, fontsize=9)
@@ -157,9 +157,9 @@ def phase_figure(traj: Trajectory, path: Path, title: str) -> Path:
 
 def draw_figures(out: Path, fig4: xr.Dataset, fig8: xr.Dataset, best_traj: Trajectory,
                  valley_traj: Trajectory, best: dict, valley: dict, plan: Plan) -> dict[str, Path]:
-    from .animation import animate
-    from .figures import fig4 as draw_fig4
-    from .figures import mass_ratio_figure
+    from ..plots.animation import animate
+    from ..plots.figures import fig4 as draw_fig4
+    from ..plots.figures import mass_ratio_figure
 
     marks = [("paper peaks", PAPER_PEAKS[0][1], PAPER_PEAKS[0][0], "ws"),
              ("", PAPER_PEAKS[1][1], PAPER_PEAKS[1][0], "ws"),
@@ -416,7 +416,7 @@ def claim_tension(pairs: dict[str, tuple[Trajectory, Trajectory]]) -> Claim:
 
 
 def _fig8_rows(ds: xr.Dataset):
-    from .figures import gait_class
+    from ..plots.figures import gait_class
 
     for k in ds["k"].values:
         row = ds.sel(k=k).sortby("ratio")
@@ -518,12 +518,12 @@ def _md(text: str) -> str:
 
 
 def _parameter_table() -> list[str]:
-    from .params import SECTIONS
+    from ..model.params import SECTIONS
 
     c = Config()
     flat = c.flat()
     rows = ["| parameter | value | meaning |", "| --- | --- | --- |"]
-    for section, model in SECTIONS.items():
+    for _section, model in SECTIONS.items():
         for name, info in model.model_fields.items():
             value = flat[name]
             shown = f"{value:.6g}" if isinstance(value, float) else str(value)

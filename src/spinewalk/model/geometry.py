@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernels as K
+from .. import _kernel as K
 from .params import Config, ParameterError
 
 COORDS = ("x_r", "z_r", "theta_r", "gamma_r", "x_f", "z_f", "theta_f", "gamma_f")

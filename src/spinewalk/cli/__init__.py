@@ -17,7 +17,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .params import ParameterError, load_toml, parse_assignment
+from ..model.params import ParameterError, load_toml, parse_assignment
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Passive dynamic walking of a combined rimless wheel with a tensegrity "
@@ -31,18 +31,18 @@ def _root(
 ) -> None:
     """Passive dynamic walking of a combined rimless wheel with a tensegrity spine."""
     if version:
-        from . import __version__
+        from .. import __version__
 
         typer.echo(f"spinewalk {__version__}")
         raise typer.Exit()
 
-ConfigOpt = Annotated[Optional[Path], typer.Option("--config", help="TOML file of parameters "
+ConfigOpt = Annotated[Path | None, typer.Option("--config", help="TOML file of parameters "
                                                    "(MODEL.md names, flat or \\[walker]/\\[spine]/\\[run])")]
-SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="NAME=VALUE, repeatable, "
+SetOpt = Annotated[list[str] | None, typer.Option("--set", help="NAME=VALUE, repeatable, "
                                                      "e.g. --set k=200 --set cable=tension_only")]
-AlphaOpt = Annotated[Optional[float], typer.Option("--alpha", help="angle between the rods [deg]")]
-KappaOpt = Annotated[Optional[float], typer.Option("--kappa", help="d / L, where the rods cross")]
-TEndOpt = Annotated[Optional[float], typer.Option("--t-end", help="simulated time [s]")]
+AlphaOpt = Annotated[float | None, typer.Option("--alpha", help="angle between the rods [deg]")]
+KappaOpt = Annotated[float | None, typer.Option("--kappa", help="d / L, where the rods cross")]
+TEndOpt = Annotated[float | None, typer.Option("--t-end", help="simulated time [s]")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON object on stdout")]
 
 
@@ -99,14 +99,14 @@ def simulate(
     config: ConfigOpt = None,
     set_: SetOpt = None,
     t_end: TEndOpt = None,
-    out: Annotated[Optional[Path], typer.Option("--out", help="save the time series and events "
+    out: Annotated[Path | None, typer.Option("--out", help="save the time series and events "
                                                 "(.nc netCDF4 or .csv)")] = None,
-    plot: Annotated[Optional[Path], typer.Option("--plot", help="write the paper's Fig. 5/6 "
+    plot: Annotated[Path | None, typer.Option("--plot", help="write the paper's Fig. 5/6 "
                                                  "for this run (PNG, PDF or SVG)")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Simulate one run (default: the paper's best point, 40 s) and print its summary."""
-    from .simulate import simulate as run_simulation
+    from ..simulate import simulate as run_simulation
 
     try:
         params = gather_params(config, set_, alpha=alpha, kappa=kappa, t_end=t_end)
@@ -124,7 +124,7 @@ def simulate(
         else:
             traj.to_csv(out)
     if plot is not None:
-        from .figures import trajectory_figure
+        from ..plots.figures import trajectory_figure
 
         trajectory_figure(traj, plot)
     if as_json:
@@ -141,22 +141,22 @@ def simulate(
 
 # ---- studies: sweep and reproduce (spinewalk.sweep, spinewalk.reproduce) ------------------------
 
-GridOpt = Annotated[Optional[list[str]], typer.Option(
+GridOpt = Annotated[list[str] | None, typer.Option(
     "--grid", help="NAME=start:stop:step (stop included) or NAME=v1,v2,...; repeatable, one "
                    "dimension each; fractions allowed, e.g. --grid kappa=1/15:14/15:1/15")]
-StoreOpt = Annotated[Optional[Path], typer.Option(
+StoreOpt = Annotated[Path | None, typer.Option(
     "--store", help="Zarr store written as chunks finish; an existing one is resumed (alone, "
                     "--store PATH resumes the sweep recorded in it)")]
-WorkersOpt = Annotated[Optional[int], typer.Option(
+WorkersOpt = Annotated[int | None, typer.Option(
     "--workers", help="local worker processes (default: all cores; 1: in this process)")]
-SchedulerOpt = Annotated[Optional[str], typer.Option(
+SchedulerOpt = Annotated[str | None, typer.Option(
     "--scheduler", help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786")]
-DaskLocalOpt = Annotated[Optional[int], typer.Option(
+DaskLocalOpt = Annotated[int | None, typer.Option(
     "--dask-local", help="start a Dask LocalCluster with this many workers")]
 
 
 def _sweep_report(ds, store: Path | None) -> dict[str, Any]:
-    from .sweep import best_point, outcome_counts, pending_points
+    from ..studies.sweep import best_point, outcome_counts, pending_points
 
     wall = float(ds.attrs.get("wall_time_s", 0.0))
     computed = int(ds.attrs.get("points_computed_now", 0))
@@ -180,7 +180,7 @@ def _sweep_report(ds, store: Path | None) -> dict[str, Any]:
 @app.command()
 def sweep(
     grid: GridOpt = None,
-    grid_file: Annotated[Optional[Path], typer.Option(
+    grid_file: Annotated[Path | None, typer.Option(
         "--grid-file", help="TOML file with a \\[grid] table of axes (lists, 'start:stop:step' "
                             "or {start, stop, step}) and any parameters beside it")] = None,
     config: ConfigOpt = None,
@@ -189,10 +189,10 @@ def sweep(
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     dask_local: DaskLocalOpt = None,
-    chunk_size: Annotated[Optional[int], typer.Option(
+    chunk_size: Annotated[int | None, typer.Option(
         "--chunk-size", help="points per chunk of work and of the store (default: ~8 chunks "
                              "per worker, at most 256)")] = None,
-    export: Annotated[Optional[list[Path]], typer.Option(
+    export: Annotated[list[Path] | None, typer.Option(
         "--export", help="when finished, also write the result to .nc (netCDF) or .csv; "
                          "repeatable")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="no progress bar")] = False,
@@ -200,8 +200,8 @@ def sweep(
 ) -> None:
     """Sweep any parameters over a grid; summaries of every point as an xarray Dataset, streamed
     to a resumable Zarr store, on local processes or a Dask cluster."""
-    from .sweep import SweepError, load_sweep_toml, parse_grid_spec, run_sweep, sweep_of_store
-    from .sweep import export as export_result
+    from ..studies.sweep import SweepError, load_sweep_toml, parse_grid_spec, run_sweep, sweep_of_store
+    from ..studies.sweep import export as export_result
 
     try:
         axes: dict[str, list] = {}
@@ -234,11 +234,11 @@ def sweep(
         fail(str(err))
     except SweepError as err:
         err_console.print(f"[bold red]error:[/] {escape(str(err))}", highlight=False)
-        raise typer.Exit(code=1)
+        raise typer.Exit(code=1) from None
     except KeyboardInterrupt:
         hint = f"; spinewalk sweep --store {store} resumes it" if store is not None else ""
         err_console.print(f"interrupted: every finished chunk is kept{hint}")
-        raise typer.Exit(code=130)
+        raise typer.Exit(code=130) from None
     report = _sweep_report(ds, store)
     if as_json:
         print_json(report)
@@ -281,7 +281,7 @@ def reproduce(
 ) -> None:
     """Regenerate the paper's Fig. 4-8 with this model and MODEL.md's defaults, an animation at
     the best point, and report.md setting each claim of the paper against what the model shows."""
-    from .reproduce import reproduce as run_reproduction
+    from ..studies.reproduce import reproduce as run_reproduction
 
     try:
         result = run_reproduction(out, quick=quick, workers=workers, progress=not no_progress)
@@ -297,7 +297,7 @@ def reproduce(
 
 PeriodOpt = Annotated[int, typer.Option("--period", min=1, max=10,
                                         help="period of the cycle in front steps")]
-PlotOpt = Annotated[Optional[Path], typer.Option("--plot", help="write a figure (PNG, PDF or SVG)")]
+PlotOpt = Annotated[Path | None, typer.Option("--plot", help="write a figure (PNG, PDF or SVG)")]
 
 
 def _check_plot(plot: Path | None) -> None:
@@ -340,7 +340,7 @@ def gait(
     kappa: KappaOpt = None,
     config: ConfigOpt = None,
     set_: SetOpt = None,
-    t_end: Annotated[Optional[float], typer.Option(
+    t_end: Annotated[float | None, typer.Option(
         "--t-end", help="simulated time of the guess run [s]")] = None,
     period: PeriodOpt = 1,
     plot: PlotOpt = None,
@@ -348,7 +348,7 @@ def gait(
 ) -> None:
     """The limit cycle (Newton shooting on the return map at the front touchdown) with its
     Floquet multipliers, from a simulated guess; finds unstable cycles too."""
-    from .gait import limit_cycle
+    from ..analysis.gait import limit_cycle
 
     try:
         _check_plot(plot)
@@ -357,7 +357,7 @@ def gait(
     except ParameterError as err:
         fail(str(err))
     if plot is not None:
-        from .figures import multipliers_figure
+        from ..plots.figures import multipliers_figure
 
         multipliers_figure(cycle, plot)
     if as_json:
@@ -402,7 +402,7 @@ def continue_(
     Neimark-Sacker detection; optionally the doubled branch and a brute-force diagram."""
     import numpy as np
 
-    from .gait import SECTION_COORDS, brute_force, continuation, switch_at_period_doubling
+    from ..analysis.gait import SECTION_COORDS, brute_force, continuation, switch_at_period_doubling
 
     try:
         _check_plot(plot)
@@ -427,7 +427,7 @@ def continue_(
     except ParameterError as err:
         fail(str(err))
     if plot is not None:
-        from .figures import bifurcation_diagram
+        from ..plots.figures import bifurcation_diagram
 
         bifurcation_diagram(branches, diagram, coordinate, path=plot)
     out = {"branches": [b.to_dict() for b in branches]}
@@ -470,15 +470,15 @@ def basin(
     config: ConfigOpt = None,
     set_: SetOpt = None,
     t_end: TEndOpt = None,
-    workers: Annotated[Optional[int], typer.Option(
+    workers: Annotated[int | None, typer.Option(
         "--workers", help="worker processes (default 1: in this process)")] = None,
     plot: PlotOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Basins of attraction: which gait (cycle, by period and foot gap) or failure each start
     reaches, over a grid of two start quantities about the paper's Eq. 22."""
-    from .basins import basin as run_basin
-    from .sweep import parse_values
+    from ..analysis.basins import basin as run_basin
+    from ..studies.sweep import parse_values
 
     try:
         _check_plot(plot)
@@ -493,7 +493,7 @@ def basin(
     except ParameterError as err:
         fail(str(err))
     if plot is not None:
-        from .figures import basin_figure
+        from ..plots.figures import basin_figure
 
         basin_figure(result, plot)
     if as_json:
@@ -522,10 +522,10 @@ def modes(
                                       "rods only, wheels held (2)")] = "all",
     gravity: Annotated[bool, typer.Option("--gravity", help="include gravity's stiffness "
                                           "(the rest shape is not its equilibrium)")] = False,
-    grid: Annotated[Optional[list[str]], typer.Option(
+    grid: Annotated[list[str] | None, typer.Option(
         "--grid", help="resonance study: --grid alpha=SPEC --grid kappa=SPEC (as spinewalk "
                        "sweep), speed against mode / step frequency")] = None,
-    workers: Annotated[Optional[int], typer.Option(
+    workers: Annotated[int | None, typer.Option(
         "--workers", help="worker processes of the study's sweep")] = None,
     plot: PlotOpt = None,
     as_json: JsonOpt = False,
@@ -534,8 +534,8 @@ def modes(
     frequency; with --grid, the alpha x kappa resonance study."""
     import numpy as np
 
-    from .modes import resonance_report, resonance_study, spine_modes
-    from .sweep import parse_grid_spec
+    from ..analysis.modes import resonance_report, resonance_study, spine_modes
+    from ..studies.sweep import parse_grid_spec
 
     try:
         _check_plot(plot)
@@ -553,7 +553,7 @@ def modes(
             step_f = None
             why = None
             try:
-                from .gait import limit_cycle
+                from ..analysis.gait import limit_cycle
 
                 step_f = 1.0 / limit_cycle(params).step_period_s
             except ParameterError as err:
@@ -563,7 +563,7 @@ def modes(
     console = Console()
     if grid:
         if plot is not None:
-            from .figures import resonance_figure
+            from ..plots.figures import resonance_figure
 
             resonance_figure(study, plot)
         if as_json:
@@ -591,7 +591,7 @@ def modes(
             console.print(f"figure written to {plot}")
         return
     if plot is not None:
-        from .figures import modes_figure
+        from ..plots.figures import modes_figure
 
         modes_figure(result, step_f, plot)
     d = result.to_dict(step_f)

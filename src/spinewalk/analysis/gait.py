@@ -54,15 +54,16 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
-from . import _kernels as K
-from .geometry import State, rest_state
-from .metrics import poincare_states
-from .params import Config, ParameterError, as_config
+from .. import _kernel as K
+from ..metrics import poincare_states
+from ..model.geometry import State, rest_state
+from ..model.params import Config, ParameterError, as_config
 
 SECTION_COORDS = ("theta_r", "gamma_r", "gamma_f", "dtheta_r", "dgamma_r", "dtheta_f", "dgamma_f")
 N_SECTION = len(SECTION_COORDS)
@@ -217,7 +218,7 @@ class ReturnMap:
 
     def step(self, z: np.ndarray) -> MapStep:
         """Evaluate the map at z; raises GaitError where it is undefined."""
-        from .simulate import _CAUSES, _OUTCOMES, run_kernel
+        from ..simulate import _CAUSES, _OUTCOMES, run_kernel
 
         z = np.asarray(z, dtype=float)
         if not np.all(np.isfinite(z)):
@@ -409,7 +410,7 @@ class LimitCycle:
 def simulated_guess(config: Config, start: State | None = None) -> tuple[np.ndarray, float]:
     """(z, gap) of the last front touchdown of a plain run (config.run.t_end, from the rest shape
     or ``start``). Raises GaitError when that run does not walk."""
-    from .simulate import simulate
+    from ..simulate import simulate
 
     traj = simulate(config.replace(output_rate=0.0), state=start)
     if traj.outcome.value != "walking":
@@ -919,7 +920,7 @@ def _cross_border(branch: Branch, pm: _ParamMap, pt: _Point, fd_step: float):
     leaves the border. Where no such cycle exists the cycle ends at the border (a border
     collision of this piecewise-smooth map) and so does the branch.
     """
-    from .simulate import run_kernel
+    from ..simulate import run_kernel
 
     lo, hi = pm.rmap(float(pt.u[-1]))._stance
     sign0 = 1.0 if pt.t[-1] >= 0 else -1.0
@@ -1136,7 +1137,7 @@ def brute_force(param: str, values: Sequence[float],
     shows hysteresis; the first run starts from ``start`` (a LimitCycle) or the rest shape, and a
     run that does not walk hands the rest shape on.
     """
-    from .simulate import simulate
+    from ..simulate import simulate
 
     base = as_config(config, params)
     out = BruteForce(param, np.asarray(values, dtype=float), [], [], [], [])

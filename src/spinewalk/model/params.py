@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from . import _kernels as K
+from .. import _kernel as K
 
 
 class ParameterError(ValueError):
@@ -292,7 +293,7 @@ def parse_value(raw: str) -> Any:
 
 
 def pack(config: Config) -> np.ndarray:
-    """The kernels' parameter vector (layout in ``_kernels``); feet are set from the start state."""
+    """The kernels' parameter vector (layout in ``spinewalk._kernel.layout``); feet from the start."""
     from .geometry import natural_lengths
 
     w, s, r = config.walker, config.spine, config.run

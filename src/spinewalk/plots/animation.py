@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 
-from .geometry import CABLES, State, cable_endpoints, hubs, rod_point  # noqa: E402
+from ..model.geometry import CABLES, State, cable_endpoints, hubs, rod_point  # noqa: E402
 
 TENSION_CMAP = "coolwarm"  # blue: the cable pushes (linear cables can), red: it pulls
 

@@ -6,9 +6,9 @@ The walker in stance (both feet fixed) has four degrees of freedom
 ``q = (theta_r, gamma_r, theta_f, gamma_f)``. About the spine's rest shape (paper Eq. 22: legs
 vertical, rods at phi +- alpha/2, cables at their natural lengths) we take
 
-- the mass matrix ``M(q0)``: the two halves' 2x2 blocks of ``_kernels.half_inertia``;
+- the mass matrix ``M(q0)``: the two halves' 2x2 blocks of ``_kernel.half_inertia``;
 - the stiffness ``K = -dQ/dq`` and damping ``C = -dQ/dqdot``: Jacobians of the generalised forces
-  ``Q = M(q) qddot(q, qdot)`` by central differences (step ``FD_STEP``) of ``_kernels.mechanics``
+  ``Q = M(q) qddot(q, qdot)`` by central differences (step ``FD_STEP``) of ``_kernel.mechanics``
   at ``qdot = 0`` (the velocity-squared terms drop out of a central difference there);
 - the modes: the generalised eigenproblem ``K v = omega^2 M v`` (``scipy.linalg.eigh``).
 
@@ -36,15 +36,16 @@ with gravity left out the damping is stiffness-proportional and each mode's damp
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import xarray as xr
 
-from . import _kernels as K
-from .geometry import rest_state
-from .params import Config, ParameterError, as_config, make_config, pack
+from .. import _kernel as K
+from ..model.geometry import rest_state
+from ..model.params import Config, ParameterError, as_config, make_config, pack
 
 MODE_DOFS = ("theta_r", "gamma_r", "theta_f", "gamma_f")
 SPINE_INDEX = (1, 3)
@@ -208,9 +209,9 @@ def spine_modes(config: Config | Mapping[str, Any] | None = None, *, dofs: str =
 def gait_grid(grid: dict[str, Sequence[float]], base: Mapping[str, Any] | None = None, *,
               workers: int | None = None, progress: bool = False) -> xr.Dataset:
     """Plain runs from the rest shape over a parameter grid: the studies machinery
-    (``spinewalk.sweep.run_sweep``) when it is there, else a plain loop over simulate()."""
+    (``spinewalk.studies.sweep.run_sweep``) when it is there, else a plain loop over simulate()."""
     try:
-        from .sweep import run_sweep
+        from ..studies.sweep import run_sweep
     except ImportError:  # pragma: no cover - the sweep module ships with spinewalk
         return _gait_grid_loop(grid, base)
     return run_sweep(grid, dict(base or {}), workers=workers, progress=progress)
@@ -218,7 +219,7 @@ def gait_grid(grid: dict[str, Sequence[float]], base: Mapping[str, Any] | None =
 
 def _gait_grid_loop(grid: dict[str, Sequence[float]],
                     base: Mapping[str, Any] | None) -> xr.Dataset:  # pragma: no cover
-    from .simulate import simulate
+    from ..simulate import simulate
 
     names = list(grid)
     values = [np.asarray(grid[n], dtype=float) for n in names]
@@ -287,7 +288,7 @@ def resonance_study(alphas: Sequence[float], kappas: Sequence[float],
         },
         coords={"alpha": alphas, "kappa": kappas, "mode": [1, 2, 3], "spine_mode": [1, 2]},
     )
-    out.attrs["gait_source"] = "spinewalk.sweep.run_sweep" if "done" in ds else "simulate loop"
+    out.attrs["gait_source"] = "spinewalk.studies.sweep.run_sweep" if "done" in ds else "simulate loop"
     return out
 
 

@@ -47,10 +47,18 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import __version__
-from .params import (FIELDS, SECTIONS, Config, ParameterError, flatten_params, make_config,
-                     parse_value, read_toml)
-from .simulate import _CAUSES, Outcome, simulate
+from .. import __version__
+from ..model.params import (
+    FIELDS,
+    SECTIONS,
+    Config,
+    ParameterError,
+    flatten_params,
+    make_config,
+    parse_value,
+    read_toml,
+)
+from ..simulate import _CAUSES, Outcome, simulate
 
 log = logging.getLogger(__name__)
 
@@ -807,7 +815,7 @@ def _mp_context():
     bar - are forked); spawn elsewhere."""
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["spinewalk.sweep", "spinewalk._warm"])
+        ctx.set_forkserver_preload(["spinewalk.studies.sweep", "spinewalk._warm"])
         return ctx
     return multiprocessing.get_context("spawn")
 
@@ -1057,8 +1065,14 @@ def _progress_bar(enabled: bool, stats: Stats, label: str):
     if not enabled or not console.is_terminal:
         yield lambda: None
         return
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("points  {task.fields[info]}"), TimeElapsedColumn(),

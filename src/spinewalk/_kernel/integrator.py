@@ -16,7 +16,7 @@ Calling convention of the model functions (all numba-compiled):
 import numpy as np
 from numba import njit
 
-from ._dop853 import A, B, C, D, E3, E5, INTERPOLATOR_POWER, N_STAGES, N_STAGES_EXTENDED
+from .tableau import E3, E5, INTERPOLATOR_POWER, N_STAGES, N_STAGES_EXTENDED, A, B, C, D
 
 # Step-size controller constants, as in Hairer's dop853.f and scipy.
 SAFETY = 0.9

@@ -1,0 +1,129 @@
+"""Guards (signed distances the integrator watches) and the judge of a run's fate."""
+
+import numpy as np
+from numba import njit
+
+from .layout import (
+    COLLAPSED,
+    DIVERGED,
+    FELL,
+    FRONT,
+    G_BACK_F,
+    G_BACK_R,
+    G_CLIP,
+    G_COLLAPSE,
+    G_FALL_R,
+    G_LIFT_F,
+    G_LIFT_R,
+    G_RUNAWAY,
+    G_SLACK,
+    G_STALL_F,
+    G_STALL_R,
+    G_TOUCH_F,
+    G_TOUCH_R,
+    LIFTED_OFF,
+    P_A,
+    P_ALPHA0,
+    P_C,
+    P_FEET,
+    P_K,
+    P_L,
+    P_LAST_STEP,
+    P_PHI,
+    P_R,
+    P_RATE_MAX,
+    P_STALL_TIME,
+    REAR,
+    STALLED,
+    WALKING,
+)
+from .walker import ground_reaction, mechanics_full, point
+
+
+@njit(cache=True)
+def crossing(y, p):
+    """Where the rods cross: (D, D * s_r, D * s_f) with D = sin(gamma_r - gamma_f).
+
+    s_r, s_f are the distances from each hub to the intersection of the two rod lines; the
+    products with D stay smooth when the rods turn parallel (D -> 0).
+    """
+    R = p[P_R]
+    hrx = p[P_FEET + 0] + R * np.sin(y[0])
+    hrz = p[P_FEET + 1] + R * np.cos(y[0])
+    hfx = p[P_FEET + 2] + R * np.sin(y[2])
+    hfz = p[P_FEET + 3] + R * np.cos(y[2])
+    dx = hfx - hrx
+    dz = hfz - hrz
+    sr, cr = np.sin(y[1]), np.cos(y[1])
+    sf, cf = np.sin(y[3]), np.cos(y[3])
+    D = sr * cf - cr * sf
+    return D, dx * cf - dz * sf, dx * cr - dz * sr
+
+
+@njit(cache=True)
+def guards(t, y, p, g):
+    phi = p[P_PHI]
+    alpha0 = p[P_ALPHA0]
+    g[G_TOUCH_R] = y[0] - (phi + alpha0)
+    g[G_TOUCH_F] = y[2] - (phi + alpha0)
+    g[G_BACK_R] = y[0] - (phi - alpha0)
+    g[G_BACK_F] = y[2] - (phi - alpha0)
+    sp = np.sin(phi)
+    cp = np.cos(phi)
+    L = p[P_L]
+    for h in range(2):
+        x, z, vx, vz = point(y, p, h, L)
+        g[G_FALL_R + h] = x * sp + z * cp
+    D, Dsr, Dsf = crossing(y, p)
+    a = p[P_A]
+    g[G_COLLAPSE + 0] = Dsr - a * D
+    g[G_COLLAPSE + 1] = L * D - Dsr
+    g[G_COLLAPSE + 2] = Dsf - a * D
+    g[G_COLLAPSE + 3] = L * D - Dsf
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_full(y, p)
+    g[G_LIFT_R] = ground_reaction(y, p, REAR, acc, force_r)[0]
+    g[G_LIFT_F] = ground_reaction(y, p, FRONT, acc, force_f)[0]
+    fastest = 0.0
+    for j in range(4, 8):
+        fastest = max(fastest, abs(y[j]))
+    g[G_RUNAWAY] = p[P_RATE_MAX] - fastest
+    g[G_STALL_R] = p[P_LAST_STEP + 0] + p[P_STALL_TIME] - t
+    g[G_STALL_F] = p[P_LAST_STEP + 1] + p[P_STALL_TIME] - t
+    for j in range(4):
+        g[G_SLACK + j] = stretch[j]
+        g[G_CLIP + j] = p[P_K] * stretch[j] + p[P_C] * rate[j]
+
+
+@njit(cache=True)
+def _violated(g):
+    """Guards already on their far side: terminal ones at or below 0, normal forces below 0."""
+    out = g <= 0.0
+    out[G_LIFT_R] = g[G_LIFT_R] < 0.0
+    out[G_LIFT_F] = g[G_LIFT_F] < 0.0
+    return out
+
+
+@njit(cache=True)
+def judge(crossed, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off):
+    """The run's fate from the guards in ``crossed``, in priority order: fall and collapse,
+    runaway, lift-off (recorded once; terminal only on request), stall. Touchdowns are not here:
+    they are resets. Returns (outcome, cause, lift_off_t, lift_off_wheel)."""
+    for i in range(G_FALL_R, G_COLLAPSE + 4):
+        if crossed[i] and outcome == WALKING:
+            outcome = FELL if i < G_COLLAPSE else COLLAPSED
+            cause = i
+    if crossed[G_RUNAWAY] and outcome == WALKING:
+        outcome = DIVERGED
+        cause = G_RUNAWAY
+    for h in range(2):
+        if crossed[G_LIFT_R + h] and lift_off_wheel < 0:
+            lift_off_t = t
+            lift_off_wheel = h
+            if stop_on_lift_off and outcome == WALKING:
+                outcome = LIFTED_OFF
+                cause = G_LIFT_R + h
+    for h in range(2):
+        if crossed[G_STALL_R + h] and outcome == WALKING:
+            outcome = STALLED
+            cause = G_STALL_R + h
+    return outcome, cause, lift_off_t, lift_off_wheel

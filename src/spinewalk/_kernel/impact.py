@@ -1,0 +1,112 @@
+"""Impact (reset) map of a touchdown (paper Eq. 16-21 with the corrected J_I, docs/model.md)."""
+
+import numpy as np
+from numba import njit
+
+from .layout import (
+    EV_DIR,
+    EV_FEET_AFTER,
+    EV_FEET_BEFORE,
+    EV_IMPULSE_N,
+    EV_IMPULSE_T,
+    EV_KE_LOSS,
+    EV_OLD_FOOT_VN,
+    EV_T,
+    EV_WHEEL,
+    EV_Y_AFTER,
+    EV_Y_BEFORE,
+    NY,
+    P_ALPHA0,
+    P_FEET,
+    P_I,
+    P_IL,
+    P_LC,
+    P_M,
+    P_ML,
+    P_PHI,
+    P_R,
+)
+from .walker import energy
+
+
+@njit(cache=True)
+def half_inertia(theta, gamma, p):
+    """4x4 inertia matrix of one half in its coordinates (x, z, theta, gamma)."""
+    m = p[P_M]
+    ml = p[P_ML]
+    R = p[P_R]
+    lc = p[P_LC]
+    Mt = m + ml
+    ct, st = np.cos(theta), np.sin(theta)
+    cg, sg = np.cos(gamma), np.sin(gamma)
+    M = np.zeros((4, 4))
+    M[0, 0] = Mt
+    M[1, 1] = Mt
+    M[0, 2] = M[2, 0] = Mt * R * ct
+    M[1, 2] = M[2, 1] = -Mt * R * st
+    M[0, 3] = M[3, 0] = ml * lc * cg
+    M[1, 3] = M[3, 1] = -ml * lc * sg
+    M[2, 2] = Mt * R * R + p[P_I]
+    M[2, 3] = M[3, 2] = ml * R * lc * np.cos(theta - gamma)
+    M[3, 3] = ml * lc * lc + p[P_IL]
+    return M
+
+
+@njit(cache=True)
+def impact_map(theta, gamma, omega, nu, p, step):
+    """Inelastic impact of one half's touching leg (paper Eq. 16-21 with MODEL.md's J_I).
+
+    ``step`` is +1 for a forward touchdown (new leg at theta - 2 alpha0), -1 for a backward one.
+    Returns (theta_new, omega_plus, nu_plus, dx_foot, dz_foot, qdot_plus, impulse) where the foot
+    moves by (dx_foot, dz_foot), qdot_plus is the half's velocity in the old coordinates (its first
+    two entries are the leaving foot's velocity) and impulse the ground's impulse on the new foot.
+    """
+    R = p[P_R]
+    theta_n = theta - 2.0 * step * p[P_ALPHA0]
+    M = half_inertia(theta, gamma, p)
+    J = np.zeros((2, 4))
+    J[0, 0] = 1.0
+    J[1, 1] = 1.0
+    J[0, 2] = R * (np.cos(theta) - np.cos(theta_n))
+    J[1, 2] = -R * (np.sin(theta) - np.sin(theta_n))
+    qd = np.zeros(4)
+    qd[2] = omega
+    qd[3] = nu
+    MinvJT = np.linalg.solve(M, np.ascontiguousarray(J.T))
+    X = J @ MinvJT
+    impulse = -np.linalg.solve(X, J @ qd)  # Eq. 20
+    qd_plus = qd + MinvJT @ impulse  # Eq. 21
+    dx = R * (np.sin(theta) - np.sin(theta_n))
+    dz = R * (np.cos(theta) - np.cos(theta_n))
+    return theta_n, qd_plus[2], qd_plus[3], dx, dz, qd_plus, impulse
+
+
+@njit(cache=True)
+def impact_reset(y, p, half, step, record):
+    """Apply the impact of ``half`` in place to (y, p) and fill the event ``record``."""
+    record[EV_T] = np.nan
+    record[EV_WHEEL] = half
+    record[EV_DIR] = step
+    for j in range(NY):
+        record[EV_Y_BEFORE + j] = y[j]
+    for j in range(4):
+        record[EV_FEET_BEFORE + j] = p[P_FEET + j]
+    ke0, vg0, ve0 = energy(y, p)
+    theta_n, om, nu, dx, dz, qd_plus, impulse = impact_map(
+        y[2 * half], y[2 * half + 1], y[4 + 2 * half], y[5 + 2 * half], p, step)
+    y[2 * half] = theta_n
+    y[4 + 2 * half] = om
+    y[5 + 2 * half] = nu
+    p[P_FEET + 2 * half] += dx
+    p[P_FEET + 2 * half + 1] += dz
+    ke1, vg1, ve1 = energy(y, p)
+    for j in range(NY):
+        record[EV_Y_AFTER + j] = y[j]
+    for j in range(4):
+        record[EV_FEET_AFTER + j] = p[P_FEET + j]
+    sp = np.sin(p[P_PHI])
+    cp = np.cos(p[P_PHI])
+    record[EV_KE_LOSS] = ke0 - ke1
+    record[EV_OLD_FOOT_VN] = qd_plus[0] * sp + qd_plus[1] * cp
+    record[EV_IMPULSE_N] = impulse[0] * sp + impulse[1] * cp
+    record[EV_IMPULSE_T] = impulse[0] * cp - impulse[1] * sp

@@ -1,0 +1,69 @@
+"""Layout of the arrays the compiled kernels share (docs/model.md): the packed model vector ``p``,
+the state ``y``, guard indices, outcome codes and event-record columns.
+
+State ``y`` (reduced coordinates: each half's stance foot is fixed and lives in ``p``)::
+
+    [theta_r, gamma_r, theta_f, gamma_f, dtheta_r, dgamma_r, dtheta_f, dgamma_f, E_damp]
+
+``E_damp`` is the energy dissipated by the cables so far (a quadrature carried along so that the
+energy balance is a check of the integrator).
+"""
+
+import numpy as np
+
+# ---- parameter vector layout -------------------------------------------------------------------
+P_M, P_I, P_R, P_L, P_ML, P_LC, P_IL, P_G, P_PHI, P_K, P_C, P_A, P_ALPHA0, P_CABLE = range(14)
+P_LN = 14  # 4 natural lengths, in cable order
+P_FEET = 18  # x_r, z_r, x_f, z_f of the stance feet
+P_LAST_STEP = 22  # time of each wheel's last forward step (rear, front), for the stall guard
+P_STALL_TIME = 24  # seconds without a forward step that count as stalled
+P_RATE_MAX = 25  # rad/s above which the state counts as runaway
+P_SIZE = 26
+
+CABLE_LINEAR = 0.0
+CABLE_TENSION_ONLY = 1.0
+
+NY = 9
+REAR = 0
+FRONT = 1
+
+# Cables, in the paper's order S_a -> S_b -> S_c -> S_d -> S_a with S_a = T_f (MODEL.md):
+# 1: T_f - T_r (top), 2: T_r - A_f (front side), 3: A_f - A_r (bottom), 4: A_r - T_f (rear side).
+CABLE_NAMES = ("top", "front_side", "bottom", "rear_side")
+
+# ---- guards ------------------------------------------------------------------------------------
+G_TOUCH_R, G_TOUCH_F = 0, 1  # forward touchdown, rising
+G_BACK_R, G_BACK_F = 2, 3  # backward touchdown, falling
+G_FALL_R, G_FALL_F = 4, 5  # rod top height above the ground, falling
+G_COLLAPSE = 6  # 6..9: the X crossing leaves (a, L) on a rod, falling
+G_LIFT_R, G_LIFT_F = 10, 11  # normal force, falling
+G_RUNAWAY = 12  # rate margin, falling
+G_STALL_R, G_STALL_F = 13, 14  # time left before a stall, falling
+# Switches of tension-only cables, watched either way and for those cables only: the force jumps
+# (by c dD/dt) when a cable turns taut (G_SLACK: stretch D - l_n) and kinks where damping would
+# make a taut cable push (G_CLIP: k (D - l_n) + c dD/dt). The integrator steps to each switch.
+G_SLACK = 15  # 15..18
+G_CLIP = 19  # 19..22
+N_GUARDS = 23
+GUARD_DIRECTION = np.array([1, 1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1,
+                            0, 0, 0, 0, 0, 0, 0, 0])
+# A cable switching again this soon after its last switch is chattering (sliding along D = l_n):
+# its guard is then switched off until the next touchdown, and the step-size control takes over.
+CHATTER_S = 1e-6
+
+# ---- outcomes (the values of spinewalk.Outcome) ------------------------------------------------
+WALKING, FELL, COLLAPSED, STALLED, LIFTED_OFF, DIVERGED = range(6)
+
+# ---- event record columns ----------------------------------------------------------------------
+EV_T = 0
+EV_WHEEL = 1
+EV_DIR = 2
+EV_Y_BEFORE = 3  # 9 columns
+EV_Y_AFTER = 12  # 9 columns
+EV_FEET_BEFORE = 21  # 4 columns
+EV_FEET_AFTER = 25  # 4 columns
+EV_KE_LOSS = 29
+EV_OLD_FOOT_VN = 30  # normal velocity of the leaving foot just after impact (> 0: it leaves)
+EV_IMPULSE_N = 31  # normal impulse of the ground on the new foot (> 0: it pushes)
+EV_IMPULSE_T = 32
+EV_COLS = 33

@@ -1,0 +1,190 @@
+"""The hybrid run loop (integrate, reset at touchdowns, judge) and the observables of a run."""
+
+import numpy as np
+from numba import njit
+
+from . import integrator as hybrid
+from .guards import _violated, guards, judge
+from .impact import impact_reset
+from .integrator import integrate_to_event
+from .layout import (
+    CABLE_TENSION_ONLY,
+    CHATTER_S,
+    DIVERGED,
+    EV_COLS,
+    EV_T,
+    FRONT,
+    G_BACK_R,
+    G_LIFT_F,
+    G_LIFT_R,
+    G_SLACK,
+    G_TOUCH_R,
+    GUARD_DIRECTION,
+    N_GUARDS,
+    NY,
+    P_CABLE,
+    P_FEET,
+    P_LAST_STEP,
+    P_R,
+    STALLED,
+    WALKING,
+)
+from .walker import energy, ground_reaction, mechanics, rhs
+
+
+@njit(cache=True)
+def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_s, out_times,
+                    stop_on_lift_off, max_events, max_steps, stop_after_front_steps=0):
+    """The hybrid run: integrate, and at each guard crossing apply the walker's reset or end the run.
+
+    Returns (outcome, cause, t_final, y_final, p_final, events, n_events, out_y, out_feet, out_k,
+    g_min, lift_off_t, lift_off_wheel, n_steps, n_rhs). ``cause`` is the index of the guard that
+    ended the run (-1 when it reached t_end, -2 for a solver failure, -4 when it stopped after
+    ``stop_after_front_steps`` > 0 front forward touchdowns, right after the last one's reset).
+    """
+    p = p_in.copy()
+    y = y0.copy()
+    p[P_LAST_STEP] = t0
+    p[P_LAST_STEP + 1] = t0
+    events = np.empty((max_events, EV_COLS))
+    n_out = out_times.shape[0]
+    out_y = np.empty((n_out, NY))
+    out_feet = np.empty((n_out, 4))
+    direction = GUARD_DIRECTION.copy()
+    active = np.ones(N_GUARDS, dtype=np.bool_)
+    tension_only = p[P_CABLE] == CABLE_TENSION_ONLY
+    for j in range(G_SLACK, N_GUARDS):
+        active[j] = tension_only
+    last_switch = np.full(N_GUARDS, -np.inf)
+    fired = np.zeros(N_GUARDS, dtype=np.bool_)
+    g_min = np.full(N_GUARDS, np.inf)
+    g = np.empty(N_GUARDS)
+    lift_off_t = np.nan
+    lift_off_wheel = -1
+    n_events = 0
+    out_k = 0
+    n_steps = 0
+    n_rhs = 0
+    t = t0
+    h = 0.0
+    outcome = WALKING
+    cause = -1
+    n_front_steps = 0
+
+    # A start that already breaks a terminal condition ends at once.
+    guards(t, y, p, g)
+    for i in range(N_GUARDS):
+        g_min[i] = g[i]
+    outcome, cause, lift_off_t, lift_off_wheel = judge(
+        _violated(g), t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
+    if outcome != WALKING:
+        return (outcome, cause, t, y, p, events, n_events, out_y, out_feet, out_k, g_min,
+                lift_off_t, lift_off_wheel, n_steps, n_rhs)
+
+    while True:
+        k_before = out_k
+        if lift_off_wheel >= 0:  # only the first lift-off is reported
+            active[G_LIFT_R] = False
+            active[G_LIFT_F] = False
+        code, t, h, out_k, ns, nr = integrate_to_event(
+            rhs, guards, direction, active, t, y, t_end, h, p, rtol, atol, h_max, t_tol,
+            simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps - n_steps)
+        n_steps += ns
+        n_rhs += nr
+        for k in range(k_before, out_k):
+            for j in range(4):
+                out_feet[k, j] = p[P_FEET + j]
+        if code == hybrid.REACHED_END:
+            break
+        finite = True
+        for j in range(NY):
+            if not np.isfinite(y[j]):
+                finite = False
+        if code != hybrid.EVENT or not finite:
+            outcome = DIVERGED
+            cause = -2
+            break
+        # Terminal guards first: a fall or collapse ends the run before any reset.
+        outcome, cause, lift_off_t, lift_off_wheel = judge(
+            fired, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
+        if outcome != WALKING:
+            break
+        for j in range(G_SLACK, N_GUARDS):
+            if fired[j]:
+                if t - last_switch[j] < CHATTER_S:
+                    active[j] = False
+                last_switch[j] = t
+        # Touchdowns: each wheel takes its own impulse; simultaneous ones both happen.
+        reset = False
+        for h_ in range(2):
+            for step in (1, -1):
+                gi = (G_TOUCH_R if step == 1 else G_BACK_R) + h_
+                if not fired[gi]:
+                    continue
+                if n_events >= max_events:
+                    outcome = DIVERGED
+                    cause = -3
+                    break
+                impact_reset(y, p, h_, step, events[n_events])
+                for j in range(G_SLACK, N_GUARDS):
+                    active[j] = tension_only
+                events[n_events, EV_T] = t
+                n_events += 1
+                reset = True
+                if step == 1:
+                    p[P_LAST_STEP + h_] = t
+                    if h_ == FRONT:
+                        n_front_steps += 1
+                    # The new stance leg sits on its backward-touchdown line: rolling back at
+                    # once is a backward touchdown now (the guard cannot see a crossing from 0).
+                    if y[4 + 2 * h_] <= 0.0 and outcome == WALKING:
+                        outcome = STALLED
+                        cause = G_BACK_R + h_
+                elif outcome == WALKING:
+                    outcome = STALLED
+                    cause = gi
+        if outcome != WALKING:
+            break
+        if reset:
+            # A new stance can start with a negative normal force: no crossing to locate then.
+            guards(t, y, p, g)
+            g_min[G_LIFT_R] = min(g_min[G_LIFT_R], g[G_LIFT_R])
+            g_min[G_LIFT_F] = min(g_min[G_LIFT_F], g[G_LIFT_F])
+            lifted = np.zeros(N_GUARDS, dtype=np.bool_)
+            lifted[G_LIFT_R] = g[G_LIFT_R] < 0.0
+            lifted[G_LIFT_F] = g[G_LIFT_F] < 0.0
+            outcome, cause, lift_off_t, lift_off_wheel = judge(
+                lifted, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
+            if outcome != WALKING:
+                break
+        if stop_after_front_steps > 0 and n_front_steps >= stop_after_front_steps:
+            cause = -4
+            break
+    return (outcome, cause, t, y, p, events, n_events, out_y, out_feet, out_k, g_min,
+            lift_off_t, lift_off_wheel, n_steps, n_rhs)
+
+
+@njit(cache=True)
+def observe(ys, feet, p_in):
+    """Observables at each sample: tensions (4), normal (2), tangential (2), hubs (4), energies (3)."""
+    n = ys.shape[0]
+    out = np.empty((n, 15))
+    p = p_in.copy()
+    for i in range(n):
+        y = ys[i]
+        for j in range(4):
+            p[P_FEET + j] = feet[i, j]
+        acc, tension, force_r, force_f, power = mechanics(y, p)
+        for j in range(4):
+            out[i, j] = tension[j]
+        for h in range(2):
+            normal, tangential = ground_reaction(y, p, h, acc, force_r if h == 0 else force_f)
+            out[i, 4 + h] = normal
+            out[i, 6 + h] = tangential
+            out[i, 8 + 2 * h] = p[P_FEET + 2 * h] + p[P_R] * np.sin(y[2 * h])
+            out[i, 9 + 2 * h] = p[P_FEET + 2 * h + 1] + p[P_R] * np.cos(y[2 * h])
+        kinetic, gravity, elastic = energy(y, p)
+        out[i, 12] = kinetic
+        out[i, 13] = gravity
+        out[i, 14] = elastic
+    return out

@@ -1,0 +1,253 @@
+"""Stance dynamics of the walker: kinematics, cables, Lagrange equations, ground reactions,
+energy (paper Eq. 1-15, docs/model.md)."""
+
+import numpy as np
+from numba import njit
+
+from .layout import (
+    CABLE_TENSION_ONLY,
+    FRONT,
+    P_A,
+    P_C,
+    P_CABLE,
+    P_FEET,
+    P_G,
+    P_I,
+    P_IL,
+    P_K,
+    P_L,
+    P_LC,
+    P_LN,
+    P_M,
+    P_ML,
+    P_PHI,
+    P_R,
+    REAR,
+)
+
+
+@njit(cache=True)
+def half_kinematics(y, p, half):
+    """sin/cos of a half's angles, its hub position and hub velocity."""
+    th = y[2 * half]
+    ga = y[2 * half + 1]
+    om = y[4 + 2 * half]
+    R = p[P_R]
+    st, ct = np.sin(th), np.cos(th)
+    sg, cg = np.sin(ga), np.cos(ga)
+    hx = p[P_FEET + 2 * half] + R * st
+    hz = p[P_FEET + 2 * half + 1] + R * ct
+    return st, ct, sg, cg, hx, hz, R * om * ct, -R * om * st
+
+
+@njit(cache=True)
+def point(y, p, half, s):
+    """Position and velocity of the point at distance s along upper body ``half``."""
+    st, ct, sg, cg, hx, hz, hvx, hvz = half_kinematics(y, p, half)
+    nu = y[5 + 2 * half]
+    return hx + s * sg, hz + s * cg, hvx + s * nu * cg, hvz - s * nu * sg
+
+
+@njit(cache=True)
+def cable_tension(stretch, Ddot, k, c, mode):
+    """Paper Eq. 14: F = k (D - l_n) + c dD/dt; tension-only cables neither push nor damp when slack."""
+    if mode == CABLE_TENSION_ONLY:
+        if stretch <= 0.0:
+            return 0.0
+        return max(k * stretch + c * Ddot, 0.0)
+    return k * stretch + c * Ddot
+
+
+@njit(cache=True)
+def elastic_energy(stretch, k, mode):
+    if mode == CABLE_TENSION_ONLY and stretch <= 0.0:
+        return 0.0
+    return 0.5 * k * stretch * stretch
+
+
+@njit(cache=True)
+def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, k, c, mode):
+    """One cable from P to Q (paper Eq. 11-15): (tension, ux, uz, dissipated power, stretch,
+    dD/dt)."""
+    dx = xq - xp
+    dz = zq - zp
+    D = np.sqrt(dx * dx + dz * dz)
+    ux = dx / D
+    uz = dz / D
+    Ddot = (vxq - vxp) * ux + (vzq - vzp) * uz
+    stretch = D - ln
+    F = cable_tension(stretch, Ddot, k, c, mode)
+    if mode == CABLE_TENSION_ONLY and stretch <= 0.0:
+        power = 0.0
+    else:
+        power = (F - k * stretch) * Ddot  # c Ddot^2 for a linear cable
+    return F, ux, uz, power, stretch, Ddot
+
+
+@njit(cache=True)
+def mechanics(y, p):
+    """Stance dynamics (paper Eq. 1-15 in reduced coordinates, MODEL.md).
+
+    Returns (acc, tension, force_r, force_f, power): the angular accelerations
+    (ddtheta_r, ddgamma_r, ddtheta_f, ddgamma_f), the four cable tensions, the total cable force
+    (Fx, Fz) on each half and the power dissipated in the cables.
+    """
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_full(y, p)
+    return acc, tension, force_r, force_f, power
+
+
+@njit(cache=True)
+def mechanics_full(y, p):
+    """:func:`mechanics`, plus each cable's stretch D - l_n and rate dD/dt."""
+    k = p[P_K]
+    c = p[P_C]
+    mode = p[P_CABLE]
+    R = p[P_R]
+    L = p[P_L]
+    a = p[P_A]
+    str_, ctr, sgr, cgr, hxr, hzr, hvxr, hvzr = half_kinematics(y, p, REAR)
+    stf, ctf, sgf, cgf, hxf, hzf, hvxf, hvzf = half_kinematics(y, p, FRONT)
+    nur = y[5]
+    nuf = y[7]
+    # Cable points: A at s = a, T at s = L on each rod.
+    Arx, Arz = hxr + a * sgr, hzr + a * cgr
+    Arvx, Arvz = hvxr + a * nur * cgr, hvzr - a * nur * sgr
+    Trx, Trz = hxr + L * sgr, hzr + L * cgr
+    Trvx, Trvz = hvxr + L * nur * cgr, hvzr - L * nur * sgr
+    Afx, Afz = hxf + a * sgf, hzf + a * cgf
+    Afvx, Afvz = hvxf + a * nuf * cgf, hvzf - a * nuf * sgf
+    Tfx, Tfz = hxf + L * sgf, hzf + L * cgf
+    Tfvx, Tfvz = hvxf + L * nuf * cgf, hvzf - L * nuf * sgf
+    F1, u1x, u1z, w1, s1, r1 = cable(Tfx, Tfz, Tfvx, Tfvz, Trx, Trz, Trvx, Trvz, p[P_LN], k, c, mode)
+    F2, u2x, u2z, w2, s2, r2 = cable(Trx, Trz, Trvx, Trvz, Afx, Afz, Afvx, Afvz, p[P_LN + 1], k, c, mode)
+    F3, u3x, u3z, w3, s3, r3 = cable(Afx, Afz, Afvx, Afvz, Arx, Arz, Arvx, Arvz, p[P_LN + 2], k, c, mode)
+    F4, u4x, u4z, w4, s4, r4 = cable(Arx, Arz, Arvx, Arvz, Tfx, Tfz, Tfvx, Tfvz, p[P_LN + 3], k, c, mode)
+    # Each cable pulls its first end towards the second (+F u) and the second back (-F u).
+    fTrx = -F1 * u1x + F2 * u2x
+    fTrz = -F1 * u1z + F2 * u2z
+    fArx = -F3 * u3x + F4 * u4x
+    fArz = -F3 * u3z + F4 * u4z
+    fTfx = F1 * u1x - F4 * u4x
+    fTfz = F1 * u1z - F4 * u4z
+    fAfx = -F2 * u2x + F3 * u3x
+    fAfz = -F2 * u2z + F3 * u3z
+    Frx = fTrx + fArx
+    Frz = fTrz + fArz
+    Ffx = fTfx + fAfx
+    Ffz = fTfz + fAfz
+    # Generalized forces J^T F (paper Eq. 8-10): hub motion via theta, rod points via gamma.
+    Qthr = R * (Frx * ctr - Frz * str_)
+    Qgar = L * (fTrx * cgr - fTrz * sgr) + a * (fArx * cgr - fArz * sgr)
+    Qthf = R * (Ffx * ctf - Ffz * stf)
+    Qgaf = L * (fTfx * cgf - fTfz * sgf) + a * (fAfx * cgf - fAfz * sgf)
+
+    m = p[P_M]
+    ml = p[P_ML]
+    lc = p[P_LC]
+    g = p[P_G]
+    Mt = m + ml
+    M11 = Mt * R * R + p[P_I]
+    M22 = ml * lc * lc + p[P_IL]
+    ar_th, ar_ga = _half_acc(y[0], y[1], y[4], y[5], str_, sgr, Qthr, Qgar, M11, M22, ml * R * lc, Mt * g * R, ml * g * lc)
+    af_th, af_ga = _half_acc(y[2], y[3], y[6], y[7], stf, sgf, Qthf, Qgaf, M11, M22, ml * R * lc, Mt * g * R, ml * g * lc)
+    return ((ar_th, ar_ga, af_th, af_ga), (F1, F2, F3, F4), (Frx, Frz), (Ffx, Ffz),
+            w1 + w2 + w3 + w4, (s1, s2, s3, s4), (r1, r2, r3, r4))
+
+
+@njit(cache=True)
+def _half_acc(th, ga, om, nu, st, sg, Qth, Qga, M11, M22, mRl, MgR, mgl):
+    """Solve one half's 2x2 mass matrix for (ddtheta, ddgamma) (Lagrange's equations)."""
+    cd = np.cos(th - ga)
+    sd = np.sin(th - ga)
+    M12 = mRl * cd
+    r1 = Qth + MgR * st - mRl * sd * nu * nu
+    r2 = Qga + mgl * sg + mRl * sd * om * om
+    det = M11 * M22 - M12 * M12
+    return (M22 * r1 - M12 * r2) / det, (M11 * r2 - M12 * r1) / det
+
+
+@njit(cache=True)
+def ground_reaction(y, p, half, acc, force):
+    """Force of the ground on the stance foot of ``half`` (paper Eq. 6-7): (normal, tangential).
+
+    The legs are massless, so the foot force is the half's rate of momentum minus gravity and the
+    cable force on it; this equals the Lagrange multiplier lambda_c of Eq. 6. Normal is along the
+    slope normal (sin phi, cos phi), tangential along the downhill direction (cos phi, -sin phi).
+    """
+    R = p[P_R]
+    lc = p[P_LC]
+    Mt = p[P_M] + p[P_ML]
+    ml = p[P_ML]
+    th = y[2 * half]
+    ga = y[2 * half + 1]
+    om = y[4 + 2 * half]
+    nu = y[5 + 2 * half]
+    ath = acc[2 * half]
+    aga = acc[2 * half + 1]
+    ax = Mt * R * (ath * np.cos(th) - om * om * np.sin(th)) + ml * lc * (aga * np.cos(ga) - nu * nu * np.sin(ga))
+    az = Mt * R * (-ath * np.sin(th) - om * om * np.cos(th)) + ml * lc * (-aga * np.sin(ga) - nu * nu * np.cos(ga))
+    lx = ax - force[0]
+    lz = az + Mt * p[P_G] - force[1]
+    sp = np.sin(p[P_PHI])
+    cp = np.cos(p[P_PHI])
+    return lx * sp + lz * cp, lx * cp - lz * sp
+
+
+@njit(cache=True)
+def rhs(t, y, p, dydt):
+    acc, tension, force_r, force_f, power = mechanics(y, p)
+    dydt[0] = y[4]
+    dydt[1] = y[5]
+    dydt[2] = y[6]
+    dydt[3] = y[7]
+    dydt[4] = acc[0]
+    dydt[5] = acc[1]
+    dydt[6] = acc[2]
+    dydt[7] = acc[3]
+    dydt[8] = power
+
+
+@njit(cache=True)
+def cable_lengths(y, p):
+    """Current lengths of the four cables, in cable order."""
+    L = p[P_L]
+    a = p[P_A]
+    out = np.empty(4)
+    xTr, zTr, _, _ = point(y, p, REAR, L)
+    xAr, zAr, _, _ = point(y, p, REAR, a)
+    xTf, zTf, _, _ = point(y, p, FRONT, L)
+    xAf, zAf, _, _ = point(y, p, FRONT, a)
+    out[0] = np.hypot(xTr - xTf, zTr - zTf)
+    out[1] = np.hypot(xAf - xTr, zAf - zTr)
+    out[2] = np.hypot(xAr - xAf, zAr - zAf)
+    out[3] = np.hypot(xTf - xAr, zTf - zAr)
+    return out
+
+
+@njit(cache=True)
+def energy(y, p):
+    """(kinetic, gravitational, elastic) energy in J; heights are absolute (z up)."""
+    m = p[P_M]
+    ml = p[P_ML]
+    R = p[P_R]
+    lc = p[P_LC]
+    g = p[P_G]
+    Mt = m + ml
+    M11 = Mt * R * R + p[P_I]
+    M22 = ml * lc * lc + p[P_IL]
+    kinetic = 0.0
+    gravity = 0.0
+    for h in range(2):
+        th = y[2 * h]
+        ga = y[2 * h + 1]
+        om = y[4 + 2 * h]
+        nu = y[5 + 2 * h]
+        M12 = ml * R * lc * np.cos(th - ga)
+        kinetic += 0.5 * M11 * om * om + M12 * om * nu + 0.5 * M22 * nu * nu
+        z_hub = p[P_FEET + 2 * h + 1] + R * np.cos(th)
+        gravity += g * (Mt * z_hub + ml * lc * np.cos(ga))
+    elastic = 0.0
+    D = cable_lengths(y, p)
+    for j in range(4):
+        elastic += elastic_energy(D[j] - p[P_LN + j], p[P_K], p[P_CABLE])
+    return kinetic, gravity, elastic
