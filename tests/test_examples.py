@@ -8,6 +8,7 @@ The TOML runs go through the real command line in-process (typer's CliRunner) at
 import json
 import math
 import re
+import shlex
 import sys
 from pathlib import Path
 
@@ -53,6 +54,16 @@ def header_command(path: Path) -> str:
     return match.group(1)
 
 
+def run_header(name: str, *extra: str) -> dict:
+    """Run the command in the file's header (with examples/ resolved, in the current directory)
+    through the CLI, with ``extra`` options, and return its JSON report."""
+    words = shlex.split(header_command(EXAMPLES / name))
+    assert words[0] == "spinewalk"
+    args = [str(EXAMPLES / w.removeprefix("examples/")) if w.startswith("examples/") else w
+            for w in words[1:]]
+    return cli_json(*args, *extra)
+
+
 def test_every_example_names_a_command_that_reads_it():
     """Each TOML file's header says which command runs it, with the file's own path."""
     files = sorted(EXAMPLES.glob("*.toml"))
@@ -83,7 +94,7 @@ def test_default_walker_documents_every_parameter_at_its_default():
 
 def test_default_walker_toml_is_the_default_run(default_run):
     """The file's run equals the default run bit for bit, and walks at the reference speed."""
-    summary = cli_json("simulate", "--config", str(EXAMPLES / "default_walker.toml"))
+    summary = run_header("default_walker.toml")
     assert summary["outcome"] == "walking"
     assert summary["gait_period"] == 1
     assert summary["speed_mps"] == default_run.summary()["speed_mps"]
@@ -99,7 +110,7 @@ def test_variant_walks_a_clean_period_1_gait(name, cable, speed):
     to its 3 digits)."""
     path = EXAMPLES / f"{name}.toml"
     assert load_toml(path).get("cable", "linear") == cable
-    s = cli_json("simulate", "--config", str(path))
+    s = run_header(path.name)
     assert (s["outcome"], s["cause"], s["gait_period"]) == ("walking", "reached t_end", 1)
     assert s["min_normal_force_N"] > 0 and s["lift_off_time_s"] is None
     assert abs(s["energy_residual_rel"]) < ENERGY_TOL[cable]
@@ -114,10 +125,9 @@ def test_variant_walks_a_clean_period_1_gait(name, cable, speed):
 def test_variant_comments_tell_what_table_one_cables_do():
     """The files' comments say why they change c (and k): with Table I's damping the stiff spine
     lifts a foot, and with Table I's cables the tension-only spine collapses. Both claims hold."""
-    stiff = cli_json("simulate", "--config", str(EXAMPLES / "stiff_spine.toml"), "--set", "c=5")
+    stiff = run_header("stiff_spine.toml", "--set", "c=5")
     assert stiff["min_normal_force_N"] < 0 and stiff["lift_off_time_s"] is not None
-    slack = cli_json("simulate", "--config", str(EXAMPLES / "tension_only_cables.toml"),
-                     "--set", "k=500", "--set", "c=5")
+    slack = run_header("tension_only_cables.toml", "--set", "k=500", "--set", "c=5")
     assert slack["outcome"] == "collapsed" and slack["t_end_s"] < 1.0
     comments = " ".join((EXAMPLES / "tension_only_cables.toml").read_text().replace("#", " ").split())
     assert slack["cause"] in comments
@@ -126,10 +136,9 @@ def test_variant_comments_tell_what_table_one_cables_do():
 def test_small_sweep_runs_and_agrees_with_single_runs(tmp_path, default_run):
     """The 2 x 3 sweep: 5 walking, 1 collapsed (soft cables at the wide X, as its header says);
     its k = 500, alpha = 150 point is the default walker, equal to the single run bit for bit."""
-    path = EXAMPLES / "small_sweep.toml"
-    assert header_command(path).endswith("--workers 1")
+    assert header_command(EXAMPLES / "small_sweep.toml").endswith("--workers 1")
     nc = tmp_path / "small.nc"
-    report = cli_json("sweep", "--grid-file", str(path), "--workers", "1", "--export", str(nc))
+    report = run_header("small_sweep.toml", "--export", str(nc))
     assert report["dims"] == {"k": 2, "alpha": 3}
     assert report["outcomes"] == {"walking": 5, "collapsed": 1}
     ds = xr.open_dataset(nc)
@@ -148,16 +157,17 @@ def test_fig4_grid_is_the_papers():
 
 
 @pytest.mark.slow
-def test_fig4_sweep_runs(tmp_path, default_run):
-    """The whole Fig. 4 sweep through its command: 252 points, all computed; outcome counts
+def test_fig4_sweep_runs(tmp_path, monkeypatch, default_run):
+    """The whole Fig. 4 sweep through the header's command (its store and export land in the
+    working directory, here tmp_path; at most 2 workers): 252 points, all computed; outcome counts
     200 walking / 52 collapsed (regression pin, as in docs/reproduction/report.md); the paper's
     best cell (150 deg, 12/15) is the default walker, equal to the single run bit for bit."""
-    nc = tmp_path / "fig4.nc"
-    report = cli_json("sweep", "--grid-file", str(EXAMPLES / "fig4_sweep.toml"), "--workers", "2",
-                      "--store", str(tmp_path / "fig4.zarr"), "--export", str(nc))
+    monkeypatch.chdir(tmp_path)
+    report = run_header("fig4_sweep.toml", "--workers", "2")
     assert report["points"] == 252 and report["pending"] == 0
     assert report["outcomes"] == {"walking": 200, "collapsed": 52}
-    best = xr.open_dataset(nc)["speed_mps"].sel(alpha=150, kappa=12 / 15)
+    assert report["store"] == "fig4.zarr" and (tmp_path / "fig4.zarr").is_dir()
+    best = xr.open_dataset(tmp_path / "fig4.nc")["speed_mps"].sel(alpha=150, kappa=12 / 15)
     assert float(best) == default_run.summary()["speed_mps"]
 
 
