@@ -28,8 +28,8 @@ from spinewalk.studies.sweep import load_sweep_toml
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 NOTEBOOK = EXAMPLES / "quickstart.ipynb"
-# The default run's speed [m/s]: the project's reference number, which an independent
-# implementation reproduces to 1e-9 (a regression pin of this model, not a paper value).
+# The default run's speed [m/s]: the project's reference value, which its independent
+# implementation checks hold to 1e-9 (a regression pin of this model, not a paper value).
 DEFAULT_SPEED_MPS = 0.9087479275786
 PIN_TOL = 1e-9
 # Energy balance (E(t) - E(0) + losses) / E(0) of a 40 s run. Linear cables: DOP853 at
