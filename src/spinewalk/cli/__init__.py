@@ -18,6 +18,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from ..model.params import ParameterError, load_toml, parse_assignment
+from .plotting import SweepPlotOpt, check_run_plot, check_sweep_plot, write_sweep_plot
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Passive dynamic walking of a combined rimless wheel with a tensegrity "
@@ -114,6 +115,7 @@ def simulate(
             raise ParameterError(f"--out must end in .nc or .csv, got '{out.name}'")
         if plot is not None and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
             raise ParameterError(f"--plot must end in .png, .pdf or .svg, got '{plot.name}'")
+        check_run_plot(plot, params)
         traj = run_simulation(**params)
     except ParameterError as err:
         fail(str(err))
@@ -196,6 +198,7 @@ def sweep(
         "--export", help="when finished, also write the result to .nc (netCDF) or .csv; "
                          "repeatable")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="no progress bar")] = False,
+    plot: SweepPlotOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Sweep any parameters over a grid; summaries of every point as an xarray Dataset, streamed
@@ -225,11 +228,13 @@ def sweep(
                                      "or --store PATH of an existing sweep to resume it")
             recorded = sweep_of_store(store)
             axes, base = recorded.axes, {**recorded.base, **base}
+        check_sweep_plot(plot, axes)
         ds = run_sweep(axes, base, store=store, workers=workers, scheduler=scheduler,
                        dask_local=dask_local, chunk_size=chunk_size,
                        progress=not no_progress and not as_json)
         for path in export or []:
             export_result(ds, path)
+        write_sweep_plot(ds, plot)
     except ParameterError as err:
         fail(str(err))
     except SweepError as err:
@@ -264,7 +269,7 @@ def sweep(
     for key, value in rows:
         table.add_row(key, str(value))
     console.print(table)
-    written = ([store] if store is not None else []) + list(export or [])
+    written = ([store] if store is not None else []) + list(export or []) + ([plot] if plot else [])
     for path in written:
         console.print(f"written: {path}")
 
@@ -618,6 +623,9 @@ def modes(
         console.print(f"no step frequency: {why}")
     if plot is not None:
         console.print(f"figure written to {plot}")
+
+
+from . import animate as _animate  # noqa: E402  (registers `spinewalk animate`)
 
 
 def main() -> None:  # pragma: no cover - console entry point

@@ -2,13 +2,15 @@
 
 :func:`walker_geometry` gives the drawn segments of one time sample (from the run's time series and
 :mod:`spinewalk.geometry`, so the picture is the model's state, not a redrawing of it);
-:func:`draw_walker` puts them on Axes; :func:`animate` writes a GIF with matplotlib's Pillow
-writer. The camera follows the hubs down the slope.
+:func:`draw_walker` puts them on Axes; :func:`animate` writes a GIF (matplotlib's Pillow writer)
+or an MP4 (its FFmpeg writer: ffmpeg on the PATH, or the one of the optional ``imageio-ffmpeg``
+package, ``pip install spinewalk[video]``). The camera follows the hubs down the slope.
 """
 
 from __future__ import annotations
 
 import math
+import shutil
 from pathlib import Path
 
 import matplotlib
@@ -16,10 +18,15 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
+from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 
 from ..model.geometry import CABLES, State, cable_endpoints, hubs, rod_point  # noqa: E402
+from ..model.params import ParameterError  # noqa: E402
+from .trajectory import ending  # noqa: E402
+
+FORMATS = (".gif", ".mp4")
+FRAME_TOL = 1e-9  # [s]: a frame time this close to the window's end still gets a frame
 
 TENSION_CMAP = "coolwarm"  # blue: the cable pushes (linear cables can), red: it pulls
 
@@ -96,33 +103,87 @@ def draw_walker(ax, traj, i: int, artists: dict | None = None, norm=None,
     return artists
 
 
-def frame_indices(traj, seconds: float, fps: float) -> np.ndarray:
-    """Samples of the last ``seconds`` of the run, about ``fps`` of them per second."""
+def ffmpeg_available() -> bool:
+    """Whether matplotlib can write MP4: ffmpeg on the PATH (or rcParams' animation.ffmpeg_path),
+    else the binary of the optional imageio-ffmpeg package, which is then made matplotlib's."""
+    if FFMpegWriter.isAvailable():
+        return True
+    try:
+        import imageio_ffmpeg  # optional: pip install spinewalk[video]
+    except ImportError:
+        return False
+    exe = imageio_ffmpeg.get_ffmpeg_exe()
+    if not exe or shutil.which(exe) is None:
+        return False
+    matplotlib.rcParams["animation.ffmpeg_path"] = exe
+    return FFMpegWriter.isAvailable()
+
+
+def check_output(path: str | Path) -> Path:
+    """ParameterError unless ``path`` is a .gif or an .mp4 this machine can write (before any
+    work is done)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in FORMATS:
+        raise ParameterError(f"the animation must end in .gif or .mp4, got '{path.name}'")
+    if suffix == ".mp4" and not ffmpeg_available():
+        raise ParameterError("writing .mp4 needs ffmpeg, which was not found: install it (on the "
+                             "PATH), or pip install 'spinewalk[video]' (imageio-ffmpeg), or "
+                             "write a .gif instead")
+    return path
+
+
+def frame_indices(traj, seconds: float = 3.0, fps: float = 20.0, *, start: float | None = None,
+                  stop: float | None = None, duration: float | None = None) -> np.ndarray:
+    """The time samples shown, one per frame: the window ``start``..``stop`` [s of simulated
+    time] (default: the last ``seconds`` of the time series) played in ``duration`` seconds
+    (default: the window's length, real time) at ``fps`` frames per second.
+
+    ParameterError when the run has no time series, the window is empty or outside it, or the
+    series is too coarse to give every frame its own sample (raise output_rate)."""
     t = traj.timeseries["time"].values
     if len(t) < 2:
-        raise ValueError("the run has no time series to animate (simulate with output_rate > 0)")
-    start = np.searchsorted(t, t[-1] - seconds)
-    every = max(1, int(round(1.0 / (fps * (t[1] - t[0])))))
-    return np.arange(start, len(t), every)
+        raise ParameterError("the run has no time series to animate (simulate with "
+                             "output_rate > 0)")
+    if fps <= 0 or (duration is not None and duration <= 0):
+        raise ParameterError("fps and duration must be positive")
+    lo = max(t[0], t[-1] - seconds) if start is None else start
+    hi = t[-1] if stop is None else min(stop, t[-1])
+    if not (t[0] - FRAME_TOL <= lo < hi):
+        raise ParameterError(f"the window {lo:g}..{hi:g} s holds no time of the run's time series "
+                             f"({t[0]:g}..{t[-1]:g} s, ending with {ending(traj)})")
+    duration = hi - lo if duration is None else duration
+    step = (hi - lo) / duration / fps  # simulated seconds per frame
+    times = lo + step * np.arange(int(math.floor((hi - lo) / step + FRAME_TOL)) + 1)
+    index = np.clip(np.searchsorted(t, times - FRAME_TOL), 0, len(t) - 1)
+    dt = t[1] - t[0]
+    if len(index) > 1 and step < dt * (1 - FRAME_TOL):
+        raise ParameterError(f"{fps:g} frames per second over {duration:g} s need a sample every "
+                             f"{step:.4g} s of the run; its time series has one every {dt:.4g} s: "
+                             f"simulate with output_rate >= {math.ceil(1 / step)}")
+    return index
 
 
-def animate(traj, path: str | Path, seconds: float = 3.0, fps: float = 20.0,
-            dpi: int = 80) -> Path:
-    """A GIF of the last ``seconds`` of ``traj`` (which needs a time series) at ``fps``."""
-    path = Path(path)
-    frames = frame_indices(traj, seconds, fps)
+def animate(traj, path: str | Path, seconds: float = 3.0, fps: float = 20.0, dpi: int = 80, *,
+            start: float | None = None, stop: float | None = None,
+            duration: float | None = None) -> Path:
+    """A GIF or MP4 (by ``path``'s suffix) of ``traj``, which needs a time series: the window
+    and the pace of :func:`frame_indices`. Returns ``path``."""
+    path = check_output(path)
+    frames = frame_indices(traj, seconds, fps, start=start, stop=stop, duration=duration)
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     norm = tension_norm(traj)
     artists = draw_walker(ax, traj, int(frames[0]), norm=norm)
     c = traj.config
     ax.set_title(f"alpha = {c.spine.alpha:g} deg, kappa = {c.spine.kappa:.3g}, "
-                 f"k = {c.spine.k:g} N/m", fontsize=10)
+                 f"k = {c.spine.k:g} N/m: {ending(traj)}", fontsize=9)
 
     def update(i):
         draw_walker(ax, traj, int(i), artists, norm)
         return []
 
+    writer = PillowWriter(fps=fps) if path.suffix.lower() == ".gif" else FFMpegWriter(fps=fps)
     anim = FuncAnimation(fig, update, frames=frames, blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
+    anim.save(path, writer=writer, dpi=dpi)
     plt.close(fig)
     return path

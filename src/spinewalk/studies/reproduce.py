@@ -130,9 +130,9 @@ def trace_figure(traj: Trajectory, path: Path, title: str) -> Path:
     """Paper Fig. 6 / 7: (a) the four tensions, (b) theta_f and gamma_f, over the last 3 s."""
     import matplotlib.pyplot as plt
 
-    from ..plots.figures import angles, tensions
+    from ..plots.trajectory import angles, tensions
 
-    fig, (a, b) = plt.subplots(2, 1, figsize=(7, 6), constrained_layout=True, sharex=True)
+    fig, (a, b) = plt.subplots(2, 1, figsize=(9.5, 6), constrained_layout=True, sharex=True)
     tensions(traj, a, TRACE_SECONDS)
     angles(traj, b, TRACE_SECONDS)
     a.set_title("(a) tensions on the 4 edges of the spine", fontsize=9)
@@ -144,12 +144,13 @@ def trace_figure(traj: Trajectory, path: Path, title: str) -> Path:
 
 
 def phase_figure(traj: Trajectory, path: Path, title: str) -> Path:
+    """Paper Fig. 5: the front wheel's and the front rod's phase planes, side by side."""
     import matplotlib.pyplot as plt
 
-    from ..plots.figures import phase_plane
+    from ..plots.trajectory import phase_plane
 
     fig = phase_plane(traj)
-    fig.axes[0].set_title(title, fontsize=9)
+    fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return path
@@ -158,8 +159,8 @@ def phase_figure(traj: Trajectory, path: Path, title: str) -> Path:
 def draw_figures(out: Path, fig4: xr.Dataset, fig8: xr.Dataset, best_traj: Trajectory,
                  valley_traj: Trajectory, best: dict, valley: dict, plan: Plan) -> dict[str, Path]:
     from ..plots.animation import animate
-    from ..plots.figures import fig4 as draw_fig4
-    from ..plots.figures import mass_ratio_figure
+    from ..plots.study import fig4 as draw_fig4
+    from ..plots.study import mass_ratio_figure
 
     marks = [("paper peaks", PAPER_PEAKS[0][1], PAPER_PEAKS[0][0], "ws"),
              ("", PAPER_PEAKS[1][1], PAPER_PEAKS[1][0], "ws"),
@@ -171,8 +172,7 @@ def draw_figures(out: Path, fig4: xr.Dataset, fig8: xr.Dataset, best_traj: Traje
     draw_fig4(fig4, files["fig4"], marks=marks)
     where = lambda p: f"alpha = {p['alpha']:g} deg, kappa = {_pct(p['kappa'])}"  # noqa: E731
     files["fig5"] = phase_figure(best_traj, out / "fig5_phase_plane.png",
-                                 f"Fig. 5: steady-state phase plane at our fastest point, "
-                                 f"{where(best)}")
+                                 f"Fig. 5: phase planes at our fastest point, {where(best)}")
     files["fig6"] = trace_figure(best_traj, out / "fig6_fastest.png",
                                  f"Fig. 6: last 3 s at our fastest point, {where(best)}, "
                                  f"{best['speed_mps']:.4f} m/s")
@@ -416,7 +416,7 @@ def claim_tension(pairs: dict[str, tuple[Trajectory, Trajectory]]) -> Claim:
 
 
 def _fig8_rows(ds: xr.Dataset):
-    from ..plots.figures import gait_class
+    from ..plots.study import gait_class
 
     for k in ds["k"].values:
         row = ds.sel(k=k).sortby("ratio")
