@@ -27,6 +27,7 @@ from .trajectory import ending  # noqa: E402
 
 FORMATS = (".gif", ".mp4")
 FRAME_TOL = 1e-9  # [s]: a frame time this close to the window's end still gets a frame
+RATE_TOL = 1e-9  # relative: rounding in (stop - start) / duration / fps is no coarser series
 
 TENSION_CMAP = "coolwarm"  # blue: the cable pushes (linear cables can), red: it pulls
 
@@ -157,10 +158,10 @@ def frame_indices(traj, seconds: float = 3.0, fps: float = 20.0, *, start: float
     times = lo + step * np.arange(int(math.floor((hi - lo) / step + FRAME_TOL)) + 1)
     index = np.clip(np.searchsorted(t, times - FRAME_TOL), 0, len(t) - 1)
     dt = t[1] - t[0]
-    if len(index) > 1 and step < dt * (1 - FRAME_TOL):
+    if len(index) > 1 and step < dt * (1 - RATE_TOL):
         raise ParameterError(f"{fps:g} frames per second over {duration:g} s need a sample every "
                              f"{step:.4g} s of the run; its time series has one every {dt:.4g} s: "
-                             f"simulate with output_rate >= {math.ceil(1 / step)}")
+                             f"simulate with output_rate >= {math.ceil((1 - RATE_TOL) / step)}")
     return index
 
 
