@@ -112,3 +112,21 @@ def test_trajectory_figure_file(tmp_path, traj):
     T.trajectory_figure(traj, path)
     with Image.open(path) as im:
         assert im.size == (13 * 130, 7 * 130)
+
+
+def test_axis_labels_carry_the_parameters_units():
+    """Units come from the parameters' own descriptions (docs/model.md): alpha in deg, k in N/m,
+    phi in rad; kappa and the mass ratio are dimensionless; every section coordinate of the
+    bifurcation diagram has its unit (angles rad, rates rad/s)."""
+    from spinewalk.analysis.gait import SECTION_COORDS
+    from spinewalk.plots import figures, style
+
+    assert style.param_label("alpha") == r"$\alpha$ [deg]"
+    assert style.param_label("k") == "k [N/m]"
+    assert style.param_label("phi") == r"$\phi$ [rad]"
+    assert style.param_label("kappa").endswith("[-]")
+    assert style.param_label("mass_ratio").endswith("[-]")
+    assert style.param_label("speed_mps", "m/s") == "walking speed [m/s]"
+    assert set(figures.SECTION_UNITS) == set(SECTION_COORDS)
+    for name, unit in figures.SECTION_UNITS.items():
+        assert unit == ("rad/s" if name.startswith("d") else "rad")

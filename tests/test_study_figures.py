@@ -131,6 +131,16 @@ def test_sweep_map_of_any_two_varying_axes(tmp_path, shape_ds):
         study.map_axes({"alpha": 3, "k": 2, "kappa": 2})
 
 
+def test_sweep_map_where_nothing_walks(shape_ds):
+    """No walking cell: no colour scale (it would span made-up speeds), a note instead."""
+    none = shape_ds.copy(deep=True)
+    none["outcome"].values[:] = S.OUTCOMES.index("collapsed")
+    fig = study.sweep_map(none)
+    assert len(fig.axes) == 2  # speed and outcome panels, no colour bar
+    assert [t.get_text() for t in fig.axes[0].texts] == ["no point walks"]
+    plt.close(fig)
+
+
 def test_runs_of_breaks_at_class_changes_and_failures():
     classes = np.array(["period-1", "period-1", "not walking", "period-1", "period-2",
                         "multi-period", "multi-period"])

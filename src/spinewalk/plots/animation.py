@@ -86,7 +86,8 @@ def draw_walker(ax, traj, i: int, artists: dict | None = None, norm=None,
         ax.set_xlabel("x [m] (downhill)")
         ax.set_ylabel("z [m]")
         sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
-        ax.figure.colorbar(sm, ax=ax, label="cable tension [N]", shrink=0.8)
+        pushing = " (< 0: pushing)" if traj.config.spine.cable == "linear" else ""
+        ax.figure.colorbar(sm, ax=ax, label=f"cable tension [N]{pushing}", shrink=0.8)
     n_legs = traj.config.walker.N
     for wheel in range(2):
         for j in range(n_legs):

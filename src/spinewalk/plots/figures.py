@@ -111,7 +111,8 @@ def bifurcation_diagram(branches, brute=None, coordinate: str = "dtheta_f", ax=N
                 for k in range(ys.shape[1]):
                     ax.plot(values[i:i + 2], ys[i:i + 2, k], style, color=color, lw=1.4)
         ax.plot([], [], "-", color=color, label=f"period-{branch.period} branch (stable)")
-        ax.plot([], [], "--", color=color, label=f"period-{branch.period} branch (unstable)")
+        if not np.all(stable):
+            ax.plot([], [], "--", color=color, label=f"period-{branch.period} branch (unstable)")
         for bif in branch.bifurcations:
             marker, _ = BIFURCATION_MARKERS.get(bif.kind, ("o", bif.kind))
             ax.plot([bif.value], [bif.fixed_point[j]], marker, color="k", ms=7, mfc="none")

@@ -96,7 +96,10 @@ def speed_map(ds, ax=None, x: str = "kappa", y: str = "alpha", var: str = "speed
     px, py = _positions(ds, x, ax, "x"), _positions(ds, y, ax, "y")
     mesh = ax.pcolormesh(px, py, np.ma.masked_invalid(z.values), shading="nearest",
                          cmap="viridis")
-    ax.figure.colorbar(mesh, ax=ax, label=_axis_label(ds, var))
+    if np.isfinite(z.values).any():
+        ax.figure.colorbar(mesh, ax=ax, label=_axis_label(ds, var))
+    else:  # no colour scale: it would span made-up values
+        ax.text(0.5, 0.5, "no point walks", transform=ax.transAxes, ha="center", va="center")
     for label, mx, my, fmt in marks or []:
         line = ax.plot([mx], [my], fmt, ms=10, mfc="none", mew=2.0, label=label)[0]
         halo = contrast(line.get_color())
@@ -190,7 +193,7 @@ def sweep_map(ds, path: str | Path | None = None):
         ds = ds.isel({d: 0 for d in fixed})
     left = int((ds["outcome"].values < 0).sum())
     if left:
-        title += f"; {left} points pending (white)"
+        title += f"; {left} point{'s' if left != 1 else ''} pending (white)"
     fig = plt.figure(figsize=(13, 7), constrained_layout=True)
     grid = fig.add_gridspec(1, 2)
     speed_map(ds, fig.add_subplot(grid[0]), x, y)
@@ -284,7 +287,7 @@ def mass_ratio_figure(ds, path: str | Path | None = None, ratio: str = "ratio", 
     period_ax.set_ylabel("step period [s]")
     gait_ax.set_ylabel("gait period [steps]")
     gait_ax.set_yticks(range(1, max_period + 2),
-                       [str(i) for i in range(1, max_period + 1)] + [f"none <= {max_period}"])
+                       [str(i) for i in range(1, max_period + 1)] + [f"none up to {max_period}"])
     gait_ax.set_ylim(0.5, max_period + 1.5)
     fail_ax.set_yticks(range(len(hue_values)), hue_text, fontsize=8)
     fail_ax.set_ylim(-0.6, len(hue_values) - 0.4)
