@@ -135,6 +135,7 @@ def trace_figure(traj: Trajectory, path: Path, title: str) -> Path:
     fig, (a, b) = plt.subplots(2, 1, figsize=(9.5, 6), constrained_layout=True, sharex=True)
     tensions(traj, a, TRACE_SECONDS)
     angles(traj, b, TRACE_SECONDS)
+    a.set_xlabel("")  # the time axis is shared: labelled once, under (b)
     a.set_title("(a) tensions on the 4 edges of the spine", fontsize=9)
     b.set_title(r"(b) angular position of $\theta_f$ and $\gamma_f$", fontsize=9)
     fig.suptitle(title, fontsize=10)
