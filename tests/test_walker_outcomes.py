@@ -1,0 +1,231 @@
+"""The run loop's rarer endings (diverged by runaway, by integrator failure, by a full event buffer),
+chattering tension-only cables, and the ground reactions against Newton's laws."""
+
+import math
+import types
+
+import numpy as np
+import pytest
+from numba import njit
+
+import spinewalk as sw
+from spinewalk import Outcome
+from spinewalk import _kernel as K
+from spinewalk._kernel import run as run_module
+from spinewalk.model.dynamics import ground_reactions
+from spinewalk.model.params import pack
+from spinewalk.simulate import RawRun, Trajectory
+
+
+def kernel(config, start=None, *, max_events=1000, max_steps=10**6, chatter_s=None):
+    """simulate_kernel called directly, with the event and step budgets the caller picks (simulate()
+    sizes them from t_end). ``chatter_s`` runs a copy compiled with another CHATTER_S."""
+    start = start or sw.rest_state(config)
+    p = pack(config)
+    y0, feet = start.reduced()
+    p[K.P_FEET:K.P_FEET + 4] = feet
+    r = config.run
+    fn = K.simulate_kernel if chatter_s is None else _kernel_with_chatter(chatter_s)
+    out = fn(p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol, r.simultaneous,
+             np.empty(0), r.stop_on_lift_off, max_events, max_steps, 0)
+    keys = ("outcome", "cause", "t_final", "y_final", "p_final", "events", "n_events", "out_y",
+            "out_feet", "out_k", "g_min", "lift_off_t", "lift_off_wheel", "n_steps", "n_rhs")
+    return dict(zip(keys, out))
+
+
+def _kernel_with_chatter(chatter_s):
+    """A copy of simulate_kernel with CHATTER_S replaced (numba freezes globals at compile time)."""
+    py = run_module.simulate_kernel.py_func
+    scope = dict(py.__globals__, CHATTER_S=chatter_s)
+    return njit(types.FunctionType(py.__code__, scope, "simulate_kernel_chatter", py.__defaults__))
+
+
+# ---- diverged -----------------------------------------------------------------------------------
+
+
+def test_runaway_ends_the_run_when_a_rate_first_reaches_rate_max():
+    """The runaway guard is rate_max - max|rate|: with rate_max = 2.5 rad/s (the start spins at
+    2 rad/s and speeds up downhill) the run diverges at the first instant a rate reaches 2.5, located
+    like any guard: the fastest rate at t_final is 2.5 to 1e-9, and every sample before is slower."""
+    traj = sw.simulate(rate_max=2.5, output_rate=1000)
+    assert traj.outcome is Outcome.DIVERGED
+    assert traj.cause == "an angular rate exceeded rate_max"
+    assert 0 < traj.t_final < 1
+    assert np.max(np.abs(traj.final_state.qdot)) == pytest.approx(2.5, abs=1e-9)
+    ts = traj.timeseries
+    assert ts["time"].values[-1] <= traj.t_final
+    rates = np.concatenate([np.abs(ts[v].values).ravel() for v in ("dtheta", "dgamma")])
+    assert rates.max() < 2.5
+
+
+def test_a_start_faster_than_rate_max_diverges_at_once():
+    """A start already past a terminal guard ends at t = 0: the default start spins at 2 rad/s."""
+    traj = sw.simulate(rate_max=1.5, output_rate=0)
+    assert traj.outcome is Outcome.DIVERGED and traj.t_final == 0.0
+    assert traj.n_steps(0) == traj.n_steps(1) == 0
+
+
+def test_step_budget_exhausted_is_an_integrator_failure():
+    """The kernel turns an integrator that stops short of t_end (here TOO_MANY_STEPS after 10
+    steps) into outcome diverged with cause -2, at the time it reached."""
+    cfg = sw.make_config(t_end=2.0)
+    out = kernel(cfg, max_steps=10)
+    assert out["outcome"] == K.DIVERGED and out["cause"] == -2
+    assert out["n_steps"] == 10
+    assert 0 < out["t_final"] < cfg.run.max_step * 10 + 1e-12  # at most 10 steps of max_step
+    assert np.all(np.isfinite(out["y_final"]))
+
+
+@pytest.mark.slow
+def test_integrator_failure_through_simulate():
+    """Through simulate(): max_step = 2e-8 s needs 2.5e6 steps for 0.05 s, over simulate()'s
+    budget of 2e6 + 1e5 t_end steps, so the run ends diverged, 'integrator failure', at the time
+    the budget ran out (about 2.005e6 steps of 2e-8 s = 0.0401 s)."""
+    traj = sw.simulate(max_step=2e-8, t_end=0.05, output_rate=0)
+    assert traj.outcome is Outcome.DIVERGED
+    assert traj.cause.startswith("integrator failure")
+    assert traj.raw.n_steps == 2_000_000 + int(100_000 * 0.05)
+    assert traj.t_final == pytest.approx(traj.raw.n_steps * 2e-8, rel=1e-6)
+
+
+@pytest.mark.parametrize("max_events", [0, 1, 3])
+def test_full_event_buffer_ends_the_run_at_the_next_touchdown(max_events):
+    """With room for n touchdown records the run stops (diverged, cause -3) at touchdown n + 1,
+    whose time is that of the same touchdown in an unbounded run; the n records kept are the
+    unbounded run's first n."""
+    cfg = sw.make_config(t_end=2.0)
+    free = sw.simulate(cfg, output_rate=0)
+    times = free.events["time"].values
+    out = kernel(cfg, max_events=max_events)
+    assert out["outcome"] == K.DIVERGED and out["cause"] == -3
+    assert out["n_events"] == max_events
+    assert out["t_final"] == pytest.approx(times[max_events], abs=1e-12)
+    np.testing.assert_array_equal(out["events"][:max_events, K.EV_T], times[:max_events])
+    raw = RawRun(int(out["outcome"]), int(out["cause"]), float(out["t_final"]), out["y_final"],
+                 out["p_final"], out["events"][:max_events], np.empty(0), np.empty((0, K.NY)),
+                 np.empty((0, 4)), out["g_min"], float(out["lift_off_t"]),
+                 int(out["lift_off_wheel"]), int(out["n_steps"]), int(out["n_rhs"]))
+    traj = Trajectory(cfg, sw.rest_state(cfg), raw)
+    assert traj.outcome is Outcome.DIVERGED and traj.cause.startswith("event buffer full")
+    assert traj.summary()["speed_mps"] is None  # no measures of a run that did not walk
+
+
+# ---- chattering tension-only cables ---------------------------------------------------------------
+
+# A tension-only spine whose cable guards re-fire at the instant they fired (found by running the
+# copy of the kernel without the chatter rule on random round spines: it then makes no progress
+# from t = 0.265 s on, until its step budget is spent). The kernel's rule switches such a guard
+# off until the next touchdown. The re-fire comes from the returned event state lying ~1e-16 on
+# the uncrossed side of the guard (see test_integrator.py's xfail), so which spines chatter depends
+# on rounding; this one did on x86-64 with numba 0.6x.
+CHATTERING = {"alpha": 120.0, "kappa": 0.4, "k": 2900.0, "c": 13.0, "cable": "tension_only",
+              "t_end": 2.0}
+
+
+def test_chattering_cables_end_in_a_defined_outcome_with_the_energy_balance():
+    """With the chatter rule the run reaches t_end walking in a bounded number of steps, and the
+    energy balance E(t) - E(0) + losses closes to the 1e-7 documented for tension-only cables
+    (docs/model.md; measured 5.5e-9 here), the cables never pushing."""
+    traj = sw.simulate(**CHATTERING, output_rate=500)
+    assert traj.outcome is Outcome.WALKING and traj.t_final == 2.0
+    assert traj.raw.n_steps < 20_000  # measured 1256; the unprotected loop spends any budget
+    assert abs(traj.summary()["energy_residual_rel"]) < 1e-7
+    assert traj.timeseries["tension"].values.min() >= 0.0
+
+
+@pytest.mark.slow
+def test_without_the_chatter_rule_the_same_run_makes_no_progress():
+    """The chattering case above is one: compiled with CHATTER_S = 0 (no guard ever switched off)
+    the same run spends its whole step budget and ends as an integrator failure well before t_end,
+    while with the rule it walks to t_end on the same budget. (Compiles a copy of the kernel.)"""
+    cfg = sw.make_config(**CHATTERING, output_rate=0)
+    budget = 100_000
+    protected = kernel(cfg, max_steps=budget)
+    assert protected["outcome"] == K.WALKING and protected["t_final"] == 2.0
+    stuck = kernel(cfg, max_steps=budget, chatter_s=0.0)
+    assert stuck["outcome"] == K.DIVERGED and stuck["cause"] == -2
+    assert stuck["n_steps"] == budget and stuck["t_final"] < 2.0
+
+
+# ---- ground reactions ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("phi", [0.0, 0.1, -0.2])
+def test_ground_reaction_of_a_standing_walker_is_its_weight(phi):
+    """Legs and rods vertical (theta = gamma = 0) at rest, with no cables (k = c = 0), is a static
+    equilibrium on any slope: each foot carries the half's weight (m + m_l) g, which is
+    (m + m_l) g cos(phi) along the slope normal and -(m + m_l) g sin(phi) downhill (friction holds
+    the foot against the slope)."""
+    cfg = sw.make_config(phi=phi, k=0, c=0)
+    w = cfg.walker
+    front = 2.0  # the front foot 2 m downhill of the rear one
+    q = np.array([0.0, 0.0, 0.0, 0.0, front * math.cos(phi), -front * math.sin(phi), 0.0, 0.0])
+    state = sw.State(q, np.zeros(8))
+    np.testing.assert_allclose(sw.dynamics.accelerations(state, cfg), 0.0, atol=1e-15)
+    weight = (w.m + w.m_l) * w.g
+    expected = [weight * math.cos(phi), -weight * math.sin(phi)]
+    np.testing.assert_allclose(ground_reactions(state, cfg), [expected, expected], rtol=1e-14,
+                               atol=1e-13)
+
+
+def momentum(ts, cfg, wheel):
+    """Linear momentum (px, pz) of one half, from its angles and rates: hub m + m_l at
+    foot + R (sin theta, cos theta), the rod's centre l_c further along (sin gamma, cos gamma)."""
+    w = cfg.walker
+    th = ts["theta"].values[:, wheel]
+    ga = ts["gamma"].values[:, wheel]
+    om = ts["dtheta"].values[:, wheel]
+    nu = ts["dgamma"].values[:, wheel]
+    px = (w.m + w.m_l) * w.R * om * np.cos(th) + w.m_l * w.lc * nu * np.cos(ga)
+    pz = -(w.m + w.m_l) * w.R * om * np.sin(th) - w.m_l * w.lc * nu * np.sin(ga)
+    return np.stack([px, pz], axis=1)
+
+
+def ground_force_xz(ts, cfg, wheel):
+    """The reported (normal, tangential) ground force of one foot, back in (x, z)."""
+    phi = cfg.walker.phi
+    n = ts["normal_force"].values[:, wheel]
+    t = ts["tangential_force"].values[:, wheel]
+    return np.stack([n * math.sin(phi) + t * math.cos(phi), n * math.cos(phi) - t * math.sin(phi)],
+                    axis=1)
+
+
+RATE = 10_000  # Hz: central differences of momentum err by dt^2/6 |p'''| ~ 1e-8 N here
+
+
+@pytest.fixture(scope="module")
+def first_stance():
+    """The default start up to just before its first touchdown (0.2098 s): one smooth stance."""
+    return sw.simulate(t_end=0.2, output_rate=RATE)
+
+
+def test_ground_forces_on_both_feet_are_newtons_second_law(first_stance):
+    """Newton's second law for the whole walker: the cable forces are internal, so the two ground
+    forces add up to the rate of the total momentum plus the weight 2 (m + m_l) g. The momentum
+    comes from the trajectory's angles and rates and its rate from central differences, so this
+    checks the reported forces against the integrated motion, not against the formula that made
+    them."""
+    ts, cfg = first_stance.timeseries, first_stance.config
+    w = cfg.walker
+    total = momentum(ts, cfg, 0) + momentum(ts, cfg, 1)
+    rate = (total[2:] - total[:-2]) * (RATE / 2)
+    force = (ground_force_xz(ts, cfg, 0) + ground_force_xz(ts, cfg, 1))[1:-1]
+    expected = rate + np.array([0.0, 2 * (w.m + w.m_l) * w.g])
+    assert np.abs(force[:, 1]).max() > 10  # the feet really carry the walker (~20 N)
+    assert np.ptp(ts["tension"].values) > 1  # and the cables really pull on the halves
+    np.testing.assert_allclose(force, expected, rtol=0, atol=1e-5)
+
+
+def test_without_cables_each_foot_carries_its_own_half():
+    """With k = c = 0 the halves are independent: each foot's ground force alone is its half's
+    rate of momentum plus its weight (m + m_l) g (central differences of the trajectory)."""
+    traj = sw.simulate(k=0, c=0, t_end=0.2, output_rate=RATE)
+    ts, cfg = traj.timeseries, traj.config
+    w = cfg.walker
+    assert traj.n_steps(0) == traj.n_steps(1) == 0
+    for wheel in (0, 1):
+        p = momentum(ts, cfg, wheel)
+        rate = (p[2:] - p[:-2]) * (RATE / 2)
+        expected = rate + np.array([0.0, (w.m + w.m_l) * w.g])
+        np.testing.assert_allclose(ground_force_xz(ts, cfg, wheel)[1:-1], expected, rtol=0,
+                                   atol=1e-5)
