@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import spinewalk as sw
+from helpers import assert_png, png_size
 from spinewalk.analysis import basins, gait
 
 
@@ -72,7 +73,7 @@ def test_cli_basin(tmp_path):
     d = json.loads(result.stdout)
     assert np.array(d["labels"]).shape == (2, 2)
     assert {c["kind"] for c in d["classes"]} == {"collapsed", "cycle"}
-    assert plot.stat().st_size > 0
+    assert_png(plot, png_size((7, 5), 130))  # basin_figure's size and dpi
     result = CliRunner().invoke(app, ["basin", "--x", "dtheta_r"])
     assert result.exit_code == 2
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import spinewalk as sw
+from helpers import assert_png, png_size
 from spinewalk.plots import figures
 
 
@@ -35,6 +36,10 @@ def test_angle_and_phase_panels(traj):
 
 
 def test_trajectory_figure_file(tmp_path, traj):
+    """The file is the three-panel figure (phase plane, tensions, angles) at 11 x 6.5 in, 130 dpi,
+    its panels holding the run's lines."""
     path = tmp_path / "fig.png"
-    figures.trajectory_figure(traj, path)
-    assert path.stat().st_size > 20_000
+    fig = figures.trajectory_figure(traj, path)
+    assert len(fig.axes) == 3
+    assert [len(ax.get_lines()) >= n for ax, n in zip(fig.axes, (1, 4, 2))] == [True] * 3
+    assert_png(path, png_size((11, 6.5), 130), min_ink=0.05)

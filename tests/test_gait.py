@@ -7,6 +7,7 @@ import pytest
 from scipy.integrate import quad
 
 import spinewalk as sw
+from helpers import assert_png, png_size
 from spinewalk.analysis import gait
 
 
@@ -251,7 +252,7 @@ def test_cli_gait_json_and_errors(tmp_path):
     assert set(d) >= {"fixed_point", "step_period_s", "speed_mps", "multipliers", "stable"}
     assert d["speed_mps"] == pytest.approx(0.9087479276, abs=1e-8)
     assert d["stable"] is True and all(len(m) == 2 for m in d["multipliers"])
-    assert plot.stat().st_size > 0
+    assert_png(plot, png_size((4.5, 4.5), 130))  # multipliers_figure's size and dpi
     result = runner.invoke(app, ["gait", "--json", "--period", "2"])
     assert result.exit_code == 0, result.output
     d2 = json.loads(result.stdout)
@@ -280,6 +281,6 @@ def test_cli_continue(tmp_path):
     branch = d["branches"][0]
     assert [b["kind"] for b in branch["bifurcations"]] == ["period_doubling"]
     assert len(d["brute_force"]["values"]) == 3
-    assert plot.stat().st_size > 0
+    assert_png(plot, png_size((7, 4.5), 130))  # bifurcation_diagram's size and dpi
     result = runner.invoke(app, ["continue", "N", "--to", "10"])
     assert result.exit_code == 2 and "cannot continue" in result.output

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import spinewalk as sw
+from helpers import assert_png, png_size
 from spinewalk.analysis import modes
 from spinewalk.model.geometry import cable_lengths
 
@@ -123,5 +124,6 @@ def test_modes_figures(tmp_path):
     assert len(fig.axes) == 4 and "1.28 x step" in fig.axes[1].get_title()
     study = modes.resonance_study([150.0], [0.7, 0.8], workers=1)
     path = tmp_path / "res.png"
-    figures.resonance_figure(study, path)
-    assert path.stat().st_size > 0
+    fig = figures.resonance_figure(study, path)
+    assert len(fig.axes) == 4  # three panels and the kappa colour bar
+    assert_png(path, png_size((13, 4), 130))

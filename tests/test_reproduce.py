@@ -5,7 +5,9 @@ import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
+from helpers import assert_png, gif_frames, png_size
 from spinewalk.cli import app
+from spinewalk.model.params import SECTIONS, Config
 from spinewalk.studies import reproduce as R
 from spinewalk.studies import sweep as S
 
@@ -19,17 +21,59 @@ def quick(tmp_path_factory):
 
 
 def test_quick_reproduction_writes_every_figure_and_the_report(quick):
-    for name in ("fig4_speed.png", "fig5_phase_plane.png", "fig6_fastest.png", "fig7_slowest.png",
-                 "fig8_mass_ratio.png", "walker_fastest.gif", "report.md"):
-        assert (quick / name).stat().st_size > 5_000, name
+    """Each figure is an image of the size its code draws (Fig. 4 18 x 6.5 in, Fig. 6/7 7 x 6 in,
+    Fig. 8 7 x 9 in, all at 120 dpi; Fig. 5 cropped to its content) with something on it, and the
+    GIF holds the last 1.5 s at 8 frames per second of a 200 Hz series: 300 / 25 + 1 = 13 frames
+    of 6.4 x 4.2 in at 80 dpi."""
+    assert_png(quick / "fig4_speed.png", png_size((18, 6.5), 120), min_ink=0.05)
+    for name in ("fig6_fastest.png", "fig7_slowest.png"):
+        assert_png(quick / name, png_size((7, 6), 120), min_ink=0.05)
+    assert_png(quick / "fig8_mass_ratio.png", png_size((7, 9), 120))
+    fig5 = assert_png(quick / "fig5_phase_plane.png")
+    # 5 x 4 in at 120 dpi is 600 x 480 px before the crop; its long title may widen it.
+    assert 300 < fig5.shape[0] <= 500 and 300 < fig5.shape[1] < 1200
+    n_frames, size = gif_frames(quick / "walker_fastest.gif")
+    assert n_frames == 13 and size == png_size((6.4, 4.2), 80)
     report = (quick / "report.md").read_text()
     for topic in ("Fig. 4 peak", "Fig. 4 valley", "failures, upper-middle",
                   "failures, bottom-right", "failures, bottom-left", "gait at the best point",
                   "gait in the valley", "period doubling at k = 200", "lighter leg",
                   "Every parameter used", "| `k` | 500 |"):
         assert topic in report, topic
-    for name in ("fig4_speed.png", "fig8_mass_ratio.png", "walker_fastest.gif"):
+    for name in ("fig4_speed.png", "fig5_phase_plane.png", "fig6_fastest.png", "fig7_slowest.png",
+                 "fig8_mass_ratio.png", "walker_fastest.gif"):
         assert f"]({name})" in report
+
+
+def table(report: str, header: str) -> list[list[str]]:
+    """The rows (cells stripped) of the Markdown table under ``header``, without its rule."""
+    lines = report.splitlines()
+    start = lines.index(header)
+    rows = []
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip() for c in line.strip().strip("|").split(" | ")])
+    return rows
+
+
+def test_report_tables_hold_one_row_per_claim_and_per_parameter(quick):
+    """The claims table has one row per claim the code evaluates, four cells each, with a verdict
+    of agrees / partly / differs; the parameter table has one row per model field, in order, with
+    the default value every run used (the quick study changes only its swept parameters)."""
+    report = (quick / "report.md").read_text()
+    claims = table(report, "| topic | the paper | this model | verdict |")
+    assert len(claims) >= 9
+    assert all(len(row) == 4 for row in claims)
+    assert {row[3] for row in claims} <= {"**agrees**", "**partly**", "**differs**"}
+    assert len({tuple(row[:2]) for row in claims}) == len(claims)  # no claim twice
+    params = table(report, "| parameter | value | meaning |")
+    names = [name for model in SECTIONS.values() for name in model.model_fields]
+    assert [row[0] for row in params] == [f"`{n}`" for n in names]
+    flat = Config().flat()
+    for row, name in zip(params, names):
+        value = flat[name]
+        assert row[1] == (f"{value:.6g}" if isinstance(value, float) else str(value)), name
 
 
 def test_report_numbers_are_the_stores(quick):

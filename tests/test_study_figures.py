@@ -5,6 +5,7 @@ import pytest
 from PIL import Image
 
 import spinewalk as sw
+from helpers import assert_png, png_size
 from spinewalk.model.geometry import cable_endpoints, hubs, rod_point
 from spinewalk.plots import animation, figures
 from spinewalk.studies import sweep as S
@@ -61,9 +62,13 @@ def test_outcome_map_shows_each_cells_outcome_and_cause(shape_ds):
 
 
 def test_fig4_file(tmp_path, shape_ds):
+    """Fig. 4 is three panels (surface, top view with its colour bar, outcome map) at 18 x 6.5 in,
+    120 dpi."""
     path = tmp_path / "fig4.png"
-    figures.fig4(shape_ds, path)
-    assert path.stat().st_size > 30_000
+    fig = figures.fig4(shape_ds, path)
+    assert len(fig.axes) == 4
+    assert fig.axes[0].name == "3d"
+    assert_png(path, png_size((18, 6.5), 120), min_ink=0.05)
 
 
 def test_mass_ratio_figure_draws_each_stiffness(tmp_path):
