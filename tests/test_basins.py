@@ -87,5 +87,6 @@ def test_attractors_differ_by_their_foot_gap():
     assert slow.kind == fast.kind == "cycle" and slow is not fast
     steps = [gait.gap_in_steps(c.gap_m, b.config) for c in (slow, fast)]
     assert steps == pytest.approx([1.0, 0.0], abs=1e-9)
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6 (the speeds of the two cycles).
     assert slow.speed_mps == pytest.approx(0.713, abs=2e-3)
     assert fast.speed_mps == pytest.approx(1.006, abs=2e-3)

@@ -8,6 +8,8 @@ import spinewalk as sw
 
 
 def test_energy_conserved_without_damping_before_first_impact():
+    """With c = 0 and no impact the system is conservative (Lagrangian, no dissipation): the total
+    energy stays within 1e-9 of E(0) while energy really moves between its forms."""
     # The first touchdown of the default start comes at t = 0.21 s; stop before it.
     traj = sw.simulate(c=0, t_end=0.2, output_rate=2000)
     assert traj.n_steps(0) == traj.n_steps(1) == 0
@@ -18,6 +20,8 @@ def test_energy_conserved_without_damping_before_first_impact():
 
 
 def test_default_run_energy_balance(default_run):
+    """E(t) - E(0) + impact losses + damping losses = 0: the energy balance of the default 40 s run
+    closes to 1e-8 of E(0), at the end and at every sample."""
     s = default_run.summary()
     assert s["n_steps_front"] > 80
     assert abs(s["energy_residual_rel"]) < 1e-8
@@ -38,12 +42,15 @@ BALANCE_TOL = {"linear": 1e-8, "tension_only": 2e-7}
 @given(alpha=st.floats(60, 175), kappa=st.floats(0.1, 0.95), k=st.floats(50, 3000),
        c=st.floats(0, 20), cable=st.sampled_from(["linear", "tension_only"]))
 def test_energy_balance_closes_for_any_spine(alpha, kappa, k, c, cable):
+    """The energy balance closes for random spines, to 1e-8 for linear cables and to 2e-7 for
+    tension-only ones (docs/model.md: their switches degrade it to about 1e-7)."""
     traj = sw.simulate(alpha=alpha, kappa=kappa, k=k, c=c, cable=cable, t_end=2.0,
                        output_rate=0)
     assert abs(traj.summary()["energy_residual_rel"]) < BALANCE_TOL[cable]
 
 
 def test_tension_only_cables_never_push():
+    """Tension-only cables never push (tension >= 0 at every sample) and do pull."""
     traj = sw.simulate(cable="tension_only", alpha=120, kappa=0.3, t_end=3.0)
     tension = traj.timeseries["tension"].values
     assert tension.min() >= 0.0

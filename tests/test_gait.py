@@ -42,9 +42,12 @@ def test_default_cycle_matches_simulation(default_cycle):
     last = traj.poincare()[-1]
     np.testing.assert_allclose(c.fixed_point, last[:7], atol=1e-8)
     assert c.gap_m == pytest.approx(last[7], abs=1e-12)
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6 (the default speed and step
+    # period), which the independent bench/scipy_reference.py reproduces to 1e-12 (docs/model.md).
     assert c.speed_mps == pytest.approx(0.9087479276, abs=1e-8)
     assert c.step_period_s == pytest.approx(0.42111065208, abs=1e-9)
     assert c.stable and c.minimal_period == 1
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6.
     assert c.spectral_radius == pytest.approx(0.6182035, abs=1e-6)
     assert c.multiplier_error < 1e-6
     assert c.min_normal_force_N > 0
@@ -171,6 +174,7 @@ def test_continuation_through_a_fold():
     assert len(folds) == 1
     fold = folds[0]
     assert fold.critical.real == pytest.approx(1.0, abs=1e-5)
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6.
     assert fold.value == pytest.approx(0.0505638, abs=1e-6)
     # The branch turned: it reaches below the fold value only at the fold itself.
     assert min(b.values) >= fold.value - 1e-8
@@ -250,6 +254,8 @@ def test_cli_gait_json_and_errors(tmp_path):
     assert result.exit_code == 0, result.output
     d = json.loads(result.stdout)
     assert set(d) >= {"fixed_point", "step_period_s", "speed_mps", "multipliers", "stable"}
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6 (the default speed and step
+    # period), which the independent bench/scipy_reference.py reproduces to 1e-12 (docs/model.md).
     assert d["speed_mps"] == pytest.approx(0.9087479276, abs=1e-8)
     assert d["stable"] is True and all(len(m) == 2 for m in d["multipliers"])
     assert_png(plot, png_size((4.5, 4.5), 130))  # multipliers_figure's size and dpi

@@ -25,6 +25,8 @@ def test_rest_shape_cable_lengths(alpha, kappa, a):
 
 
 def test_rods_cross_at_d_in_rest_shape():
+    """In the rest shape (Eq. 23) both rods pass through the same point at distance d = kappa L
+    from their hubs."""
     cfg = sw.make_config(alpha=140, kappa=0.55)
     start = sw.rest_state(cfg)
     x_rear = geometry.rod_point(start, cfg, 0, cfg.d)
@@ -33,6 +35,7 @@ def test_rods_cross_at_d_in_rest_shape():
 
 
 def test_feet_on_ground_and_rods_symmetric_about_slope_normal():
+    """Eq. 22 puts both feet on the ground line and the rods symmetric about the slope normal."""
     cfg = sw.make_config(phi=0.07, alpha=130)
     q = sw.rest_state(cfg).q
     phi = cfg.walker.phi
@@ -41,6 +44,8 @@ def test_feet_on_ground_and_rods_symmetric_about_slope_normal():
 
 
 def test_zero_tension_at_start(default_run):
+    """The natural lengths are the rest shape's lengths, and both hubs move alike at t = 0: no cable
+    is stretched or stretching, so every tension (Eq. 14) and the elastic energy are zero."""
     cfg = default_run.config
     start = sw.rest_state(cfg)
     # Both hubs move alike at t = 0, so no cable stretches or stretches at a rate: F = 0.

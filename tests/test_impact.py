@@ -45,6 +45,7 @@ def traj():
 
 
 def test_guards_are_zero_at_located_touchdowns(traj):
+    """A touchdown is located where its guard theta - (phi + pi/N) is zero (to 1e-11 rad)."""
     for wheel, state in pre_impact_states(traj):
         guard = front_touchdown if wheel == 1 else rear_touchdown
         # Located to event_tol = 1e-12 s at rates ~2.5 rad/s: the guard is within 1e-11 rad of 0.
@@ -52,6 +53,10 @@ def test_guards_are_zero_at_located_touchdowns(traj):
 
 
 def test_impact_laws(traj):
+    """The impact laws from first principles: the new foot is at rest after the impact, kinetic
+    energy drops by what the event reports, angular momentum about the new foot is conserved (computed
+    from the bodies, not from M), the new foot is on the ground one step length on, the other half is
+    untouched, the old foot leaves and the ground pushes."""
     cfg = traj.config
     R, alpha0 = cfg.walker.R, cfg.walker.alpha0
     for wheel, before in pre_impact_states(traj):
@@ -92,6 +97,8 @@ def test_impact_laws(traj):
 
 
 def test_backward_impact_moves_foot_uphill(traj):
+    """A backward impact puts the new foot uphill, the leg on the forward touchdown line phi + pi/N,
+    still rolling back."""
     cfg = traj.config
     wheel, state = next(pre_impact_states(traj))
     q = state.q.copy()

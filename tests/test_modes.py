@@ -44,6 +44,7 @@ def test_default_modes():
     assert f[0] == 0.0 and m.labels[0].startswith("rolling")
     # The rolling mode: both wheels turn together and the rods keep their angles.
     np.testing.assert_allclose(m.shape(0), [1, 0, 1, 0], atol=1e-6)
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6 (the elastic modes' frequencies).
     np.testing.assert_allclose(f[1:], [3.0422, 5.5495, 9.6942], atol=1e-3)
     assert m.elastic.tolist() == [False, True, True, True]
     # Stiffness-proportional damping: zeta = (c / k) omega / 2.
@@ -59,6 +60,7 @@ def test_spine_only_modes_are_sway_and_scissor():
     np.testing.assert_allclose(m.shape(0), [1, 1], atol=1e-8)
     np.testing.assert_allclose(m.shape(1), [-1, 1], atol=1e-8)
     assert m.labels == ["sway (rods turn together)", "scissor (the X opens and closes)"]
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6.
     np.testing.assert_allclose(m.frequencies_hz, [5.4936, 6.3530], atol=1e-3)
 
 
@@ -85,6 +87,8 @@ def test_resonance_study_small_grid():
     assert study.attrs["gait_source"] == "spinewalk.studies.sweep.run_sweep"
     assert study["ratio"].shape == (2, 2, 3)
     s = study.sel(alpha=150.0, kappa=0.8)
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6 (the default speed and step
+    # period), which the independent bench/scipy_reference.py reproduces to 1e-12 (docs/model.md).
     assert float(s["speed_mps"]) == pytest.approx(0.9087479276, abs=1e-8)
     f1 = modes.spine_modes(alpha=150.0, kappa=0.8).frequencies_hz[1]
     assert float(s["ratio"].sel(mode=1)) == pytest.approx(f1 * 0.42111065208, rel=1e-8)

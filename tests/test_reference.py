@@ -19,6 +19,8 @@ _spec.loader.exec_module(reference)
 @pytest.mark.parametrize("alpha, kappa, extra", [(150, 0.8, {}), (120, 0.6, {"k": 200.0}),
                                                  (100, 0.3, {"c": 1.0, "m_l": 0.2})])
 def test_touchdown_times_agree_with_independent_scipy_model(alpha, kappa, extra):
+    """Touchdown times agree with the independent plain-scipy model (its own derivation of
+    MODEL.md) to 1e-7 s over 5 s, for three spines."""
     t_end = 5.0
     ours = sw.simulate(alpha=alpha, kappa=kappa, t_end=t_end, output_rate=0, **extra)
     ref = reference.simulate_scipy(alpha_deg=alpha, kappa=kappa, t_end=t_end, **extra)
@@ -33,6 +35,7 @@ def test_touchdown_times_agree_with_independent_scipy_model(alpha, kappa, extra)
 
 
 def test_collapse_time_agrees_with_independent_scipy_model():
+    """A soft spine (k = 20 N/m) collapses at the same time in the independent scipy model (1e-7 s)."""
     ours = sw.simulate(k=20, output_rate=0)
     ref = reference.simulate_scipy(k=20.0)
     assert ours.outcome.value == ref["outcome"] == "collapsed"

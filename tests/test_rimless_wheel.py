@@ -35,6 +35,8 @@ def closed_form(cfg):
 
 @pytest.mark.parametrize("N", [8, 10, 12])
 def test_rimless_wheel_closed_form(N):
+    """Against the closed-form rimless wheel (MODEL.md): step period (stance integral), speed and
+    post-impact rate of the fixed point to 1e-6, both wheels touching down together."""
     traj = sw.simulate(N=N, l_c=0, k=0, c=0, output_rate=0)
     cf = closed_form(traj.config)
     s = traj.summary()

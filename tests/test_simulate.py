@@ -11,6 +11,8 @@ from spinewalk.model.impact import backward_touchdown, rod_clearance, spine_cros
 
 
 def test_default_run_walks_period_one(default_run):
+    """The paper's default run walks a period-1 gait; the foot-line facts hold: both wheels step
+    equally often, each step is 2 R sin(pi/N), and speed = step length / step period."""
     s = default_run.summary()
     assert default_run.outcome is Outcome.WALKING and s["outcome"] == "walking"
     assert s["t_end_s"] == 40.0
@@ -36,6 +38,8 @@ def test_halving_tolerances_moves_speed_less_than_claimed(default_run):
 
 
 def test_restart_from_an_event_state_continues_the_same_run():
+    """The hybrid flow is a semigroup: restarting from a recorded post-impact state gives the
+    same later touchdown times (to 1e-8 s, the integrator's accuracy over 6 s)."""
     full = sw.simulate(t_end=6, output_rate=0)
     ev = full.events
     k = 7
@@ -49,6 +53,8 @@ def test_restart_from_an_event_state_continues_the_same_run():
 
 
 def test_collapse_time_and_cause():
+    """A collapse is located where a collapse guard is zero: at the reported time the rods' crossing
+    sits at a rod's end (guard = 0 to 1e-9, none beyond it)."""
     traj = sw.simulate(alpha=170, kappa=0.9, output_rate=0)
     assert traj.outcome is Outcome.COLLAPSED
     assert "cross above" in traj.cause
@@ -59,6 +65,8 @@ def test_collapse_time_and_cause():
 
 
 def test_stall_is_a_backward_touchdown_on_a_shallow_slope():
+    """On a shallow slope the walker rolls back: the run ends at a backward touchdown, located where
+    that wheel's leg angle is phi - pi/N (to 1e-10 rad)."""
     traj = sw.simulate(phi=0.02, output_rate=0)
     assert traj.outcome is Outcome.STALLED
     assert "rolled back" in traj.cause
@@ -70,6 +78,8 @@ def test_stall_is_a_backward_touchdown_on_a_shallow_slope():
 
 
 def test_stall_timeout_when_no_forward_step():
+    """A walker started at rest on level ground never steps forward, so the stall guard ends the run
+    at exactly stall_time (a clock guard, located to 1e-9 s)."""
     # Held still on a flat slope with a spring-loaded spine, nothing steps forward.
     cfg = sw.make_config(phi=0.0, stall_time=0.5, t_end=3)
     start = sw.rest_state(cfg, rate=0.0)
@@ -80,6 +90,8 @@ def test_stall_timeout_when_no_forward_step():
 
 
 def test_lift_off_reported_and_optionally_terminal():
+    """On a steep slope a normal force turns negative: the first time is reported while the run goes
+    on, and stop_on_lift_off ends the run at that same time, where the normal force is 0."""
     going_on = sw.simulate(phi=0.3, t_end=3, output_rate=0)
     s = going_on.summary()
     assert s["outcome"] == "walking" and s["min_normal_force_N"] < 0
@@ -91,6 +103,8 @@ def test_lift_off_reported_and_optionally_terminal():
 
 
 def test_fall_detected_at_start():
+    """A start with a rod's top under the ground line (independently checked by rod_clearance < 0)
+    ends at once as fell."""
     # A start whose front rod's top is under the ground line ends at once as "fell".
     cfg = sw.make_config(alpha=178, kappa=0.05, phi=0.1)
     start = sw.rest_state(cfg)
@@ -104,6 +118,8 @@ def test_fall_detected_at_start():
 
 
 def test_bad_start_states_are_refused():
+    """Start states that break the model's assumptions (foot off the ground, moving feet, leg out of
+    its stance range, wrong sizes, NaN, Eq. 22 off its slope range) are refused with a clear error."""
     cfg = sw.make_config()
     good = sw.rest_state(cfg)
     q = good.q.copy()
@@ -127,6 +143,8 @@ def test_bad_start_states_are_refused():
 
 
 def test_timeseries_has_units_and_consistent_shapes(default_run):
+    """The time series has one sample per 1/output_rate, units on its variables, and the rigid
+    kinematics hub = foot + R (sin theta, cos theta) at every sample."""
     ts = default_run.timeseries
     assert ts.sizes["time"] == 40 * 200 + 1
     assert ts["tension"].attrs["units"] == "N" and ts["theta"].attrs["units"] == "rad"
