@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
@@ -25,6 +26,7 @@ def test_json_is_one_object_with_the_summary():
     assert summary["lift_off_time_s"] is None
 
 
+@pytest.mark.slow
 def test_table_netcdf_csv_and_plot(tmp_path, monkeypatch):
     """The files hold the run asked for: the netCDF file every time-series variable with its unit,
     the run's parameters and its events (the same as simulate() gives in-process); the PNG the

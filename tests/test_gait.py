@@ -168,6 +168,7 @@ def test_finds_unstable_cycle_that_simulation_does_not_show():
     assert sw.simulate(k=1000, phi=0.05).gait_period != 1
 
 
+@pytest.mark.slow
 def test_continuation_through_a_fold():
     b = gait.continuation(gait.limit_cycle(k=1000, phi=0.06), "phi", 0.048, max_points=50)
     folds = [x for x in b.bifurcations if x.kind == "fold"]
@@ -191,6 +192,7 @@ def test_neimark_sacker_detected():
     assert 0.84 < ns[0].value < 0.86
 
 
+@pytest.mark.slow
 def test_period_doubling_is_where_brute_force_splits(pd_branch):
     pds = [x for x in pd_branch.bifurcations if x.kind == "period_doubling"]
     assert len(pds) == 1
@@ -210,6 +212,7 @@ def test_period_doubling_is_where_brute_force_splits(pd_branch):
     assert values[0] < pd.value < values[1]
 
 
+@pytest.mark.slow
 def test_switch_to_the_doubled_branch(pd_branch):
     pd = next(x for x in pd_branch.bifurcations if x.kind == "period_doubling")
     b2 = gait.switch_at_period_doubling(pd_branch, pd, bounds=(0.046, 0.0486), max_points=20)

@@ -4,14 +4,12 @@ error against the exact solution within a bound that scales with the tolerances,
 tolerances tighten, dense output at requested times, event times, directions, simultaneity and the
 failure codes. The walker is not involved: the rhs and guards here are the tests' own.
 
-Two model functions cover every problem, so that numba compiles the integrator only twice:
-
-- ``affine_rhs``: ``y' = A y + b`` for a 2-state y, with ``A = p[0:4]`` (row major), ``b = p[4:6]``.
-  Exponential decay, the harmonic oscillator and a falling ball are all of this form.
-- ``square_rhs``: ``y0' = y0^2`` (and ``y1' = 0``), which blows up at ``t = 1/y0(0)``.
-
-and one guard function, ``g = [y0 - p[6], y1 - p[7], t - p[8], t - p[9]]``: level crossings of
-each state and two clock guards whose roots are known exactly.
+One model function covers every problem, so that numba compiles the integrator only once:
+``y' = A y + b + (q y0^2, 0)`` for a 2-state y, with ``A = p[0:4]`` (row major), ``b = p[4:6]``,
+``q = p[10]``. Exponential decay, the harmonic oscillator and a falling ball are affine (q = 0);
+``y0' = y0^2`` (A = 0, q = 1) blows up at ``t = 1/y0(0)``. There is one guard function,
+``g = [y0 - p[6], y1 - p[7], t - p[8], t - p[9]]``: level crossings of each state and two clock
+guards whose roots are known exactly.
 """
 
 import math
@@ -23,20 +21,14 @@ from numba import njit
 from spinewalk._kernel import integrator as H
 from spinewalk._kernel.integrator import integrate_to_event
 
-N_P = 10
+N_P = 11
 N_G = 4
 
 
 @njit
-def affine_rhs(t, y, p, out):
-    out[0] = p[0] * y[0] + p[1] * y[1] + p[4]
+def model_rhs(t, y, p, out):
+    out[0] = p[0] * y[0] + p[1] * y[1] + p[4] + p[10] * y[0] * y[0]
     out[1] = p[2] * y[0] + p[3] * y[1] + p[5]
-
-
-@njit
-def square_rhs(t, y, p, out):
-    out[0] = y[0] * y[0]
-    out[1] = 0.0
 
 
 @njit
@@ -85,12 +77,13 @@ def make_runner(rhs):
     return run
 
 
-run_affine = make_runner(affine_rhs)
-run_square = make_runner(square_rhs)
+run_model = make_runner(model_rhs)
 
 
-def params(A=((0.0, 0.0), (0.0, 0.0)), b=(0.0, 0.0), levels=(0.0, 0.0), clocks=(1e9, 1e9)):
+def params(A=((0.0, 0.0), (0.0, 0.0)), b=(0.0, 0.0), levels=(0.0, 0.0), clocks=(1e9, 1e9),
+           square=0.0):
     p = np.zeros(N_P)
+    p[10] = square
     p[0:4] = np.ravel(A)
     p[4:6] = b
     p[6:8] = levels
@@ -98,10 +91,10 @@ def params(A=((0.0, 0.0), (0.0, 0.0)), b=(0.0, 0.0), levels=(0.0, 0.0), clocks=(
     return p
 
 
-def integrate(p, y0, t_end, *, t0=0.0, rhs=run_affine, direction=(0, 0, 1, 1), active=(False,) * 4,
+def integrate(p, y0, t_end, *, t0=0.0, direction=(0, 0, 1, 1), active=(False,) * 4,
               rtol=1e-10, atol=1e-10, h_max=np.inf, t_tol=1e-12, simultaneous_s=1e-10,
               out_times=(), max_steps=100_000, max_events=100):
-    code, t, y, out_y, out_k, ev_t, ev_y, ev_fired, steps, g_min = rhs(
+    code, t, y, out_y, out_k, ev_t, ev_y, ev_fired, steps, g_min = run_model(
         np.array(direction, dtype=np.int64), np.array(active, dtype=np.bool_), float(t0),
         np.array(y0, dtype=float), float(t_end), p, rtol, atol, h_max, t_tol, simultaneous_s,
         np.array(out_times, dtype=float), max_steps, max_events)
@@ -172,8 +165,7 @@ def test_nonlinear_problem_before_its_blow_up():
     keeps within a few local tolerances of it, the relative error being what rtol controls."""
     times = np.linspace(0.0, 0.9, 10)
     rtol = atol = 1e-10
-    r = integrate(params(), (1.0, 0.0), 0.9, rhs=run_square, rtol=rtol, atol=atol,
-                  out_times=times)
+    r = integrate(params(square=1.0), (1.0, 0.0), 0.9, rtol=rtol, atol=atol, out_times=times)
     assert r["code"] == H.REACHED_END
     assert np.max(scaled_error(r["out_y"][:, 0], 1 / (1 - times), rtol, atol)) < 20
     assert np.max(scaled_error(r["y"][0], 10.0, rtol, atol)) < 20
@@ -342,7 +334,7 @@ def test_blow_up_in_finite_time_is_step_too_small():
     (STEP_TOO_SMALL) with y huge, instead of stepping over the singularity to t_end = 2. The
     numerical solution's own blow-up time differs from 1 by its accumulated error, so the stop is
     within 1e-8 of t = 1 (measured: 1 + 1.8e-11 at rtol = 1e-10)."""
-    r = integrate(params(), (1.0, 0.0), 2.0, rhs=run_square)
+    r = integrate(params(square=1.0), (1.0, 0.0), 2.0)
     assert r["code"] == H.STEP_TOO_SMALL
     assert abs(r["t"] - 1.0) < 1e-8
     assert 1e10 < r["y"][0] < np.inf
@@ -356,3 +348,14 @@ def test_max_steps_gives_too_many_steps():
     assert r["steps"] == 10
     assert r["t"] == pytest.approx(0.1, abs=1e-12)
     np.testing.assert_allclose(r["y"], decay_exact(r["t"]), rtol=1e-10)
+
+
+def test_a_guard_starting_at_zero_does_not_fire_there():
+    """A crossing needs a sign change from a nonzero value: started exactly on x = 0 (the state
+    (0, -w) is cos(w t + pi/2) shifted to t = 0), the guard x fires first at the next root,
+    pi / w later, not at t = 0 (simulate_kernel relies on this: a new stance leg that starts on
+    its backward-touchdown line is judged by hand, its guard cannot see that crossing)."""
+    r = integrate(OSCILLATOR, (0.0, -OMEGA), 3.0, active=(True, False, False, False),
+                  rtol=1e-12, atol=1e-12, max_events=1)
+    assert r["code"] == H.EVENT
+    assert r["t"] == pytest.approx(np.pi / OMEGA, abs=2e-12)

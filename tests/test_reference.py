@@ -16,6 +16,7 @@ reference = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(reference)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("alpha, kappa, extra", [(150, 0.8, {}), (120, 0.6, {"k": 200.0}),
                                                  (100, 0.3, {"c": 1.0, "m_l": 0.2})])
 def test_touchdown_times_agree_with_independent_scipy_model(alpha, kappa, extra):

@@ -20,6 +20,7 @@ def quick(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_quick_reproduction_writes_every_figure_and_the_report(quick):
     """Each figure is an image of the size its code draws (Fig. 4 18 x 6.5 in, Fig. 6/7 7 x 6 in,
     Fig. 8 7 x 9 in, all at 120 dpi; Fig. 5 cropped to its content) with something on it, and the
@@ -57,6 +58,7 @@ def table(report: str, header: str) -> list[list[str]]:
     return rows
 
 
+@pytest.mark.slow
 def test_report_tables_hold_one_row_per_claim_and_per_parameter(quick):
     """The claims table has one row per claim the code evaluates, four cells each, with a verdict
     of agrees / partly / differs; the parameter table has one row per model field, in order, with
@@ -76,6 +78,7 @@ def test_report_tables_hold_one_row_per_claim_and_per_parameter(quick):
         assert row[1] == (f"{value:.6g}" if isinstance(value, float) else str(value)), name
 
 
+@pytest.mark.slow
 def test_report_numbers_are_the_stores(quick):
     fig4 = S.open_sweep(quick / "fig4-quick.zarr").load()
     assert S.pending_points(fig4) == 0
@@ -91,6 +94,7 @@ def test_report_numbers_are_the_stores(quick):
     assert base["alpha"] == 150.0 and base["kappa"] == 0.8 and base["I_l"] is None
 
 
+@pytest.mark.slow
 def test_a_second_run_resumes_the_stores(quick):
     ds = S.run_sweep({"alpha": R.Plan.make(True).alpha, "kappa": R.Plan.make(True).kappa},
                      store=quick / "fig4-quick.zarr", workers=1)

@@ -343,6 +343,7 @@ run_sweep({grid!r}, store=sys.argv[1], workers=2, chunk_size=1)
 """
 
 
+@pytest.mark.slow
 def test_a_killed_sweep_resumes_to_the_same_result(tmp_path, kill_reference):
     store = tmp_path / "s.zarr"
     proc = subprocess.Popen([sys.executable, "-c", SCRIPT.format(grid=KILL_GRID), str(store)])
@@ -373,6 +374,7 @@ def test_a_killed_sweep_resumes_to_the_same_result(tmp_path, kill_reference):
     data_equal(ds.load(), kill_reference)
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_equals_local_processes(reference):
     pytest.importorskip("distributed")
     ds = S.run_sweep(GRID, dask_local=2, chunk_size=2)
@@ -382,6 +384,7 @@ def test_dask_local_cluster_equals_local_processes(reference):
     data_equal(local, reference)
 
 
+@pytest.mark.slow
 def test_an_existing_dask_cluster_by_its_address(tmp_path, reference):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -446,7 +449,17 @@ def test_cli_sweep_resume_and_export(tmp_path):
     res = runner.invoke(app, ["sweep", "--store", str(store), "--workers", "1", "--json",
                               "--export", str(csv)])
     assert res.exit_code == 0, res.output
-    assert json.loads(res.stdout)["computed_now"] == 0 and csv.exists()
+    assert json.loads(res.stdout)["computed_now"] == 0
+    import pandas as pd
+
+    # The exported table is the store's 2 x 2 grid, one row per point, with its speeds.
+    table = pd.read_csv(csv)
+    assert sorted(zip(table.alpha, table.kappa)) == [(140.0, 0.6), (140.0, 0.8), (150.0, 0.6),
+                                                     (150.0, 0.8)]
+    stored = S.open_sweep(store).load()
+    for row in table.itertuples():
+        want = stored["speed_mps"].sel(alpha=row.alpha, kappa=row.kappa).item()
+        assert row.speed_mps == pytest.approx(want, rel=1e-9, nan_ok=True)
     res = runner.invoke(app, ["sweep", "--store", str(store), "--set", "k=200"])
     assert res.exit_code == 2 and "different sweep" in res.output
 
