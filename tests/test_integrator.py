@@ -203,10 +203,11 @@ def test_oscillator_zero_crossings_are_located_to_event_tol():
 
 
 @pytest.mark.xfail(strict=True, reason="bug: after an event integrate_to_event re-evaluates the "
-                   "dense output at (t_stop - t) / step, which rounds differently from the "
-                   "fraction _locate bracketed, so the returned state can lie ~1e-16 on the "
-                   "uncrossed side; restarting there finds the same crossing again at the same t "
-                   "(t does not advance) and never reaches t_end")
+                   "dense output at (t_stop - t) / step, which differs by rounding from the "
+                   "fraction where _locate saw the guard crossed (or exactly 0), so the returned "
+                   "state can lie ~1e-16 on the uncrossed side (half of 200 probed crossings); "
+                   "restarting there finds the same crossing again at the same t (t does not "
+                   "advance) and never reaches t_end")
 def test_restarting_at_an_event_goes_on_to_the_next_crossing():
     """The caller may restart from the returned event state without a reset (the walker does this
     for its cable switches): the guard has already crossed there, so the run goes on and sees each
