@@ -190,7 +190,16 @@ def ground_force_xz(ts, cfg, wheel):
                     axis=1)
 
 
-RATE = 10_000  # Hz: central differences of momentum err by dt^2/6 |p'''| ~ 1e-8 N here
+RATE = 10_000  # Hz
+# The five-point derivative's truncation error (dt^4/30 |p^(5)|) is negligible at 10 kHz; what is
+# left is the trajectory's own error (rtol = 1e-10 on p ~ 1 N s) divided by dt: ~1e-6 N (measured
+# 5.9e-7 N with the cables, 2e-9 N without). 5e-6 N is 3e-7 of the feet's ~16 N.
+NEWTON_TOL = 5e-6
+
+
+def rate_of(p):
+    """d/dt of samples at RATE, by the five-point central difference (drops 2 samples each end)."""
+    return (-p[4:] + 8 * p[3:-1] - 8 * p[1:-3] + p[:-4]) * (RATE / 12)
 
 
 @pytest.fixture(scope="module")
@@ -202,30 +211,29 @@ def first_stance():
 def test_ground_forces_on_both_feet_are_newtons_second_law(first_stance):
     """Newton's second law for the whole walker: the cable forces are internal, so the two ground
     forces add up to the rate of the total momentum plus the weight 2 (m + m_l) g. The momentum
-    comes from the trajectory's angles and rates and its rate from central differences, so this
+    comes from the trajectory's angles and rates and its rate from five-point differences, so this
     checks the reported forces against the integrated motion, not against the formula that made
     them."""
     ts, cfg = first_stance.timeseries, first_stance.config
     w = cfg.walker
     total = momentum(ts, cfg, 0) + momentum(ts, cfg, 1)
-    rate = (total[2:] - total[:-2]) * (RATE / 2)
-    force = (ground_force_xz(ts, cfg, 0) + ground_force_xz(ts, cfg, 1))[1:-1]
-    expected = rate + np.array([0.0, 2 * (w.m + w.m_l) * w.g])
-    assert np.abs(force[:, 1]).max() > 10  # the feet really carry the walker (~20 N)
-    assert np.ptp(ts["tension"].values) > 1  # and the cables really pull on the halves
-    np.testing.assert_allclose(force, expected, rtol=0, atol=1e-5)
+    force = (ground_force_xz(ts, cfg, 0) + ground_force_xz(ts, cfg, 1))[2:-2]
+    expected = rate_of(total) + np.array([0.0, 2 * (w.m + w.m_l) * w.g])
+    assert np.abs(force[:, 1]).max() > 10  # the feet really carry the walker (~16 N)
+    np.testing.assert_allclose(force, expected, rtol=0, atol=NEWTON_TOL)
+    # The cables really act on each half: one half alone misses its cable force by up to ~2 N.
+    alone = rate_of(momentum(ts, cfg, 0)) + np.array([0.0, (w.m + w.m_l) * w.g])
+    assert np.abs(ground_force_xz(ts, cfg, 0)[2:-2] - alone).max() > 1000 * NEWTON_TOL
 
 
 def test_without_cables_each_foot_carries_its_own_half():
     """With k = c = 0 the halves are independent: each foot's ground force alone is its half's
-    rate of momentum plus its weight (m + m_l) g (central differences of the trajectory)."""
+    rate of momentum plus its weight (m + m_l) g (five-point differences of the trajectory)."""
     traj = sw.simulate(k=0, c=0, t_end=0.2, output_rate=RATE)
     ts, cfg = traj.timeseries, traj.config
     w = cfg.walker
     assert traj.n_steps(0) == traj.n_steps(1) == 0
     for wheel in (0, 1):
-        p = momentum(ts, cfg, wheel)
-        rate = (p[2:] - p[:-2]) * (RATE / 2)
-        expected = rate + np.array([0.0, (w.m + w.m_l) * w.g])
-        np.testing.assert_allclose(ground_force_xz(ts, cfg, wheel)[1:-1], expected, rtol=0,
-                                   atol=1e-5)
+        expected = rate_of(momentum(ts, cfg, wheel)) + np.array([0.0, (w.m + w.m_l) * w.g])
+        np.testing.assert_allclose(ground_force_xz(ts, cfg, wheel)[2:-2], expected, rtol=0,
+                                   atol=NEWTON_TOL)
