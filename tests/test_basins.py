@@ -23,7 +23,6 @@ def test_start_state_axes():
         basins.start_state(config, {"theta_f": 1.0})
 
 
-@pytest.mark.slow
 def test_default_walker_has_one_attractor_over_initial_rates():
     b = basins.basin(x=("dtheta_r", [1.0, 2.5, 4.0]), y=("dtheta_f", [1.0, 2.5, 4.0]), t_end=30)
     assert len(b.classes) == 1 and b.classes[0].kind == "cycle"

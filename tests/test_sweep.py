@@ -397,6 +397,7 @@ def test_an_existing_dask_cluster_by_its_address(tmp_path, reference):
         assert json.loads(res.stdout)["executor"] == "dask"
 
 
+@pytest.mark.slow
 def test_a_killed_dask_worker_costs_only_its_chunk(tmp_path, kill_reference):
     pytest.importorskip("distributed")
     store = tmp_path / "s.zarr"
