@@ -117,7 +117,7 @@ def test_full_event_buffer_ends_the_run_at_the_next_touchdown(max_events):
 # from t = 0.265 s on, until its step budget is spent). The kernel's rule switches such a guard
 # off until the next touchdown. The re-fire comes from the returned event state lying ~1e-16 on
 # the uncrossed side of the guard (see test_integrator.py's xfail), so which spines chatter depends
-# on rounding; this one did on x86-64 with numba 0.6x.
+# on rounding; this one does on x86-64 with numba 0.68 and numpy 2.4.
 CHATTERING = {"alpha": 120.0, "kappa": 0.4, "k": 2900.0, "c": 13.0, "cable": "tension_only",
               "t_end": 2.0}
 
