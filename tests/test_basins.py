@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import spinewalk as sw
+from helpers import assert_png, png_size
 from spinewalk.analysis import basins, gait
 
 
@@ -72,7 +73,7 @@ def test_cli_basin(tmp_path):
     d = json.loads(result.stdout)
     assert np.array(d["labels"]).shape == (2, 2)
     assert {c["kind"] for c in d["classes"]} == {"collapsed", "cycle"}
-    assert plot.stat().st_size > 0
+    assert_png(plot, png_size((7, 5), 130))  # basin_figure's size and dpi
     result = CliRunner().invoke(app, ["basin", "--x", "dtheta_r"])
     assert result.exit_code == 2
 
@@ -86,5 +87,6 @@ def test_attractors_differ_by_their_foot_gap():
     assert slow.kind == fast.kind == "cycle" and slow is not fast
     steps = [gait.gap_in_steps(c.gap_m, b.config) for c in (slow, fast)]
     assert steps == pytest.approx([1.0, 0.0], abs=1e-9)
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6 (the speeds of the two cycles).
     assert slow.speed_mps == pytest.approx(0.713, abs=2e-3)
     assert fast.speed_mps == pytest.approx(1.006, abs=2e-3)

@@ -7,6 +7,7 @@ import pytest
 from scipy.integrate import quad
 
 import spinewalk as sw
+from helpers import assert_png, png_size
 from spinewalk.analysis import gait
 
 
@@ -41,9 +42,12 @@ def test_default_cycle_matches_simulation(default_cycle):
     last = traj.poincare()[-1]
     np.testing.assert_allclose(c.fixed_point, last[:7], atol=1e-8)
     assert c.gap_m == pytest.approx(last[7], abs=1e-12)
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6 (the default speed and step
+    # period), which the independent bench/scipy_reference.py reproduces to 1e-12 (docs/model.md).
     assert c.speed_mps == pytest.approx(0.9087479276, abs=1e-8)
     assert c.step_period_s == pytest.approx(0.42111065208, abs=1e-9)
     assert c.stable and c.minimal_period == 1
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6.
     assert c.spectral_radius == pytest.approx(0.6182035, abs=1e-6)
     assert c.multiplier_error < 1e-6
     assert c.min_normal_force_N > 0
@@ -164,12 +168,14 @@ def test_finds_unstable_cycle_that_simulation_does_not_show():
     assert sw.simulate(k=1000, phi=0.05).gait_period != 1
 
 
+@pytest.mark.slow
 def test_continuation_through_a_fold():
     b = gait.continuation(gait.limit_cycle(k=1000, phi=0.06), "phi", 0.048, max_points=50)
     folds = [x for x in b.bifurcations if x.kind == "fold"]
     assert len(folds) == 1
     fold = folds[0]
     assert fold.critical.real == pytest.approx(1.0, abs=1e-5)
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6.
     assert fold.value == pytest.approx(0.0505638, abs=1e-6)
     # The branch turned: it reaches below the fold value only at the fold itself.
     assert min(b.values) >= fold.value - 1e-8
@@ -186,6 +192,7 @@ def test_neimark_sacker_detected():
     assert 0.84 < ns[0].value < 0.86
 
 
+@pytest.mark.slow
 def test_period_doubling_is_where_brute_force_splits(pd_branch):
     pds = [x for x in pd_branch.bifurcations if x.kind == "period_doubling"]
     assert len(pds) == 1
@@ -205,6 +212,7 @@ def test_period_doubling_is_where_brute_force_splits(pd_branch):
     assert values[0] < pd.value < values[1]
 
 
+@pytest.mark.slow
 def test_switch_to_the_doubled_branch(pd_branch):
     pd = next(x for x in pd_branch.bifurcations if x.kind == "period_doubling")
     b2 = gait.switch_at_period_doubling(pd_branch, pd, bounds=(0.046, 0.0486), max_points=20)
@@ -249,9 +257,11 @@ def test_cli_gait_json_and_errors(tmp_path):
     assert result.exit_code == 0, result.output
     d = json.loads(result.stdout)
     assert set(d) >= {"fixed_point", "step_period_s", "speed_mps", "multipliers", "stable"}
+    # Regression pin: value from spinewalk 0.1.0 at commit 1f38fb6 (the default speed and step
+    # period), which the independent bench/scipy_reference.py reproduces to 1e-12 (docs/model.md).
     assert d["speed_mps"] == pytest.approx(0.9087479276, abs=1e-8)
     assert d["stable"] is True and all(len(m) == 2 for m in d["multipliers"])
-    assert plot.stat().st_size > 0
+    assert_png(plot, png_size((4.5, 4.5), 130))  # multipliers_figure's size and dpi
     result = runner.invoke(app, ["gait", "--json", "--period", "2"])
     assert result.exit_code == 0, result.output
     d2 = json.loads(result.stdout)
@@ -280,6 +290,6 @@ def test_cli_continue(tmp_path):
     branch = d["branches"][0]
     assert [b["kind"] for b in branch["bifurcations"]] == ["period_doubling"]
     assert len(d["brute_force"]["values"]) == 3
-    assert plot.stat().st_size > 0
+    assert_png(plot, png_size((7, 4.5), 130))  # bifurcation_diagram's size and dpi
     result = runner.invoke(app, ["continue", "N", "--to", "10"])
     assert result.exit_code == 2 and "cannot continue" in result.output
