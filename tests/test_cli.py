@@ -60,8 +60,8 @@ def test_table_netcdf_csv_and_plot(tmp_path, monkeypatch):
     assert events.sizes["event"] > 20
     assert events["time"].attrs["units"] == "s"
     np.testing.assert_array_equal(events["time"].values, same.events["time"].values)
-    assert len(drawn) == 1 and len(drawn[0].axes) == 3
-    assert_png(png, png_size((11, 6.5), 130), min_ink=0.05)
+    assert len(drawn) == 1 and len(drawn[0].axes) == 5  # two phase planes, tensions, angles + twin
+    assert_png(png, png_size((13, 7), 130), min_ink=0.05)
     csv = tmp_path / "run.csv"
     assert CliRunner().invoke(app, ["simulate", "--t-end", "1", "--out", str(csv)]).exit_code == 0
     table = np.genfromtxt(csv, delimiter=",", names=True)

@@ -290,6 +290,6 @@ def test_cli_continue(tmp_path):
     branch = d["branches"][0]
     assert [b["kind"] for b in branch["bifurcations"]] == ["period_doubling"]
     assert len(d["brute_force"]["values"]) == 3
-    assert_png(plot, png_size((7, 4.5), 130))  # bifurcation_diagram's size and dpi
+    assert_png(plot, png_size((9, 4.5), 130))  # bifurcation_diagram's size and dpi
     result = runner.invoke(app, ["continue", "N", "--to", "10"])
     assert result.exit_code == 2 and "cannot continue" in result.output

@@ -22,14 +22,14 @@ def quick(tmp_path_factory):
 
 @pytest.mark.slow
 def test_quick_reproduction_writes_every_figure_and_the_report(quick):
-    """Each figure is an image of the size its code draws (Fig. 4 18 x 6.5 in, Fig. 6/7 7 x 6 in,
-    Fig. 8 7 x 9 in, all at 120 dpi; Fig. 5 cropped to its content) with something on it, and the
+    """Each figure is an image of the size its code draws (Fig. 4 19 x 7.5 in, Fig. 6/7 9.5 x 6 in,
+    Fig. 8 8 x 11 in, all at 120 dpi; Fig. 5 cropped to its content) with something on it, and the
     GIF holds the last 1.5 s at 8 frames per second of a 200 Hz series: 300 / 25 + 1 = 13 frames
     of 6.4 x 4.2 in at 80 dpi."""
-    assert_png(quick / "fig4_speed.png", png_size((18, 6.5), 120), min_ink=0.05)
+    assert_png(quick / "fig4_speed.png", png_size((19, 7.5), 120), min_ink=0.05)
     for name in ("fig6_fastest.png", "fig7_slowest.png"):
-        assert_png(quick / name, png_size((7, 6), 120), min_ink=0.05)
-    assert_png(quick / "fig8_mass_ratio.png", png_size((7, 9), 120))
+        assert_png(quick / name, png_size((9.5, 6), 120), min_ink=0.05)
+    assert_png(quick / "fig8_mass_ratio.png", png_size((8, 11), 120))
     fig5 = assert_png(quick / "fig5_phase_plane.png")
     # 5 x 4 in at 120 dpi is 600 x 480 px before the crop; its long title may widen it.
     assert 300 < fig5.shape[0] <= 500 and 300 < fig5.shape[1] < 1200
