@@ -1,0 +1,232 @@
+"""``spinewalk sweep`` and ``spinewalk reproduce``: studies over many runs (spinewalk.studies)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from ..model.params import ParameterError
+from .common import (
+    DATA_SUFFIXES,
+    ConfigOpt,
+    JsonOpt,
+    SetOpt,
+    check_input,
+    check_output,
+    check_output_dir,
+    check_workers,
+    err_console,
+    fail,
+    gather_params,
+    interruptible,
+    note_compiling,
+    print_json,
+)
+
+GridOpt = Annotated[list[str] | None, typer.Option(
+    "--grid", help="NAME=start:stop:step (stop included) or NAME=v1,v2,...; repeatable, one "
+                   "dimension each; fractions allowed, e.g. --grid kappa=1/15:14/15:1/15")]
+StoreOpt = Annotated[Path | None, typer.Option(
+    "--store", help="Zarr store written as chunks finish; an existing one is resumed (alone, "
+                    "--store PATH resumes the sweep recorded in it); default: none, kept in "
+                    "memory only")]
+WorkersOpt = Annotated[int | None, typer.Option(
+    "--workers", help="local worker processes (default: all cores; 1: in this process)")]
+SchedulerOpt = Annotated[str | None, typer.Option(
+    "--scheduler", help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786; "
+                        "default: none")]
+DaskLocalOpt = Annotated[int | None, typer.Option(
+    "--dask-local", help="start a Dask LocalCluster with this many workers; default: none")]
+
+
+def _sweep_report(ds, store: Path | None) -> dict[str, Any]:
+    from ..studies.sweep import best_point, outcome_counts, pending_points
+
+    wall = float(ds.attrs.get("wall_time_s", 0.0))
+    computed = int(ds.attrs.get("points_computed_now", 0))
+    return {
+        "dims": {d: int(ds.sizes[d]) for d in ds["outcome"].dims},
+        "points": int(ds["outcome"].size),
+        "computed_now": computed,
+        "resumed": int(ds.attrs.get("points_resumed", 0)),
+        "pending": pending_points(ds),
+        "outcomes": outcome_counts(ds),
+        "fastest": best_point(ds, "speed_mps", "max"),
+        "slowest": best_point(ds, "speed_mps", "min"),
+        "chunk_retries": int(ds.attrs.get("chunk_retries", 0)),
+        "executor": ds.attrs.get("executor"),
+        "wall_time_s": wall,
+        "points_per_s": computed / wall if wall > 0 and computed else None,
+        "store": None if store is None else str(store),
+    }
+
+
+def _interrupted_sweep(store: Path | None) -> str:
+    """The line printed on Ctrl-C: what the store keeps and how to go on."""
+    if store is None or not store.exists():
+        return "interrupted: nothing was saved (give --store PATH.zarr to keep finished chunks)"
+    from ..studies.sweep import open_sweep
+
+    done = open_sweep(store)["done"].values
+    return (f"interrupted after {int(done.sum())} of {done.size} points; finished chunks are kept "
+            f"in {store}; rerun the same command to resume")
+
+
+def _check_sweep_paths(grid_file: Path | None, config: Path | None, store: Path | None,
+                       export: list[Path]) -> None:
+    if grid_file is not None:
+        check_input(grid_file, "--grid-file")
+    if config is not None:
+        check_input(config, "--config")
+    if store is not None:
+        if store.exists() and not store.is_dir():
+            raise ParameterError(f"--store {store} is a file; a Zarr store is a directory")
+        if not store.exists():
+            check_output_dir(store, "--store")
+    for path in export:
+        check_output(path, "--export", DATA_SUFFIXES)
+
+
+def sweep(
+    grid: GridOpt = None,
+    grid_file: Annotated[Path | None, typer.Option(
+        "--grid-file", help="TOML file with a [grid] table of axes (lists, 'start:stop:step' "
+                            "or {start, stop, step}) and any parameters beside it")] = None,
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+    store: StoreOpt = None,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    dask_local: DaskLocalOpt = None,
+    chunk_size: Annotated[int | None, typer.Option(
+        "--chunk-size", help="points per chunk of work and of the store (default: ~8 chunks "
+                             "per worker, at most 256)")] = None,
+    export: Annotated[list[Path] | None, typer.Option(
+        "--export", help="when finished, also write the result to .nc (netCDF) or .csv; "
+                         "repeatable; default: none")] = None,
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="no progress bar")] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Sweep any parameters over a grid; summaries of every point as an xarray Dataset, streamed
+    to a resumable Zarr store, on local processes or a Dask cluster."""
+    from ..studies.sweep import SweepError, load_sweep_toml, parse_grid_spec, run_sweep, sweep_of_store
+    from ..studies.sweep import export as export_result
+
+    exports = list(export or [])
+    with interruptible(lambda: _interrupted_sweep(store)):
+        try:
+            _check_sweep_paths(grid_file, config, store, exports)
+            check_workers("--workers", workers)
+            axes: dict[str, list] = {}
+            base: dict[str, Any] = {}
+            if grid_file is not None:
+                axes, base = load_sweep_toml(grid_file)
+            base.update(gather_params(config, set_))
+            seen: set[str] = set()
+            for text in grid or []:
+                name, values = parse_grid_spec(text)
+                if name in seen:
+                    raise ParameterError(f"--grid '{name}' is given twice")
+                seen.add(name)
+                axes[name] = values
+            if not axes:
+                if store is None or not store.exists():
+                    raise ParameterError("nothing to sweep: give --grid NAME=SPEC (or --grid-file),"
+                                         " or --store PATH of an existing sweep to resume it")
+                recorded = sweep_of_store(store)
+                axes, base = recorded.axes, {**recorded.base, **base}
+            if store is None and not exports:
+                err_console.print("note: nothing will be saved (give --store PATH.zarr or "
+                                  "--export FILE.nc to keep the results)")
+            note_compiling()
+            ds = run_sweep(axes, base, store=store, workers=workers, scheduler=scheduler,
+                           dask_local=dask_local, chunk_size=chunk_size,
+                           progress=not no_progress and not as_json)
+            for path in exports:
+                export_result(ds, path)
+        except ParameterError as err:
+            fail(str(err))
+        except SweepError as err:
+            err_console.print(f"[bold red]error:[/] {escape(str(err))}")
+            raise typer.Exit(code=1) from None
+        report = _sweep_report(ds, store)
+    if as_json:
+        print_json(report)
+        return
+    _print_sweep(report, store, exports)
+
+
+def _print_sweep(report: dict[str, Any], store: Path | None, exports: list[Path]) -> None:
+    console = Console()
+    table = Table(title="spinewalk sweep over " + " x ".join(
+        f"{d} ({n})" for d, n in report["dims"].items()), header_style="bold")
+    table.add_column("measure")
+    table.add_column("value", justify="right")
+    rows = [("points", report["points"]), ("computed now", report["computed_now"]),
+            ("resumed from the store", report["resumed"]), ("pending", report["pending"])]
+    rows += [(f"outcome: {k}", v) for k, v in report["outcomes"].items()]
+    for key in ("fastest", "slowest"):
+        point = report[key]
+        if point:
+            where = ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+                              for k, v in point.items() if k != "speed_mps")
+            rows.append((f"{key} walking point", f"{point['speed_mps']:.6g} m/s at {where}"))
+    rows += [("chunk retries", report["chunk_retries"]), ("executor", report["executor"]),
+             ("wall time", f"{report['wall_time_s']:.3f} s")]
+    if report["points_per_s"]:
+        rows.append(("points per second", f"{report['points_per_s']:.1f}"))
+    for key, value in rows:
+        table.add_row(key, str(value))
+    console.print(table)
+    for path in ([store] if store is not None else []) + exports:
+        console.print(f"written: {path}")
+
+
+def reproduce(
+    out: Annotated[Path, typer.Option(
+        "--out", help="directory for the figures, the GIF, the sweep stores and report.md"
+    )] = Path("reproduction"),
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="a coarse version in under a minute")] = False,
+    workers: WorkersOpt = None,
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="no progress bars")] = False,
+    force: Annotated[bool, typer.Option(
+        "--force", help="write into a non-empty --out directory, overwriting its figures and "
+                        "report and resuming its sweep stores")] = False,
+) -> None:
+    """Regenerate the paper's Fig. 4-8 with this model and docs/model.md's defaults, an animation
+    at the best point, and report.md setting each claim of the paper against what the model
+    shows."""
+    from ..studies.reproduce import reproduce as run_reproduction
+
+    def interrupted() -> str:
+        if out.is_dir() and any(out.iterdir()):
+            return (f"interrupted: the finished sweep chunks are kept in {out}; rerun the same "
+                    f"command with --force to resume")
+        return "interrupted: nothing was saved"
+
+    with interruptible(interrupted):
+        try:
+            check_output_dir(out, "--out")
+            check_workers("--workers", workers)
+            if not force and out.is_dir() and any(out.iterdir()):
+                raise ParameterError(f"--out {out} is not empty; give --force to overwrite its "
+                                     f"files (and resume its sweeps), or another directory")
+            note_compiling()
+            result = run_reproduction(out, quick=quick, workers=workers, progress=not no_progress)
+        except ParameterError as err:
+            fail(str(err))
+    console = Console()
+    console.print(f"report written to {result.report}")
+    for path in result.files:
+        console.print(f"  {path}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(sweep)
+    app.command(short_help="Regenerate the paper's Fig. 4-8, an animation and report.md.")(reproduce)
