@@ -71,9 +71,14 @@ PeriodOpt = Annotated[int, typer.Option("--period", min=1, max=10,
 # ---- errors and interrupts ----------------------------------------------------------------------
 
 
+def say(text: str) -> None:
+    """One unwrapped line on stderr (a note, never markup)."""
+    err_console.print(escape(text), soft_wrap=True)
+
+
 def fail(message: str) -> NoReturn:
     """One line on stderr and exit code 2: the user's input cannot run."""
-    err_console.print(f"[bold red]error:[/] {escape(message)}")
+    err_console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True)
     raise typer.Exit(code=EXIT_BAD_INPUT)
 
 
@@ -86,11 +91,21 @@ def _on_sigint(signum: int, frame: Any) -> None:
 
 
 def _child_default_sigint() -> None:
-    # A forked worker (a process pool of the analyses) dies quietly on the terminal's Ctrl-C
-    # instead of printing a KeyboardInterrupt traceback of its own; this process reports it.
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    # A worker forked inside `interruptible` (a process pool of the analyses) dies quietly on
+    # the terminal's Ctrl-C instead of printing a KeyboardInterrupt traceback of its own; the
+    # command reports the interrupt.
+    if signal.getsignal(signal.SIGINT) is _on_sigint:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+def _quiet_after_sigint(args: threading.ExceptHookArgs) -> None:
+    # After Ctrl-C a process pool's manager thread can trip over futures this process has just
+    # cancelled (CPython's InvalidStateError in terminate_broken): a consequence, not news.
+    if not _SIGINT.is_set():
+        _THREAD_HOOK(args)
+
+
+_THREAD_HOOK = threading.excepthook
 _FORK_HOOK = [False]
 
 
@@ -103,19 +118,28 @@ def interruptible(message: str | Callable[[], str] = "interrupted: nothing was s
     from numba, a broken process pool): any error raised after a SIGINT arrived counts as the
     interrupt. Processes forked inside the block die on SIGINT without a traceback.
     """
-    if threading.current_thread() is threading.main_thread():
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.getsignal(signal.SIGINT) if main else None
+    if main:
         signal.signal(signal.SIGINT, _on_sigint)
     if not _FORK_HOOK[0]:
         os.register_at_fork(after_in_child=_child_default_sigint)
+        threading.excepthook = _quiet_after_sigint
         _FORK_HOOK[0] = True
+    _SIGINT.clear()
     try:
         yield
+        if _SIGINT.is_set():  # swallowed below (a study recorded it as a failed point): the
+            _stop(message)    # result is not what was asked for
     except KeyboardInterrupt:
         _stop(message)
     except Exception:
         if _SIGINT.is_set():
             _stop(message)
         raise
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
 
 
 def _stop(message: str | Callable[[], str]) -> NoReturn:
@@ -123,7 +147,7 @@ def _stop(message: str | Callable[[], str]) -> NoReturn:
         text = message() if callable(message) else message
     except Exception:  # noqa: BLE001 - the report of an interrupt must not fail itself
         text = "interrupted"
-    err_console.print(escape(text))
+    say(text)
     raise typer.Exit(code=EXIT_INTERRUPTED) from None
 
 
@@ -144,7 +168,7 @@ def kernels_cold() -> bool:
 def note_compiling() -> None:
     """Say on stderr that the kernels compile, when they will (silent when the cache is warm)."""
     if kernels_cold():
-        err_console.print("compiling kernels, once (~20 s)...")
+        say("compiling kernels, once (~20 s)...")
 
 
 # ---- parameters ---------------------------------------------------------------------------------

@@ -26,6 +26,7 @@ from .common import (
     interruptible,
     note_compiling,
     print_json,
+    say,
 )
 
 GridOpt = Annotated[list[str] | None, typer.Option(
@@ -141,8 +142,8 @@ def sweep(
                 recorded = sweep_of_store(store)
                 axes, base = recorded.axes, {**recorded.base, **base}
             if store is None and not exports:
-                err_console.print("note: nothing will be saved (give --store PATH.zarr or "
-                                  "--export FILE.nc to keep the results)")
+                say("note: nothing will be saved (give --store PATH.zarr or --export FILE.nc to "
+                    "keep the results)")
             note_compiling()
             ds = run_sweep(axes, base, store=store, workers=workers, scheduler=scheduler,
                            dask_local=dask_local, chunk_size=chunk_size,
