@@ -129,14 +129,17 @@ def interruptible(message: str | Callable[[], str] = "interrupted: nothing was s
     _SIGINT.clear()
     try:
         yield
-        if _SIGINT.is_set():  # swallowed below (a study recorded it as a failed point): the
-            _stop(message)    # result is not what was asked for
     except KeyboardInterrupt:
         _stop(message)
+    except typer.Exit:
+        raise
     except Exception:
         if _SIGINT.is_set():
             _stop(message)
         raise
+    else:
+        if _SIGINT.is_set():  # swallowed below (a study recorded it as a failed point): the
+            _stop(message)    # result is not what was asked for
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)

@@ -8,7 +8,7 @@ from typing import Annotated, Any
 import typer
 from rich.console import Console
 
-from ..model.params import Config, ParameterError
+from ..model.params import Config, ParameterError, make_config
 from .common import (
     DATA_SUFFIXES,
     FIGURE_SUFFIXES,
@@ -29,10 +29,16 @@ from .common import (
 )
 
 
+def _declared(config: Config) -> dict[str, Any]:
+    # The fields as set, l_c and I_l None when they follow the rod (not resolved as in flat()).
+    return {**config.walker.model_dump(), **config.spine.model_dump(), **config.run.model_dump()}
+
+
 def changed_parameters(config: Config) -> dict[str, Any]:
-    """The parameters of ``config`` that differ from the model's defaults, by name."""
-    default = Config().flat()
-    return {k: v for k, v in config.flat().items() if v != default[k]}
+    """The parameters of ``config`` that differ from the model's defaults, by name (a derived
+    l_c or I_l that follows a changed rod is not one of them)."""
+    default = _declared(Config())
+    return {k: v for k, v in _declared(config).items() if v != default[k]}
 
 
 def run_title(command: str, config: Config) -> str:
@@ -62,6 +68,7 @@ def simulate(
             check_output(out, "--out", DATA_SUFFIXES)
             check_output(plot, "--plot", FIGURE_SUFFIXES)
             params = gather_params(config, set_, alpha=alpha, kappa=kappa, t_end=t_end)
+            make_config(**params)
             note_compiling()
             traj = run_simulation(**params)
         except ParameterError as err:
