@@ -39,3 +39,180 @@ def test_table_netcdf_csv_and_plot(tmp_path):
     table = np.genfromtxt(csv, delimiter=",", names=True)
     assert table.shape == (201,)
     assert "tension_top_N" in table.dtype.names
+
+
+# ---- help, version, completion ------------------------------------------------------------------
+
+import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+import pytest  # noqa: E402
+
+from spinewalk.model.params import FIELDS, Config  # noqa: E402
+
+COMMANDS = ["simulate", "sweep", "reproduce", "gait", "continue", "basin", "modes", "params"]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_short_help_option_and_rendered_help(command):
+    """-h is --help everywhere; every option is listed in the rendered text."""
+    long = CliRunner().invoke(app, [command, "--help"])
+    short = CliRunner().invoke(app, [command, "-h"])
+    assert long.exit_code == 0 and short.exit_code == 0, short.output
+    assert short.stdout == long.stdout
+    command_obj = next(c for c in _click_commands() if c.name == command)
+    for param in command_obj.params:
+        for opt in param.opts:
+            if opt.startswith("--"):
+                assert opt in long.stdout, (command, opt)
+
+
+def _click_commands():
+    import typer.main
+
+    return typer.main.get_command(app).commands.values()
+
+
+@pytest.mark.parametrize("command, texts", [
+    # units in brackets used to be read as rich markup tags and dropped
+    ("simulate", ["[deg]", "[s]", "default 150", "default 40", "default 0.8"]),
+    ("gait", ["[deg]", "[s]", "default: 1"]),
+    ("basin", ["[deg]", "[rad/s]", "[s]", "default: dtheta_r=0.5:4:0.25"]),
+    ("continue", ["[deg]", "default: 0.02", "default: 0.1", "default: 200"]),
+    ("modes", ["[deg]", "default: all"]),
+    ("sweep", ["[grid]", "[walker]"]),
+])
+def test_help_shows_units_and_defaults(command, texts):
+    result = CliRunner().invoke(app, [command, "--help"])
+    assert result.exit_code == 0
+    flowing = " ".join(result.stdout.split())  # help is wrapped to the terminal
+    for text in texts:
+        assert text in flowing, (command, text)
+
+
+def test_version_alone_and_root_short_help():
+    from spinewalk import __version__
+
+    result = CliRunner().invoke(app, ["--version"])
+    assert result.exit_code == 0 and result.stdout.strip() == f"spinewalk {__version__}"
+    root = CliRunner().invoke(app, ["-h"])
+    assert root.exit_code == 0
+    for command in COMMANDS:
+        assert command in root.stdout
+    # every command's one-line summary is a whole phrase (click cuts it at the first ". ")
+    assert "Regenerate the paper's Fig. 4-8" in root.stdout
+
+
+def test_shell_completion_is_offered():
+    """typer's completion options exist; the bash script calls back into the program."""
+    root = CliRunner().invoke(app, ["--help"])
+    assert "--install-completion" in root.stdout and "--show-completion" in root.stdout
+    script = CliRunner().invoke(app, ["--show-completion", "bash"])
+    assert script.exit_code == 0 and "COMPREPLY" in script.stdout
+
+
+# ---- runs echo their inputs ---------------------------------------------------------------------
+
+
+def test_json_echoes_every_parameter_used():
+    """--json carries every parameter by its model name; the ones given are the values given,
+    derived ones resolved (l_c = L/2, I_l = m_l L^2/12 for the uniform rod)."""
+    result = CliRunner().invoke(app, ["simulate", "--t-end", "1", "--json", "--alpha", "140",
+                                      "--set", "m_l=0.3"])
+    assert result.exit_code == 0, result.output
+    params = json.loads(result.stdout)["parameters"]
+    assert set(params) == set(FIELDS)
+    assert params["alpha"] == 140 and params["m_l"] == 0.3 and params["t_end"] == 1
+    default = Config()
+    assert params["k"] == default.spine.k and params["phi"] == default.walker.phi
+    assert params["l_c"] == pytest.approx(0.75) and params["I_l"] == pytest.approx(0.3 * 1.5**2 / 12)
+
+
+def test_table_title_names_the_changed_parameters_whole():
+    """The title lists what differs from the defaults, each NAME=VALUE on one line."""
+    args = ["simulate", "--t-end", "1", "--alpha", "140", "--kappa", "0.6", "--set", "k=800",
+            "--set", "c=3", "--set", "m_l=0.3", "--set", "cable=tension_only"]
+    result = CliRunner().invoke(app, args, terminal_width=60)
+    assert result.exit_code == 0, result.output
+    lines = result.stdout.splitlines()
+    for item in ("alpha=140", "kappa=0.6", "k=800", "c=3", "m_l=0.3", "cable=tension_only",
+                 "t_end=1"):
+        assert any(item in line for line in lines), item
+    assert "I_l" not in result.stdout  # follows m_l: not a parameter that was set
+    plain = CliRunner().invoke(app, ["simulate", "--t-end", "40"])
+    assert "the model's defaults" in plain.stdout
+
+
+# ---- nothing lost silently, nothing silent for long ---------------------------------------------
+
+
+def test_sweep_without_store_or_export_says_nothing_is_saved(tmp_path):
+    args = ["sweep", "--grid", "t_end=0.5,1", "--workers", "1", "--no-progress", "--json"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "nothing will be saved" in lines[0]
+    kept = CliRunner().invoke(app, [*args, "--export", str(tmp_path / "s.nc")])
+    assert kept.exit_code == 0 and "nothing will be saved" not in kept.stderr
+
+
+def test_cold_kernel_cache_is_announced(monkeypatch):
+    """One note on stderr when the kernels compile first; nothing when they are cached."""
+    from spinewalk.cli import common
+
+    monkeypatch.setattr(common, "kernels_cold", lambda: True)
+    cold = CliRunner().invoke(app, ["simulate", "--t-end", "0.5", "--json"])
+    assert cold.exit_code == 0
+    assert cold.stderr.strip() == "compiling kernels, once (~20 s)..."
+    monkeypatch.setattr(common, "kernels_cold", lambda: False)
+    warm = CliRunner().invoke(app, ["simulate", "--t-end", "0.5", "--json"])
+    assert warm.exit_code == 0 and warm.stderr == ""
+
+
+def test_cold_cache_detection_reads_numba_cache(tmp_path):
+    """An empty NUMBA_CACHE_DIR has no compiled kernel: cold. The tests' own cache (the
+    kernels ran above, in this process's tree) is warm."""
+    code = "from spinewalk.cli.common import kernels_cold; print(kernels_cold())"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    cold = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert cold.stdout.strip() == "True", cold.stderr
+    CliRunner().invoke(app, ["simulate", "--t-end", "0.5", "--json"])  # warms the tree cache
+    env.pop("NUMBA_CACHE_DIR")
+    warm = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert warm.stdout.strip() == "False", warm.stderr
+
+
+def test_cli_import_leaves_the_heavy_stacks_alone():
+    """Start-up: the command line imports plots, studies and analyses only in their commands."""
+    code = ("import sys, spinewalk.cli; print(' '.join(m for m in ('matplotlib', 'dask', 'zarr', "
+            "'spinewalk.studies.sweep', 'spinewalk.analysis.gait', 'spinewalk.plots.figures') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "", out.stdout + out.stderr
+
+
+# ---- spinewalk params ---------------------------------------------------------------------------
+
+
+def test_params_lists_every_parameter_with_unit_default_and_range():
+    """The rods' angle lies in (0, 180) deg and the crossing in (0, 1) of L (docs/model.md,
+    Eq. 23); defaults are the paper's best point alpha = 150, kappa = 0.8."""
+    result = CliRunner().invoke(app, ["params", "--json"])
+    assert result.exit_code == 0, result.output
+    rows = {r["name"]: r for r in json.loads(result.stdout)}
+    assert set(rows) == set(FIELDS)
+    assert rows["alpha"]["unit"] == "deg" and rows["alpha"]["default"] == 150
+    assert rows["alpha"]["allowed"] == "(0, 180)"
+    assert rows["kappa"]["allowed"] == "(0, 1)" and rows["kappa"]["default"] == 0.8
+    assert rows["t_end"]["unit"] == "s" and rows["k"]["unit"] == "N/m"
+    assert rows["cable"]["choices"] == ["linear", "tension_only"]
+    assert all(r["description"] for r in rows.values())
+    table = CliRunner().invoke(app, ["params"], terminal_width=160)
+    assert table.exit_code == 0
+    for name in FIELDS:
+        assert f" {name} " in table.stdout, name
+    assert "(0, 180)" in table.stdout and "N/m" in table.stdout
+    one = CliRunner().invoke(app, ["params", "phi", "--json"])
+    assert [r["name"] for r in json.loads(one.stdout)] == ["phi"]
+    assert CliRunner().invoke(app, ["params", "nope"]).exit_code == 2
