@@ -31,6 +31,7 @@ from .common import (
     gather_params,
     interruptible,
     note_compiling,
+    param_help,
     print_json,
     summary_table,
 )
@@ -68,7 +69,7 @@ def gait(
     config: ConfigOpt = None,
     set_: SetOpt = None,
     t_end: Annotated[float | None, typer.Option(
-        "--t-end", help="simulated time of the guess run [s]; default 40 (docs/model.md)")] = None,
+        "--t-end", help=param_help("t_end", "simulated time of the guess run [s]"))] = None,
     period: PeriodOpt = 1,
     plot: PlotOpt = None,
     as_json: JsonOpt = False,
