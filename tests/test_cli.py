@@ -1,12 +1,17 @@
-"""The spinewalk command line: summary, JSON, files."""
+"""The spinewalk command line: summary, JSON, files, help, the inputs a run echoes, notes."""
 
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
+import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
 from spinewalk.cli import app
+from spinewalk.model.params import FIELDS, Config
 
 
 def test_json_is_one_object_with_the_summary():
@@ -43,14 +48,6 @@ def test_table_netcdf_csv_and_plot(tmp_path):
 
 # ---- help, version, completion ------------------------------------------------------------------
 
-import os  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-
-import pytest  # noqa: E402
-
-from spinewalk.model.params import FIELDS, Config  # noqa: E402
-
 COMMANDS = ["simulate", "sweep", "reproduce", "gait", "continue", "basin", "modes", "params"]
 
 
@@ -81,7 +78,7 @@ def _click_commands():
     ("basin", ["[deg]", "[rad/s]", "[s]", "default: dtheta_r=0.5:4:0.25"]),
     ("continue", ["[deg]", "default: 0.02", "default: 0.1", "default: 200"]),
     ("modes", ["[deg]", "default: all"]),
-    ("sweep", ["[grid]", "[walker]"]),
+    ("sweep", ["[grid]", "[walker]"]),  # escaped by hand before: a guard that they stay
 ])
 def test_help_shows_units_and_defaults(command, texts):
     result = CliRunner().invoke(app, [command, "--help"])
@@ -184,7 +181,8 @@ def test_cold_cache_detection_reads_numba_cache(tmp_path):
 
 
 def test_cli_import_leaves_the_heavy_stacks_alone():
-    """Start-up: the command line imports plots, studies and analyses only in their commands."""
+    """Start-up: the command line imports plots, studies and analyses only in their commands
+    (true before the split too: a guard that it stays so)."""
     code = ("import sys, spinewalk.cli; print(' '.join(m for m in ('matplotlib', 'dask', 'zarr', "
             "'spinewalk.studies.sweep', 'spinewalk.analysis.gait', 'spinewalk.plots.figures') "
             "if m in sys.modules))")
