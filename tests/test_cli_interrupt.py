@@ -119,6 +119,7 @@ def test_basin_interrupt_in_worker_processes():
 
 
 def test_basin_interrupt_in_process():
+    """Today numba's SystemError ("returned a result with an exception set") and its traceback."""
     code, lines = interrupt(["basin", "--x", "dtheta_r=0.5:4:0.05", "--y", "dtheta_f=0.5:4:0.05",
                              "--t-end", "40"])
     _check_one_line(code, lines, "nothing was saved")
