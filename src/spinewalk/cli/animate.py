@@ -1,6 +1,6 @@
 """``spinewalk animate``: a GIF or MP4 of one run, with the parameter options of ``simulate``.
 
-Registered on the app by importing this module (``cli/__init__.py`` does, at its end).
+Registered on the app by :func:`register` (``cli/__init__.py``).
 """
 
 from __future__ import annotations
@@ -13,7 +13,17 @@ import typer
 from rich.console import Console
 
 from ..model.params import ParameterError, make_config
-from . import AlphaOpt, ConfigOpt, KappaOpt, SetOpt, TEndOpt, app, fail, gather_params
+from .common import (
+    AlphaOpt,
+    ConfigOpt,
+    KappaOpt,
+    SetOpt,
+    TEndOpt,
+    fail,
+    gather_params,
+    interruptible,
+    note_compiling,
+)
 
 DEFAULT_WINDOW_S = 3.0  # without --start, the last 3 s of the run (the paper's Fig. 6 window)
 RATE_TOL = 1e-9  # relative slack when comparing the sample rate with the frame rate
@@ -55,7 +65,6 @@ def check_request(out: Path, params: dict, start: float | None, stop: float | No
                              f"{math.ceil(rate * (1 - RATE_TOL))}, or lower --fps")
 
 
-@app.command()
 def animate(
     out: Annotated[Path, typer.Argument(help="the animation: .gif (Pillow) or .mp4 (needs "
                                              "ffmpeg, or pip install 'spinewalk\\[video]')")],
@@ -82,17 +91,23 @@ def animate(
     from ..plots.animation import frame_indices
     from ..simulate import simulate as run_simulation
 
-    try:
-        params = gather_params(config, set_, alpha=alpha, kappa=kappa, t_end=t_end)
-        check_request(out, params, start, stop, duration, fps)
-        traj = run_simulation(**params)
-        frames = frame_indices(traj, DEFAULT_WINDOW_S, fps, start=start, stop=stop,
-                               duration=duration)
-        write_animation(traj, out, DEFAULT_WINDOW_S, fps, dpi, start=start, stop=stop,
-                        duration=duration)
-    except ParameterError as err:
-        fail(str(err))
+    with interruptible("interrupted: nothing was saved"):
+        try:
+            params = gather_params(config, set_, alpha=alpha, kappa=kappa, t_end=t_end)
+            check_request(out, params, start, stop, duration, fps)
+            note_compiling()
+            traj = run_simulation(**params)
+            frames = frame_indices(traj, DEFAULT_WINDOW_S, fps, start=start, stop=stop,
+                                   duration=duration)
+            write_animation(traj, out, DEFAULT_WINDOW_S, fps, dpi, start=start, stop=stop,
+                            duration=duration)
+        except ParameterError as err:
+            fail(str(err))
     t = traj.timeseries["time"].values[frames]
     Console().print(f"animation written to {out}: {len(frames)} frames at {fps:g} fps, "
                     f"t = {t[0]:.3f}..{t[-1]:.3f} s of a run that ended {traj.outcome} at "
                     f"t = {traj.t_final:.3f} s", highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(animate)
