@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import enum
 import math
+import os
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -12,6 +13,7 @@ import numpy as np
 import xarray as xr
 
 from . import _kernel as K
+from ._kernel.interrupt import call_deferring_sigint, redeliver_sigint
 from .metrics import gait_period, poincare_states, walking_measures
 from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
 from .model.params import Config, ParameterError, Run, Spine, Walker, make_config, pack
@@ -82,11 +84,64 @@ class RawRun:
     n_rhs: int
 
 
+# Bytes the buffers of one run take: the kernel's time series (time, 9 states, 4 feet) and, when
+# the Trajectory's time series is built from them, its 15 observables and 30 columns of the Dataset.
+_BYTES_PER_SAMPLE = 8 * (1 + K.NY + 4 + 15 + 30)
+_BYTES_PER_EVENT = 8 * K.EV_COLS
+_EVENTS_PER_S = 200  # event buffer size; more touchdowns per second than this is chattering
+# Runs below this size are not checked against the free memory (reading it costs ~50 us a run).
+_UNCHECKED_BYTES = 256 * 2 ** 20
+#: Share of the memory available now that one run's output may take: the rest is left to the
+#: process's other data (and to other programs), so that a run too big is refused, not swapped.
+MEMORY_SHARE = 0.5
+
+
+def available_memory() -> int | None:
+    """Memory available to new allocations now [bytes] (Linux MemAvailable: free memory plus
+    the caches the kernel can drop), or None where it cannot be read."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def output_bytes(n_samples: int, max_events: int) -> int:
+    """Estimated bytes of a run's output buffers and of the time series built from them."""
+    return n_samples * _BYTES_PER_SAMPLE + max_events * _BYTES_PER_EVENT
+
+
+def check_output_fits(n_samples: int, max_events: int) -> None:
+    """Refuse, before it starts, a run whose output cannot fit in memory (ParameterError)."""
+    need = output_bytes(n_samples, max_events)
+    if need < _UNCHECKED_BYTES:
+        return
+    free = available_memory()
+    if free is None:
+        return
+    limit = int(MEMORY_SHARE * free)
+    if need > limit:
+        raise ParameterError(
+            f"this run's output would take about {need / 2**30:.3g} GiB ({n_samples} time-series "
+            f"samples, room for {max_events} touchdowns), more than the limit of "
+            f"{limit / 2**30:.3g} GiB ({MEMORY_SHARE:.0%} of the {free / 2**30:.3g} GiB available); "
+            f"lower output_rate (0 keeps events only) or t_end")
+
+
 def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) -> RawRun:
     """Run the compiled hybrid simulation from ``start`` (already checked) for config.run.t_end.
 
     ``stop_after_front_steps`` > 0 ends the run right after that many front forward touchdowns
     (their reset applied): one or n iterates of the Poincare return map.
+
+    Raises ParameterError for a run whose output cannot fit in memory, and KeyboardInterrupt
+    (after running the installed SIGINT handler) when Ctrl-C arrives during the run.
     """
     r = config.run
     p = pack(config)
@@ -94,15 +149,20 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
     p[K.P_FEET:K.P_FEET + 4] = feet
     if r.output_rate > 0:
         n_out = int(math.floor(r.t_end * r.output_rate + 1e-9)) + 1
-        out_times = np.arange(n_out) / r.output_rate
     else:
-        out_times = np.empty(0)
-    max_events = int(200 * r.t_end) + 64
+        n_out = 0
+    max_events = int(_EVENTS_PER_S * r.t_end) + 64
+    check_output_fits(n_out, max_events)
+    out_times = np.arange(n_out) / r.output_rate if n_out else np.empty(0)
     max_steps = 2_000_000 + int(100_000 * r.t_end)
+    result, late_interrupts = call_deferring_sigint(
+        K.simulate_kernel, p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol,
+        r.simultaneous, out_times, r.stop_on_lift_off, max_events, max_steps,
+        stop_after_front_steps)
     (outcome, cause, t_final, y_final, p_final, events, n_events, out_y, out_feet, out_k, g_min,
-     lift_t, lift_w, n_steps, n_rhs) = K.simulate_kernel(
-        p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol, r.simultaneous,
-        out_times, r.stop_on_lift_off, max_events, max_steps, stop_after_front_steps)
+     lift_t, lift_w, n_steps, n_rhs) = result
+    if cause == K.CAUSE_INTERRUPTED or late_interrupts:
+        redeliver_sigint()
     return RawRun(int(outcome), int(cause), float(t_final), y_final, p_final, events[:n_events],
                   out_times[:out_k], out_y[:out_k], out_feet[:out_k], g_min, float(lift_t),
                   int(lift_w), int(n_steps), int(n_rhs))

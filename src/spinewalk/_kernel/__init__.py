@@ -6,7 +6,7 @@ right-hand side, guards and reset map; ``run`` is the hybrid run loop. The publi
 package as ``K`` and use the names re-exported here.
 """
 
-from . import integrator
+from . import integrator, interrupt
 from .guards import crossing, guards, judge
 from .impact import half_inertia, impact_map, impact_reset
 from .layout import *  # noqa: F403

@@ -11,11 +11,15 @@ Calling convention of the model functions (all numba-compiled):
 - ``guards(t, y, p, g)`` writes the guard values into ``g``.
 
 ``p`` is a float array the caller owns and may change between calls (e.g. after a reset).
+
+The integrator polls for Ctrl-C after every accepted step (``interrupt.interrupt_pending``) and
+returns ``INTERRUPTED`` with the state at the end of that step; the caller must return promptly.
 """
 
 import numpy as np
 from numba import njit
 
+from .interrupt import interrupt_pending
 from .tableau import E3, E5, INTERPOLATOR_POWER, N_STAGES, N_STAGES_EXTENDED, A, B, C, D
 
 # Step-size controller constants, as in Hairer's dop853.f and scipy.
@@ -29,6 +33,7 @@ REACHED_END = 0
 EVENT = 1
 STEP_TOO_SMALL = 2
 TOO_MANY_STEPS = 3
+INTERRUPTED = 4  # SIGINT (Ctrl-C) arrived: stopped after an accepted step, y is the state at t
 
 RISING = 1
 FALLING = -1
@@ -323,4 +328,6 @@ def integrate_to_event(rhs, guards, direction, active, t, y, t_end, h, p, rtol, 
             y[j] = ynew[j]
             f0[j] = K[N_STAGES, j]
         t = t_new
+        if interrupt_pending():
+            return INTERRUPTED, t, h, out_k, n_steps, n_rhs
     return TOO_MANY_STEPS, t, h, out_k, n_steps, n_rhs

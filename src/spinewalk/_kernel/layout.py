@@ -54,6 +54,13 @@ CHATTER_S = 1e-6
 # ---- outcomes (the values of spinewalk.Outcome) ------------------------------------------------
 WALKING, FELL, COLLAPSED, STALLED, LIFTED_OFF, DIVERGED = range(6)
 
+# ---- causes that are not guards (the negative values of spinewalk.Cause) ------------------------
+CAUSE_T_END = -1  # reached t_end
+CAUSE_SOLVER = -2  # integrator failure: step size underflow, too many steps, non-finite state
+CAUSE_EVENTS_FULL = -3  # more touchdowns than the event buffer holds
+CAUSE_FRONT_STEPS = -4  # stopped after the requested number of front steps
+CAUSE_INTERRUPTED = -5  # SIGINT (Ctrl-C) arrived during the run
+
 # ---- event record columns ----------------------------------------------------------------------
 EV_T = 0
 EV_WHEEL = 1

@@ -9,6 +9,11 @@ from .impact import impact_reset
 from .integrator import integrate_to_event
 from .layout import (
     CABLE_TENSION_ONLY,
+    CAUSE_EVENTS_FULL,
+    CAUSE_FRONT_STEPS,
+    CAUSE_INTERRUPTED,
+    CAUSE_SOLVER,
+    CAUSE_T_END,
     CHATTER_S,
     DIVERGED,
     EV_COLS,
@@ -39,8 +44,10 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
 
     Returns (outcome, cause, t_final, y_final, p_final, events, n_events, out_y, out_feet, out_k,
     g_min, lift_off_t, lift_off_wheel, n_steps, n_rhs). ``cause`` is the index of the guard that
-    ended the run (-1 when it reached t_end, -2 for a solver failure, -4 when it stopped after
-    ``stop_after_front_steps`` > 0 front forward touchdowns, right after the last one's reset).
+    ended the run, or one of the negative ``layout.CAUSE_*`` codes: it reached t_end, the solver
+    failed, the event buffer is full, it stopped after ``stop_after_front_steps`` > 0 front forward
+    touchdowns (right after the last one's reset), or SIGINT arrived (``CAUSE_INTERRUPTED``: the
+    outcome is then meaningless and the caller raises ``KeyboardInterrupt``).
     """
     p = p_in.copy()
     y = y0.copy()
@@ -68,7 +75,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     t = t0
     h = 0.0
     outcome = WALKING
-    cause = -1
+    cause = CAUSE_T_END
     n_front_steps = 0
 
     # A start that already breaks a terminal condition ends at once.
@@ -96,13 +103,16 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
                 out_feet[k, j] = p[P_FEET + j]
         if code == hybrid.REACHED_END:
             break
+        if code == hybrid.INTERRUPTED:
+            cause = CAUSE_INTERRUPTED
+            break
         finite = True
         for j in range(NY):
             if not np.isfinite(y[j]):
                 finite = False
         if code != hybrid.EVENT or not finite:
             outcome = DIVERGED
-            cause = -2
+            cause = CAUSE_SOLVER
             break
         # Terminal guards first: a fall or collapse ends the run before any reset.
         outcome, cause, lift_off_t, lift_off_wheel = judge(
@@ -123,7 +133,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
                     continue
                 if n_events >= max_events:
                     outcome = DIVERGED
-                    cause = -3
+                    cause = CAUSE_EVENTS_FULL
                     break
                 impact_reset(y, p, h_, step, events[n_events])
                 for j in range(G_SLACK, N_GUARDS):
@@ -158,7 +168,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
             if outcome != WALKING:
                 break
         if stop_after_front_steps > 0 and n_front_steps >= stop_after_front_steps:
-            cause = -4
+            cause = CAUSE_FRONT_STEPS
             break
     return (outcome, cause, t, y, p, events, n_events, out_y, out_feet, out_k, g_min,
             lift_off_t, lift_off_wheel, n_steps, n_rhs)
