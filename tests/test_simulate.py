@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import spinewalk as sw
-from spinewalk import Outcome
+from spinewalk import Cause, Outcome
 from spinewalk.model.impact import backward_touchdown, rod_clearance, spine_crossing
 
 
@@ -51,7 +51,7 @@ def test_restart_from_an_event_state_continues_the_same_run():
 def test_collapse_time_and_cause():
     traj = sw.simulate(alpha=170, kappa=0.9, output_rate=0)
     assert traj.outcome is Outcome.COLLAPSED
-    assert "cross above" in traj.cause
+    assert traj.cause in (Cause.COLLAPSE_REAR_HIGH, Cause.COLLAPSE_FRONT_HIGH)
     assert 0 < traj.t_final < 1
     # At the reported time the crossing sits exactly at a rod's end: a collapse guard is 0.
     g = spine_crossing(traj.final_state, traj.config)
@@ -61,8 +61,8 @@ def test_collapse_time_and_cause():
 def test_stall_is_a_backward_touchdown_on_a_shallow_slope():
     traj = sw.simulate(phi=0.02, output_rate=0)
     assert traj.outcome is Outcome.STALLED
-    assert "rolled back" in traj.cause
-    wheel = 0 if "rear" in traj.cause else 1
+    assert traj.cause in (Cause.BACK_REAR, Cause.BACK_FRONT)
+    wheel = 0 if traj.cause is Cause.BACK_REAR else 1
     ev = traj.events.isel(event=-1)
     assert int(ev["direction"]) == -1 and str(ev["wheel"].values) == ("rear", "front")[wheel]
     row = ev["state_before"].values
@@ -75,7 +75,7 @@ def test_stall_timeout_when_no_forward_step():
     start = sw.rest_state(cfg, rate=0.0)
     traj = sw.simulate(cfg, state=start, output_rate=0)
     assert traj.outcome is Outcome.STALLED
-    assert "no forward step" in traj.cause
+    assert traj.cause in (Cause.STALL_REAR, Cause.STALL_FRONT)
     assert traj.t_final == pytest.approx(0.5, abs=1e-9)
 
 
@@ -100,7 +100,7 @@ def test_fall_detected_at_start():
     assert rod_clearance(tilted, cfg, 1) < 0
     traj = sw.simulate(cfg, state=tilted, output_rate=0)
     assert traj.outcome is Outcome.FELL and traj.t_final == 0.0
-    assert "front rod" in traj.cause
+    assert traj.cause is Cause.FALL_FRONT
 
 
 def test_bad_start_states_are_refused():

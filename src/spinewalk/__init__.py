@@ -5,10 +5,11 @@ the validated models :class:`Walker`, :class:`Spine` and :class:`Run` (MODEL.md'
 """
 
 from .model.geometry import State, natural_lengths, rest_state
+from .model.outcomes import Cause, Outcome
 from .model.params import Config, ParameterError, Run, Spine, Walker, load_toml, make_config
-from .simulate import Outcome, Trajectory, simulate
+from .simulate import Trajectory, simulate
 
-__all__ = ["Config", "Outcome", "ParameterError", "Run", "Spine", "State", "Trajectory",
+__all__ = ["Cause", "Config", "Outcome", "ParameterError", "Run", "Spine", "State", "Trajectory",
            "Walker", "load_toml", "make_config", "natural_lengths", "rest_state", "simulate"]
 __version__ = "0.1.0"
 

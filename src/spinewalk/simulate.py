@@ -1,8 +1,10 @@
-"""One run of the walker: ``simulate()`` and the :class:`Trajectory` it returns."""
+"""One run of the walker: ``simulate()`` and the :class:`Trajectory` it returns.
+
+``Outcome`` and ``Cause`` live in :mod:`spinewalk.model.outcomes` and are re-exported here.
+"""
 
 from __future__ import annotations
 
-import enum
 import math
 import os
 from dataclasses import dataclass, field
@@ -16,46 +18,13 @@ from . import _kernel as K
 from ._kernel.interrupt import call_deferring_sigint, redeliver_sigint
 from .metrics import gait_period, poincare_states, walking_measures
 from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
+from .model.outcomes import LEGACY_CAUSE_MESSAGES, Cause, Outcome
 from .model.params import Config, ParameterError, Run, Spine, Walker, make_config, pack
 
-
-class Outcome(enum.StrEnum):
-    """How a run ended (MODEL.md, "Outcomes a run must tell apart")."""
-
-    WALKING = "walking"  # reached t_end still stepping forward
-    FELL = "fell"  # a rod's top reached the ground
-    COLLAPSED = "collapsed"  # the rods no longer cross between their cable points
-    STALLED = "stalled"  # a backward touchdown, or no forward step for stall_time
-    LIFTED_OFF = "lifted_off"  # a normal force turned negative (only with stop_on_lift_off)
-    DIVERGED = "diverged"  # non-finite or runaway state, or the integrator failed
-
-    def __str__(self) -> str:
-        return self.value
-
-
-_OUTCOMES = {K.WALKING: Outcome.WALKING, K.FELL: Outcome.FELL, K.COLLAPSED: Outcome.COLLAPSED,
-             K.STALLED: Outcome.STALLED, K.LIFTED_OFF: Outcome.LIFTED_OFF,
-             K.DIVERGED: Outcome.DIVERGED}
-
-_CAUSES = {
-    -1: "reached t_end",
-    -2: "integrator failure (step size underflow or non-finite state)",
-    -3: "event buffer full (more than 200 touchdowns per second)",
-    -4: "stopped after the requested number of front steps",
-    K.G_BACK_R: "rear wheel rolled back (backward touchdown)",
-    K.G_BACK_F: "front wheel rolled back (backward touchdown)",
-    K.G_FALL_R: "top of the rear rod reached the ground",
-    K.G_FALL_F: "top of the front rod reached the ground",
-    K.G_COLLAPSE + 0: "rods cross below the rear rod's lower cable point",
-    K.G_COLLAPSE + 1: "rods cross above the rear rod's top",
-    K.G_COLLAPSE + 2: "rods cross below the front rod's lower cable point",
-    K.G_COLLAPSE + 3: "rods cross above the front rod's top",
-    K.G_LIFT_R: "rear foot's normal force turned negative",
-    K.G_LIFT_F: "front foot's normal force turned negative",
-    K.G_RUNAWAY: "an angular rate exceeded rate_max",
-    K.G_STALL_R: "rear wheel made no forward step for stall_time",
-    K.G_STALL_F: "front wheel made no forward step for stall_time",
-}
+# Kept for the callers that read them by kernel code (analysis.gait, studies.sweep).
+_OUTCOMES = {code: Outcome.from_code(code) for code in (K.WALKING, K.FELL, K.COLLAPSED,
+                                                        K.STALLED, K.LIFTED_OFF, K.DIVERGED)}
+_CAUSES = LEGACY_CAUSE_MESSAGES
 
 UNITS = {"time": "s", "theta": "rad", "gamma": "rad", "dtheta": "rad/s", "dgamma": "rad/s",
          "hub_x": "m", "hub_z": "m", "foot_x": "m", "foot_z": "m", "tension": "N",
@@ -161,7 +130,7 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
         stop_after_front_steps)
     (outcome, cause, t_final, y_final, p_final, events, n_events, out_y, out_feet, out_k, g_min,
      lift_t, lift_w, n_steps, n_rhs) = result
-    if cause == K.CAUSE_INTERRUPTED or late_interrupts:
+    if cause == Cause.INTERRUPTED or late_interrupts:
         redeliver_sigint()
     return RawRun(int(outcome), int(cause), float(t_final), y_final, p_final, events[:n_events],
                   out_times[:out_k], out_y[:out_k], out_feet[:out_k], g_min, float(lift_t),
@@ -178,12 +147,13 @@ class Trajectory:
 
     @property
     def outcome(self) -> Outcome:
-        return _OUTCOMES[self.raw.outcome]
+        """How the run ended."""
+        return Outcome.from_code(self.raw.outcome)
 
     @property
-    def cause(self) -> str:
-        """Why the run ended, in words (the guard that fired, or "reached t_end")."""
-        return _CAUSES.get(self.raw.cause, f"guard {self.raw.cause}")
+    def cause(self) -> Cause:
+        """Why the run ended (its ``str()`` and ``.message`` say it in words)."""
+        return Cause(self.raw.cause)
 
     @property
     def t_final(self) -> float:
@@ -250,7 +220,7 @@ class Trajectory:
         e = self.energy_balance
         return {
             "outcome": self.outcome.value,
-            "cause": self.cause,
+            "cause": self.cause.message,
             "t_end_s": self.t_final,
             "speed_mps": m["speed_mps"],
             "step_period_s": m["step_period_s"],
