@@ -7,9 +7,10 @@ raises :class:`ParameterError` (a ``ValueError``) naming the field and its allow
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -26,7 +27,18 @@ class ParameterError(ValueError):
 _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, validate_default=True)
 
 
-class Walker(BaseModel):
+class _Checked(BaseModel):
+    """A pydantic model whose construction raises ParameterError (never a raw ValidationError)
+    naming the field, its allowed range, or the closest known name of a misspelt one."""
+
+    def __init__(self, **data: Any) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as err:
+            raise ParameterError(_explain(err, type(self))) from None
+
+
+class Walker(_Checked):
     """The two identical halves: rimless wheel (hub, legs) plus upper-body rod, and the slope."""
 
     model_config = _STRICT
@@ -73,7 +85,7 @@ class Walker(BaseModel):
         return 2 * self.R * math.sin(self.alpha0)
 
 
-class Spine(BaseModel):
+class Spine(_Checked):
     """The tensegrity spine: rest shape of the X (paper Eq. 23) and the four cables."""
 
     model_config = _STRICT
@@ -88,7 +100,7 @@ class Spine(BaseModel):
         "linear", description="linear (the paper's, can push) or tension_only (slack cables)")
 
 
-class Run(BaseModel):
+class Run(_Checked):
     """How to run: end time, integrator tolerances, outputs and the optional stop rules."""
 
     model_config = _STRICT
@@ -121,7 +133,7 @@ FIELDS: dict[str, str] = {name: section for section, model in SECTIONS.items()
                           for name in model.model_fields}
 
 
-class Config(BaseModel):
+class Config(_Checked):
     """A complete, checked set of parameters: the walker, its spine and the run."""
 
     model_config = ConfigDict(frozen=True)
@@ -147,21 +159,31 @@ class Config(BaseModel):
         return make_config(self, **overrides)
 
 
-def _explain(err: ValidationError, prefix: str = "") -> str:
+def unknown_name(name: str, known: Sequence[str], where: str = "") -> str:
+    """"unknown parameter 'kapa' for Spine; did you mean 'kappa'?" (or the list of known names)."""
+    close = difflib.get_close_matches(name, known, n=1)
+    hint = f"did you mean '{close[0]}'?" if close else f"known: {', '.join(known)}"
+    return f"unknown parameter '{name}'{' for ' + where if where else ''}; {hint}"
+
+
+def _explain(err: ValidationError, model: type[BaseModel] | None = None) -> str:
     lines = []
     for e in err.errors():
         loc = ".".join(str(x) for x in e["loc"]) or "value"
         name = loc.split(".")[-1]
-        field = prefix + name if name in FIELDS else loc
+        field = name if name in FIELDS else loc
         got = e.get("input")
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
-            lines.append(f"unknown parameter '{field}' (known: {', '.join(FIELDS)})")
+            known = list(model.model_fields) if model is not None else list(FIELDS)
+            lines.append(unknown_name(name, known, model.__name__ if model is not None else ""))
         elif field in FIELDS:
             allowed = _allowed(field)
             lines.append(f"invalid '{field}' = {got!r}: {msg}"
                          + (f"; allowed: {allowed}" if allowed else "")
                          + f" ({_describe(field)})")
+        elif e["loc"] and model is not None and name in model.model_fields:
+            lines.append(f"invalid '{loc}': {msg}")
         else:
             lines.append(msg)
     return "; ".join(lines)
@@ -199,15 +221,12 @@ def make_config(base: Config | None = None, **params: Any) -> Config:
     base = base or Config()
     unknown = [k for k in params if k not in FIELDS]
     if unknown:
-        raise ParameterError(f"unknown parameter '{unknown[0]}' (known: {', '.join(FIELDS)})")
+        raise ParameterError(unknown_name(unknown[0], list(FIELDS)))
     parts = {}
     for section, model in SECTIONS.items():
         current = getattr(base, section).model_dump(exclude_unset=True)
         current.update({k: v for k, v in params.items() if FIELDS[k] == section})
-        try:
-            parts[section] = model(**current)
-        except ValidationError as err:
-            raise ParameterError(_explain(err)) from None
+        parts[section] = model(**current)  # a ParameterError if a value is out of range
     config = Config(**parts)
     check_shape(config)
     return config
