@@ -5,11 +5,10 @@ All take the raw event records of the kernels (one row per impact, columns ``_ke
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from . import _kernel as K
+from .model.geometry import along_slope
 from .model.params import Config
 
 N_EVAL_STEPS = 10  # the paper evaluates the last 10 steps
@@ -23,12 +22,11 @@ def forward_steps(events: np.ndarray, wheel: int) -> np.ndarray:
 
 def _hub_midpoint_along_slope(rows: np.ndarray, config: Config) -> np.ndarray:
     R = config.walker.R
-    phi = config.walker.phi
-    y = rows[:, K.EV_Y_AFTER:K.EV_Y_AFTER + K.NY]
-    feet = rows[:, K.EV_FEET_AFTER:K.EV_FEET_AFTER + 4]
+    y = rows[:, K.EV_Y_AFTER_COLS]
+    feet = rows[:, K.EV_FEET_AFTER_COLS]
     hx = 0.5 * (feet[:, 0] + R * np.sin(y[:, 0]) + feet[:, 2] + R * np.sin(y[:, 2]))
     hz = 0.5 * (feet[:, 1] + R * np.cos(y[:, 0]) + feet[:, 3] + R * np.cos(y[:, 2]))
-    return hx * math.cos(phi) - hz * math.sin(phi)
+    return along_slope(hx, hz, config.walker.phi)
 
 
 def walking_measures(events: np.ndarray, config: Config, n_steps: int = N_EVAL_STEPS) -> dict:
@@ -48,9 +46,8 @@ def walking_measures(events: np.ndarray, config: Config, n_steps: int = N_EVAL_S
     s = _hub_midpoint_along_slope(window[[0, -1]], config)
     out["speed_mps"] = float((s[1] - s[0]) / duration)
     out["step_period_s"] = float(duration / n_steps)
-    phi = config.walker.phi
-    feet = window[:, K.EV_FEET_AFTER + 2:K.EV_FEET_AFTER + 4]
-    advance = (feet[-1, 0] - feet[0, 0]) * math.cos(phi) - (feet[-1, 1] - feet[0, 1]) * math.sin(phi)
+    feet = window[:, K.EV_FEET_AFTER_COLS][:, 2:4]
+    advance = along_slope(feet[-1, 0] - feet[0, 0], feet[-1, 1] - feet[0, 1], config.walker.phi)
     out["step_length_m"] = float(advance / n_steps)
     rear_t = forward_steps(events, 0)[:, K.EV_T]
     rear_in = rear_t[(rear_t >= t[0]) & (rear_t <= t[-1])]
@@ -73,10 +70,9 @@ def poincare_states(events: np.ndarray, config: Config) -> np.ndarray:
     slope (theta_f = phi - pi/N is fixed on the section).
     """
     front = forward_steps(events, 1)
-    y = front[:, K.EV_Y_AFTER:K.EV_Y_AFTER + K.NY]
-    feet = front[:, K.EV_FEET_AFTER:K.EV_FEET_AFTER + 4]
-    phi = config.walker.phi
-    gap = (feet[:, 2] - feet[:, 0]) * math.cos(phi) - (feet[:, 3] - feet[:, 1]) * math.sin(phi)
+    y = front[:, K.EV_Y_AFTER_COLS]
+    feet = front[:, K.EV_FEET_AFTER_COLS]
+    gap = along_slope(feet[:, 2] - feet[:, 0], feet[:, 3] - feet[:, 1], config.walker.phi)
     return np.column_stack([y[:, 0], y[:, 1], y[:, 3], y[:, 4], y[:, 5], y[:, 6], y[:, 7], gap])
 
 

@@ -16,10 +16,11 @@ import xarray as xr
 
 from . import _kernel as K
 from ._kernel.interrupt import call_deferring_sigint, redeliver_sigint
-from .metrics import gait_period, poincare_states, walking_measures
+from .metrics import forward_steps, gait_period, poincare_states, walking_measures
 from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
 from .model.outcomes import LEGACY_CAUSE_MESSAGES, Cause, Outcome
 from .model.params import Config, ParameterError, Run, Spine, Walker, make_config, pack
+from .summary import check_summary
 
 # Kept for the callers that read them by kernel code (analysis.gait, studies.sweep).
 _OUTCOMES = {code: Outcome.from_code(code) for code in (K.WALKING, K.FELL, K.COLLAPSED,
@@ -41,7 +42,7 @@ class RawRun:
     cause: int
     t_final: float
     y_final: np.ndarray
-    p_final: np.ndarray
+    data_final: np.ndarray  # the run-state array at t_final (layout D_*: feet, last-step times)
     events: np.ndarray
     out_times: np.ndarray
     out_y: np.ndarray
@@ -113,9 +114,8 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
     (after running the installed SIGINT handler) when Ctrl-C arrives during the run.
     """
     r = config.run
-    p = pack(config)
-    y0, feet = start.reduced()
-    p[K.P_FEET:K.P_FEET + 4] = feet
+    p = pack(config, start)
+    y0 = start.reduced()[0]
     if r.output_rate > 0:
         n_out = int(math.floor(r.t_end * r.output_rate + 1e-9)) + 1
     else:
@@ -128,11 +128,11 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
         K.simulate_kernel, p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol,
         r.simultaneous, out_times, r.stop_on_lift_off, max_events, max_steps,
         stop_after_front_steps)
-    (outcome, cause, t_final, y_final, p_final, events, n_events, out_y, out_feet, out_k, g_min,
+    (outcome, cause, t_final, y_final, data_final, events, n_events, out_y, out_feet, out_k, g_min,
      lift_t, lift_w, n_steps, n_rhs) = result
     if cause == Cause.INTERRUPTED or late_interrupts:
         redeliver_sigint()
-    return RawRun(int(outcome), int(cause), float(t_final), y_final, p_final, events[:n_events],
+    return RawRun(int(outcome), int(cause), float(t_final), y_final, data_final, events[:n_events],
                   out_times[:out_k], out_y[:out_k], out_feet[:out_k], g_min, float(lift_t),
                   int(lift_w), int(n_steps), int(n_rhs))
 
@@ -162,7 +162,7 @@ class Trajectory:
 
     @property
     def final_state(self) -> State:
-        return State.from_reduced(self.raw.y_final, self.raw.p_final[K.P_FEET:K.P_FEET + 4])
+        return State.from_reduced(self.raw.y_final, self.raw.data_final[K.D_FEET:K.D_FEET + 4])
 
     @property
     def min_normal_force(self) -> float:
@@ -177,11 +177,10 @@ class Trajectory:
     @cached_property
     def energy_balance(self) -> dict[str, float]:
         """E(0), E(t_final), impact and damping losses and the residual E(t)-E(0)+losses [J]."""
-        p0 = pack(self.config)
+        p0 = pack(self.config, self.start)
         y0, feet0 = self.start.reduced()
-        p0[K.P_FEET:K.P_FEET + 4] = feet0
         e0 = sum(K.energy(y0, p0))
-        e1 = sum(K.energy(self.raw.y_final, self.raw.p_final))
+        e1 = sum(K.energy(self.raw.y_final, K.Packed(p0.model, self.raw.data_final)))
         impact = float(self.raw.events[:, K.EV_KE_LOSS].sum())
         damping = float(self.raw.y_final[8])
         w = self.config.walker
@@ -211,14 +210,15 @@ class Trajectory:
         return gait_period(self.poincare(), r.max_period, r.gait_tol)
 
     def n_steps(self, wheel: int) -> int:
-        ev = self.raw.events
-        return int(np.sum((ev[:, K.EV_WHEEL] == wheel) & (ev[:, K.EV_DIR] == 1)))
+        """Forward steps of ``wheel`` (0 rear, 1 front)."""
+        return len(forward_steps(self.raw.events, wheel))
 
     def summary(self) -> dict[str, Any]:
-        """MODEL.md's measures of this run, JSON-ready (None where undefined)."""
+        """docs/model.md's measures of this run, JSON-ready (None where undefined); the fields
+        are those of :data:`spinewalk.summary.SUMMARY_FIELDS`, checked."""
         m = self.measures
         e = self.energy_balance
-        return {
+        return check_summary({
             "outcome": self.outcome.value,
             "cause": self.cause.message,
             "t_end_s": self.t_final,
@@ -235,7 +235,7 @@ class Trajectory:
             "lift_off_time_s": self.lift_off_time,
             "impact_loss_J": e["impact_loss_J"],
             "damping_loss_J": e["damping_loss_J"],
-        }
+        })
 
     @cached_property
     def events(self) -> xr.Dataset:
@@ -243,10 +243,10 @@ class Trajectory:
         ev = self.raw.events
         n = len(ev)
 
-        def full(col_y: int, col_feet: int) -> np.ndarray:
+        def full(col_y: slice, col_feet: slice) -> np.ndarray:
             out = np.zeros((n, 16))
-            y = ev[:, col_y:col_y + K.NY]
-            f = ev[:, col_feet:col_feet + 4]
+            y = ev[:, col_y]
+            f = ev[:, col_feet]
             out[:, [0, 1, 4, 5]] = f
             out[:, [2, 3, 6, 7]] = y[:, :4]
             out[:, [10, 11, 14, 15]] = y[:, 4:8]
@@ -259,8 +259,8 @@ class Trajectory:
                 "wheel": ("event", np.array(WHEELS)[ev[:, K.EV_WHEEL].astype(int)]),
                 "direction": ("event", ev[:, K.EV_DIR].astype(int),
                               {"description": "+1 forward step, -1 backward"}),
-                "state_before": (("event", "coordinate"), full(K.EV_Y_BEFORE, K.EV_FEET_BEFORE)),
-                "state_after": (("event", "coordinate"), full(K.EV_Y_AFTER, K.EV_FEET_AFTER)),
+                "state_before": (("event", "coordinate"), full(K.EV_Y_BEFORE_COLS, K.EV_FEET_BEFORE_COLS)),
+                "state_after": (("event", "coordinate"), full(K.EV_Y_AFTER_COLS, K.EV_FEET_AFTER_COLS)),
                 "kinetic_energy_loss": ("event", ev[:, K.EV_KE_LOSS], {"units": "J"}),
                 "old_foot_normal_velocity": ("event", ev[:, K.EV_OLD_FOOT_VN],
                                              {"units": "m/s", "description": "> 0: it leaves"}),

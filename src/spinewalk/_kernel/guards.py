@@ -5,6 +5,8 @@ from numba import njit
 
 from .layout import (
     COLLAPSED,
+    D_FEET,
+    D_LAST_STEP,
     DIVERGED,
     FELL,
     FRONT,
@@ -25,10 +27,8 @@ from .layout import (
     P_A,
     P_ALPHA0,
     P_C,
-    P_FEET,
     P_K,
     P_L,
-    P_LAST_STEP,
     P_PHI,
     P_R,
     P_RATE_MAX,
@@ -47,11 +47,11 @@ def crossing(y, p):
     s_r, s_f are the distances from each hub to the intersection of the two rod lines; the
     products with D stay smooth when the rods turn parallel (D -> 0).
     """
-    R = p[P_R]
-    hrx = p[P_FEET + 0] + R * np.sin(y[0])
-    hrz = p[P_FEET + 1] + R * np.cos(y[0])
-    hfx = p[P_FEET + 2] + R * np.sin(y[2])
-    hfz = p[P_FEET + 3] + R * np.cos(y[2])
+    R = p.model[P_R]
+    hrx = p.data[D_FEET + 0] + R * np.sin(y[0])
+    hrz = p.data[D_FEET + 1] + R * np.cos(y[0])
+    hfx = p.data[D_FEET + 2] + R * np.sin(y[2])
+    hfz = p.data[D_FEET + 3] + R * np.cos(y[2])
     dx = hfx - hrx
     dz = hfz - hrz
     sr, cr = np.sin(y[1]), np.cos(y[1])
@@ -62,20 +62,20 @@ def crossing(y, p):
 
 @njit(cache=True)
 def guards(t, y, p, g):
-    phi = p[P_PHI]
-    alpha0 = p[P_ALPHA0]
+    phi = p.model[P_PHI]
+    alpha0 = p.model[P_ALPHA0]
     g[G_TOUCH_R] = y[0] - (phi + alpha0)
     g[G_TOUCH_F] = y[2] - (phi + alpha0)
     g[G_BACK_R] = y[0] - (phi - alpha0)
     g[G_BACK_F] = y[2] - (phi - alpha0)
     sp = np.sin(phi)
     cp = np.cos(phi)
-    L = p[P_L]
+    L = p.model[P_L]
     for h in range(2):
         x, z, vx, vz = point(y, p, h, L)
         g[G_FALL_R + h] = x * sp + z * cp
     D, Dsr, Dsf = crossing(y, p)
-    a = p[P_A]
+    a = p.model[P_A]
     g[G_COLLAPSE + 0] = Dsr - a * D
     g[G_COLLAPSE + 1] = L * D - Dsr
     g[G_COLLAPSE + 2] = Dsf - a * D
@@ -86,12 +86,12 @@ def guards(t, y, p, g):
     fastest = 0.0
     for j in range(4, 8):
         fastest = max(fastest, abs(y[j]))
-    g[G_RUNAWAY] = p[P_RATE_MAX] - fastest
-    g[G_STALL_R] = p[P_LAST_STEP + 0] + p[P_STALL_TIME] - t
-    g[G_STALL_F] = p[P_LAST_STEP + 1] + p[P_STALL_TIME] - t
+    g[G_RUNAWAY] = p.model[P_RATE_MAX] - fastest
+    g[G_STALL_R] = p.data[D_LAST_STEP + 0] + p.model[P_STALL_TIME] - t
+    g[G_STALL_F] = p.data[D_LAST_STEP + 1] + p.model[P_STALL_TIME] - t
     for j in range(4):
         g[G_SLACK + j] = stretch[j]
-        g[G_CLIP + j] = p[P_K] * stretch[j] + p[P_C] * rate[j]
+        g[G_CLIP + j] = p.model[P_K] * stretch[j] + p.model[P_C] * rate[j]
 
 
 @njit(cache=True)

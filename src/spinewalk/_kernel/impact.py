@@ -4,6 +4,7 @@ import numpy as np
 from numba import njit
 
 from .layout import (
+    D_FEET,
     EV_DIR,
     EV_FEET_AFTER,
     EV_FEET_BEFORE,
@@ -17,7 +18,6 @@ from .layout import (
     EV_Y_BEFORE,
     NY,
     P_ALPHA0,
-    P_FEET,
     P_I,
     P_IL,
     P_LC,
@@ -32,10 +32,10 @@ from .walker import energy
 @njit(cache=True)
 def half_inertia(theta, gamma, p):
     """4x4 inertia matrix of one half in its coordinates (x, z, theta, gamma)."""
-    m = p[P_M]
-    ml = p[P_ML]
-    R = p[P_R]
-    lc = p[P_LC]
+    m = p.model[P_M]
+    ml = p.model[P_ML]
+    R = p.model[P_R]
+    lc = p.model[P_LC]
     Mt = m + ml
     ct, st = np.cos(theta), np.sin(theta)
     cg, sg = np.cos(gamma), np.sin(gamma)
@@ -46,9 +46,9 @@ def half_inertia(theta, gamma, p):
     M[1, 2] = M[2, 1] = -Mt * R * st
     M[0, 3] = M[3, 0] = ml * lc * cg
     M[1, 3] = M[3, 1] = -ml * lc * sg
-    M[2, 2] = Mt * R * R + p[P_I]
+    M[2, 2] = Mt * R * R + p.model[P_I]
     M[2, 3] = M[3, 2] = ml * R * lc * np.cos(theta - gamma)
-    M[3, 3] = ml * lc * lc + p[P_IL]
+    M[3, 3] = ml * lc * lc + p.model[P_IL]
     return M
 
 
@@ -61,8 +61,8 @@ def impact_map(theta, gamma, omega, nu, p, step):
     moves by (dx_foot, dz_foot), qdot_plus is the half's velocity in the old coordinates (its first
     two entries are the leaving foot's velocity) and impulse the ground's impulse on the new foot.
     """
-    R = p[P_R]
-    theta_n = theta - 2.0 * step * p[P_ALPHA0]
+    R = p.model[P_R]
+    theta_n = theta - 2.0 * step * p.model[P_ALPHA0]
     M = half_inertia(theta, gamma, p)
     J = np.zeros((2, 4))
     J[0, 0] = 1.0
@@ -90,22 +90,22 @@ def impact_reset(y, p, half, step, record):
     for j in range(NY):
         record[EV_Y_BEFORE + j] = y[j]
     for j in range(4):
-        record[EV_FEET_BEFORE + j] = p[P_FEET + j]
+        record[EV_FEET_BEFORE + j] = p.data[D_FEET + j]
     ke0, vg0, ve0 = energy(y, p)
     theta_n, om, nu, dx, dz, qd_plus, impulse = impact_map(
         y[2 * half], y[2 * half + 1], y[4 + 2 * half], y[5 + 2 * half], p, step)
     y[2 * half] = theta_n
     y[4 + 2 * half] = om
     y[5 + 2 * half] = nu
-    p[P_FEET + 2 * half] += dx
-    p[P_FEET + 2 * half + 1] += dz
+    p.data[D_FEET + 2 * half] += dx
+    p.data[D_FEET + 2 * half + 1] += dz
     ke1, vg1, ve1 = energy(y, p)
     for j in range(NY):
         record[EV_Y_AFTER + j] = y[j]
     for j in range(4):
-        record[EV_FEET_AFTER + j] = p[P_FEET + j]
-    sp = np.sin(p[P_PHI])
-    cp = np.cos(p[P_PHI])
+        record[EV_FEET_AFTER + j] = p.data[D_FEET + j]
+    sp = np.sin(p.model[P_PHI])
+    cp = np.cos(p.model[P_PHI])
     record[EV_KE_LOSS] = ke0 - ke1
     record[EV_OLD_FOOT_VN] = qd_plus[0] * sp + qd_plus[1] * cp
     record[EV_IMPULSE_N] = impulse[0] * sp + impulse[1] * cp

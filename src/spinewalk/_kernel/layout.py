@@ -1,7 +1,8 @@
-"""Layout of the arrays the compiled kernels share (docs/model.md): the packed model vector ``p``,
-the state ``y``, guard indices, outcome codes and event-record columns.
+"""Layout of the arrays the compiled kernels share (docs/model.md): the packed model vector and
+run-state array (``Packed``), the state ``y``, guard indices, outcome codes and event-record
+columns.
 
-State ``y`` (reduced coordinates: each half's stance foot is fixed and lives in ``p``)::
+State ``y`` (reduced coordinates: each half's stance foot is fixed and lives in ``p.data``)::
 
     [theta_r, gamma_r, theta_f, gamma_f, dtheta_r, dgamma_r, dtheta_f, dgamma_f, E_damp]
 
@@ -9,16 +10,42 @@ State ``y`` (reduced coordinates: each half's stance foot is fixed and lives in 
 energy balance is a check of the integrator).
 """
 
+from typing import NamedTuple
+
 import numpy as np
 
-# ---- parameter vector layout -------------------------------------------------------------------
+# ---- the packed arrays: model (what the walker is) and data (what the run is doing) -------------
+# Every model function takes ``p = Packed(model, data)`` (MuJoCo's mjModel / mjData split):
+# ``p.model`` is built once from the validated parameters and is read-only (a kernel that writes
+# to it does not compile); ``p.data`` is the run state that the hybrid run loop owns and changes
+# at resets. The generic integrator passes ``p`` through without looking inside.
+
+
+class Packed(NamedTuple):
+    """The kernels' packed arrays: the read-only model vector and the run-state array."""
+
+    model: np.ndarray  # P_SIZE floats, read-only
+    data: np.ndarray  # D_SIZE floats, changed by the run loop
+
+
+def frozen(values) -> np.ndarray:
+    """A read-only float copy of ``values`` (the model vector's type in the kernels)."""
+    out = np.array(values, dtype=np.float64)
+    out.flags.writeable = False
+    return out
+
+
+# Model vector
 P_M, P_I, P_R, P_L, P_ML, P_LC, P_IL, P_G, P_PHI, P_K, P_C, P_A, P_ALPHA0, P_CABLE = range(14)
 P_LN = 14  # 4 natural lengths, in cable order
-P_FEET = 18  # x_r, z_r, x_f, z_f of the stance feet
-P_LAST_STEP = 22  # time of each wheel's last forward step (rear, front), for the stall guard
-P_STALL_TIME = 24  # seconds without a forward step that count as stalled
-P_RATE_MAX = 25  # rad/s above which the state counts as runaway
-P_SIZE = 26
+P_STALL_TIME = 18  # seconds without a forward step that count as stalled
+P_RATE_MAX = 19  # rad/s above which the state counts as runaway
+P_SIZE = 20
+
+# Run-state array
+D_FEET = 0  # x_r, z_r, x_f, z_f of the stance feet [m]
+D_LAST_STEP = 4  # time of each wheel's last forward step (rear, front) [s], for the stall guard
+D_SIZE = 6
 
 CABLE_LINEAR = 0.0
 CABLE_TENSION_ONLY = 1.0
@@ -74,3 +101,8 @@ EV_OLD_FOOT_VN = 30  # normal velocity of the leaving foot just after impact (> 
 EV_IMPULSE_N = 31  # normal impulse of the ground on the new foot (> 0: it pushes)
 EV_IMPULSE_T = 32
 EV_COLS = 33
+# The multi-column fields as slices, for readers of the records (metrics, Trajectory.events).
+EV_Y_BEFORE_COLS = slice(EV_Y_BEFORE, EV_Y_BEFORE + NY)
+EV_Y_AFTER_COLS = slice(EV_Y_AFTER, EV_Y_AFTER + NY)
+EV_FEET_BEFORE_COLS = slice(EV_FEET_BEFORE, EV_FEET_BEFORE + 4)
+EV_FEET_AFTER_COLS = slice(EV_FEET_AFTER, EV_FEET_AFTER + 4)

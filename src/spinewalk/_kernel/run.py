@@ -15,6 +15,8 @@ from .layout import (
     CAUSE_SOLVER,
     CAUSE_T_END,
     CHATTER_S,
+    D_FEET,
+    D_LAST_STEP,
     DIVERGED,
     EV_COLS,
     EV_T,
@@ -28,11 +30,10 @@ from .layout import (
     N_GUARDS,
     NY,
     P_CABLE,
-    P_FEET,
-    P_LAST_STEP,
     P_R,
     STALLED,
     WALKING,
+    Packed,
 )
 from .walker import energy, ground_reaction, mechanics, rhs
 
@@ -42,24 +43,27 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
                     stop_on_lift_off, max_events, max_steps, stop_after_front_steps=0):
     """The hybrid run: integrate, and at each guard crossing apply the walker's reset or end the run.
 
-    Returns (outcome, cause, t_final, y_final, p_final, events, n_events, out_y, out_feet, out_k,
+    ``p_in`` is a ``Packed(model, data)``: the model is only read, the run works on a copy of the
+    data (the start's feet; the last-step times are set to t0 here).
+
+    Returns (outcome, cause, t_final, y_final, data_final, events, n_events, out_y, out_feet, out_k,
     g_min, lift_off_t, lift_off_wheel, n_steps, n_rhs). ``cause`` is the index of the guard that
     ended the run, or one of the negative ``layout.CAUSE_*`` codes: it reached t_end, the solver
     failed, the event buffer is full, it stopped after ``stop_after_front_steps`` > 0 front forward
     touchdowns (right after the last one's reset), or SIGINT arrived (``CAUSE_INTERRUPTED``: the
     outcome is then meaningless and the caller raises ``KeyboardInterrupt``).
     """
-    p = p_in.copy()
+    p = Packed(p_in.model, p_in.data.copy())
     y = y0.copy()
-    p[P_LAST_STEP] = t0
-    p[P_LAST_STEP + 1] = t0
+    p.data[D_LAST_STEP] = t0
+    p.data[D_LAST_STEP + 1] = t0
     events = np.empty((max_events, EV_COLS))
     n_out = out_times.shape[0]
     out_y = np.empty((n_out, NY))
     out_feet = np.empty((n_out, 4))
     direction = GUARD_DIRECTION.copy()
     active = np.ones(N_GUARDS, dtype=np.bool_)
-    tension_only = p[P_CABLE] == CABLE_TENSION_ONLY
+    tension_only = p.model[P_CABLE] == CABLE_TENSION_ONLY
     for j in range(G_SLACK, N_GUARDS):
         active[j] = tension_only
     last_switch = np.full(N_GUARDS, -np.inf)
@@ -85,7 +89,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     outcome, cause, lift_off_t, lift_off_wheel = judge(
         _violated(g), t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
     if outcome != WALKING:
-        return (outcome, cause, t, y, p, events, n_events, out_y, out_feet, out_k, g_min,
+        return (outcome, cause, t, y, p.data, events, n_events, out_y, out_feet, out_k, g_min,
                 lift_off_t, lift_off_wheel, n_steps, n_rhs)
 
     while True:
@@ -100,7 +104,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
         n_rhs += nr
         for k in range(k_before, out_k):
             for j in range(4):
-                out_feet[k, j] = p[P_FEET + j]
+                out_feet[k, j] = p.data[D_FEET + j]
         if code == hybrid.REACHED_END:
             break
         if code == hybrid.INTERRUPTED:
@@ -142,7 +146,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
                 n_events += 1
                 reset = True
                 if step == 1:
-                    p[P_LAST_STEP + h_] = t
+                    p.data[D_LAST_STEP + h_] = t
                     if h_ == FRONT:
                         n_front_steps += 1
                     # The new stance leg sits on its backward-touchdown line: rolling back at
@@ -170,20 +174,22 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
         if stop_after_front_steps > 0 and n_front_steps >= stop_after_front_steps:
             cause = CAUSE_FRONT_STEPS
             break
-    return (outcome, cause, t, y, p, events, n_events, out_y, out_feet, out_k, g_min,
+    return (outcome, cause, t, y, p.data, events, n_events, out_y, out_feet, out_k, g_min,
             lift_off_t, lift_off_wheel, n_steps, n_rhs)
 
 
 @njit(cache=True)
 def observe(ys, feet, p_in):
-    """Observables at each sample: tensions (4), normal (2), tangential (2), hubs (4), energies (3)."""
+    """Observables at each sample: tensions (4), normal (2), tangential (2), hubs (4), energies (3).
+
+    ``p_in`` is a Packed; each sample's feet replace its data's (on a copy)."""
     n = ys.shape[0]
     out = np.empty((n, 15))
-    p = p_in.copy()
+    p = Packed(p_in.model, p_in.data.copy())
     for i in range(n):
         y = ys[i]
         for j in range(4):
-            p[P_FEET + j] = feet[i, j]
+            p.data[D_FEET + j] = feet[i, j]
         acc, tension, force_r, force_f, power = mechanics(y, p)
         for j in range(4):
             out[i, j] = tension[j]
@@ -191,8 +197,8 @@ def observe(ys, feet, p_in):
             normal, tangential = ground_reaction(y, p, h, acc, force_r if h == 0 else force_f)
             out[i, 4 + h] = normal
             out[i, 6 + h] = tangential
-            out[i, 8 + 2 * h] = p[P_FEET + 2 * h] + p[P_R] * np.sin(y[2 * h])
-            out[i, 9 + 2 * h] = p[P_FEET + 2 * h + 1] + p[P_R] * np.cos(y[2 * h])
+            out[i, 8 + 2 * h] = p.data[D_FEET + 2 * h] + p.model[P_R] * np.sin(y[2 * h])
+            out[i, 9 + 2 * h] = p.data[D_FEET + 2 * h + 1] + p.model[P_R] * np.cos(y[2 * h])
         kinetic, gravity, elastic = energy(y, p)
         out[i, 12] = kinetic
         out[i, 13] = gravity

@@ -6,11 +6,11 @@ from numba import njit
 
 from .layout import (
     CABLE_TENSION_ONLY,
+    D_FEET,
     FRONT,
     P_A,
     P_C,
     P_CABLE,
-    P_FEET,
     P_G,
     P_I,
     P_IL,
@@ -32,11 +32,11 @@ def half_kinematics(y, p, half):
     th = y[2 * half]
     ga = y[2 * half + 1]
     om = y[4 + 2 * half]
-    R = p[P_R]
+    R = p.model[P_R]
     st, ct = np.sin(th), np.cos(th)
     sg, cg = np.sin(ga), np.cos(ga)
-    hx = p[P_FEET + 2 * half] + R * st
-    hz = p[P_FEET + 2 * half + 1] + R * ct
+    hx = p.data[D_FEET + 2 * half] + R * st
+    hz = p.data[D_FEET + 2 * half + 1] + R * ct
     return st, ct, sg, cg, hx, hz, R * om * ct, -R * om * st
 
 
@@ -99,12 +99,12 @@ def mechanics(y, p):
 @njit(cache=True)
 def mechanics_full(y, p):
     """:func:`mechanics`, plus each cable's stretch D - l_n and rate dD/dt."""
-    k = p[P_K]
-    c = p[P_C]
-    mode = p[P_CABLE]
-    R = p[P_R]
-    L = p[P_L]
-    a = p[P_A]
+    k = p.model[P_K]
+    c = p.model[P_C]
+    mode = p.model[P_CABLE]
+    R = p.model[P_R]
+    L = p.model[P_L]
+    a = p.model[P_A]
     str_, ctr, sgr, cgr, hxr, hzr, hvxr, hvzr = half_kinematics(y, p, REAR)
     stf, ctf, sgf, cgf, hxf, hzf, hvxf, hvzf = half_kinematics(y, p, FRONT)
     nur = y[5]
@@ -118,10 +118,10 @@ def mechanics_full(y, p):
     Afvx, Afvz = hvxf + a * nuf * cgf, hvzf - a * nuf * sgf
     Tfx, Tfz = hxf + L * sgf, hzf + L * cgf
     Tfvx, Tfvz = hvxf + L * nuf * cgf, hvzf - L * nuf * sgf
-    F1, u1x, u1z, w1, s1, r1 = cable(Tfx, Tfz, Tfvx, Tfvz, Trx, Trz, Trvx, Trvz, p[P_LN], k, c, mode)
-    F2, u2x, u2z, w2, s2, r2 = cable(Trx, Trz, Trvx, Trvz, Afx, Afz, Afvx, Afvz, p[P_LN + 1], k, c, mode)
-    F3, u3x, u3z, w3, s3, r3 = cable(Afx, Afz, Afvx, Afvz, Arx, Arz, Arvx, Arvz, p[P_LN + 2], k, c, mode)
-    F4, u4x, u4z, w4, s4, r4 = cable(Arx, Arz, Arvx, Arvz, Tfx, Tfz, Tfvx, Tfvz, p[P_LN + 3], k, c, mode)
+    F1, u1x, u1z, w1, s1, r1 = cable(Tfx, Tfz, Tfvx, Tfvz, Trx, Trz, Trvx, Trvz, p.model[P_LN], k, c, mode)
+    F2, u2x, u2z, w2, s2, r2 = cable(Trx, Trz, Trvx, Trvz, Afx, Afz, Afvx, Afvz, p.model[P_LN + 1], k, c, mode)
+    F3, u3x, u3z, w3, s3, r3 = cable(Afx, Afz, Afvx, Afvz, Arx, Arz, Arvx, Arvz, p.model[P_LN + 2], k, c, mode)
+    F4, u4x, u4z, w4, s4, r4 = cable(Arx, Arz, Arvx, Arvz, Tfx, Tfz, Tfvx, Tfvz, p.model[P_LN + 3], k, c, mode)
     # Each cable pulls its first end towards the second (+F u) and the second back (-F u).
     fTrx = -F1 * u1x + F2 * u2x
     fTrz = -F1 * u1z + F2 * u2z
@@ -141,13 +141,13 @@ def mechanics_full(y, p):
     Qthf = R * (Ffx * ctf - Ffz * stf)
     Qgaf = L * (fTfx * cgf - fTfz * sgf) + a * (fAfx * cgf - fAfz * sgf)
 
-    m = p[P_M]
-    ml = p[P_ML]
-    lc = p[P_LC]
-    g = p[P_G]
+    m = p.model[P_M]
+    ml = p.model[P_ML]
+    lc = p.model[P_LC]
+    g = p.model[P_G]
     Mt = m + ml
-    M11 = Mt * R * R + p[P_I]
-    M22 = ml * lc * lc + p[P_IL]
+    M11 = Mt * R * R + p.model[P_I]
+    M22 = ml * lc * lc + p.model[P_IL]
     ar_th, ar_ga = _half_acc(y[0], y[1], y[4], y[5], str_, sgr, Qthr, Qgar, M11, M22, ml * R * lc, Mt * g * R, ml * g * lc)
     af_th, af_ga = _half_acc(y[2], y[3], y[6], y[7], stf, sgf, Qthf, Qgaf, M11, M22, ml * R * lc, Mt * g * R, ml * g * lc)
     return ((ar_th, ar_ga, af_th, af_ga), (F1, F2, F3, F4), (Frx, Frz), (Ffx, Ffz),
@@ -174,10 +174,10 @@ def ground_reaction(y, p, half, acc, force):
     cable force on it; this equals the Lagrange multiplier lambda_c of Eq. 6. Normal is along the
     slope normal (sin phi, cos phi), tangential along the downhill direction (cos phi, -sin phi).
     """
-    R = p[P_R]
-    lc = p[P_LC]
-    Mt = p[P_M] + p[P_ML]
-    ml = p[P_ML]
+    R = p.model[P_R]
+    lc = p.model[P_LC]
+    Mt = p.model[P_M] + p.model[P_ML]
+    ml = p.model[P_ML]
     th = y[2 * half]
     ga = y[2 * half + 1]
     om = y[4 + 2 * half]
@@ -187,9 +187,9 @@ def ground_reaction(y, p, half, acc, force):
     ax = Mt * R * (ath * np.cos(th) - om * om * np.sin(th)) + ml * lc * (aga * np.cos(ga) - nu * nu * np.sin(ga))
     az = Mt * R * (-ath * np.sin(th) - om * om * np.cos(th)) + ml * lc * (-aga * np.sin(ga) - nu * nu * np.cos(ga))
     lx = ax - force[0]
-    lz = az + Mt * p[P_G] - force[1]
-    sp = np.sin(p[P_PHI])
-    cp = np.cos(p[P_PHI])
+    lz = az + Mt * p.model[P_G] - force[1]
+    sp = np.sin(p.model[P_PHI])
+    cp = np.cos(p.model[P_PHI])
     return lx * sp + lz * cp, lx * cp - lz * sp
 
 
@@ -210,8 +210,8 @@ def rhs(t, y, p, dydt):
 @njit(cache=True)
 def cable_lengths(y, p):
     """Current lengths of the four cables, in cable order."""
-    L = p[P_L]
-    a = p[P_A]
+    L = p.model[P_L]
+    a = p.model[P_A]
     out = np.empty(4)
     xTr, zTr, _, _ = point(y, p, REAR, L)
     xAr, zAr, _, _ = point(y, p, REAR, a)
@@ -227,14 +227,14 @@ def cable_lengths(y, p):
 @njit(cache=True)
 def energy(y, p):
     """(kinetic, gravitational, elastic) energy in J; heights are absolute (z up)."""
-    m = p[P_M]
-    ml = p[P_ML]
-    R = p[P_R]
-    lc = p[P_LC]
-    g = p[P_G]
+    m = p.model[P_M]
+    ml = p.model[P_ML]
+    R = p.model[P_R]
+    lc = p.model[P_LC]
+    g = p.model[P_G]
     Mt = m + ml
-    M11 = Mt * R * R + p[P_I]
-    M22 = ml * lc * lc + p[P_IL]
+    M11 = Mt * R * R + p.model[P_I]
+    M22 = ml * lc * lc + p.model[P_IL]
     kinetic = 0.0
     gravity = 0.0
     for h in range(2):
@@ -244,10 +244,10 @@ def energy(y, p):
         nu = y[5 + 2 * h]
         M12 = ml * R * lc * np.cos(th - ga)
         kinetic += 0.5 * M11 * om * om + M12 * om * nu + 0.5 * M22 * nu * nu
-        z_hub = p[P_FEET + 2 * h + 1] + R * np.cos(th)
+        z_hub = p.data[D_FEET + 2 * h + 1] + R * np.cos(th)
         gravity += g * (Mt * z_hub + ml * lc * np.cos(ga))
     elastic = 0.0
     D = cable_lengths(y, p)
     for j in range(4):
-        elastic += elastic_energy(D[j] - p[P_LN + j], p[P_K], p[P_CABLE])
+        elastic += elastic_energy(D[j] - p.model[P_LN + j], p.model[P_K], p.model[P_CABLE])
     return kinetic, gravity, elastic

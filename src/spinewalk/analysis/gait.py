@@ -61,8 +61,8 @@ from typing import Any
 import numpy as np
 
 from .. import _kernel as K
-from ..metrics import poincare_states
-from ..model.geometry import State, rest_state
+from ..metrics import forward_steps, poincare_states
+from ..model.geometry import State, along_slope, rest_state
 from ..model.params import Config, ParameterError, as_config
 
 SECTION_COORDS = ("theta_r", "gamma_r", "gamma_f", "dtheta_r", "dgamma_r", "dtheta_f", "dgamma_f")
@@ -138,7 +138,7 @@ def section_of(state: State, config: Config) -> tuple[np.ndarray, float]:
         raise ParameterError(f"state is not on the section: theta_f = {state.q[6]:.12g}, the "
                              f"section has theta_f = phi - pi/N = {w.phi - w.alpha0:.12g}")
     q, qd = state.q, state.qdot
-    gap = (q[4] - q[0]) * math.cos(w.phi) - (q[5] - q[1]) * math.sin(w.phi)
+    gap = along_slope(q[4] - q[0], q[5] - q[1], w.phi)
     return np.array([q[2], q[3], q[7], qd[2], qd[3], qd[6], qd[7]]), float(gap)
 
 
@@ -240,7 +240,7 @@ class ReturnMap:
         sec = poincare_states(run.events, self.config)
         gap_next = sec[-1, 7]
         if abs(gap_next - self.gap) > GAP_TOL:
-            rear = int(np.sum((run.events[:, K.EV_WHEEL] == 0) & (run.events[:, K.EV_DIR] == 1)))
+            rear = len(forward_steps(run.events, 0))
             shift = (gap_next - self.gap) / self.config.walker.step_length
             border = abs(abs(shift) - 1.0) < 1e-6
             raise GaitError(f"the return map leaves the cycle's family here: the rear wheel took "

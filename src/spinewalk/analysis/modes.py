@@ -149,11 +149,12 @@ class SpineModes:
 def linearise(config: Config, gravity: bool = False) -> tuple[np.ndarray, ...]:
     """(M, K, C, q0) of the 4-DOF stance walker about the rest shape (see the module doc)."""
     start = rest_state(config, rate=0.0)
-    y0, feet = start.reduced()
-    p = pack(config)
-    p[K.P_FEET:K.P_FEET + 4] = feet
+    y0 = start.reduced()[0]
+    p = pack(config, start)
     if not gravity:
-        p[K.P_G] = 0.0
+        model = p.model.copy()
+        model[K.P_G] = 0.0
+        p = K.Packed(K.frozen(model), p.data)
     q0 = y0[:4].copy()
 
     def mass(q):

@@ -12,11 +12,8 @@ from .geometry import State
 from .params import Config, pack
 
 
-def _kernel_args(state: State, config: Config) -> tuple[np.ndarray, np.ndarray]:
-    y, feet = state.reduced()
-    p = pack(config)
-    p[K.P_FEET:K.P_FEET + 4] = feet
-    return y, p
+def _kernel_args(state: State, config: Config) -> tuple[np.ndarray, K.Packed]:
+    return state.reduced()[0], pack(config, state)
 
 
 def energy(state: State, config: Config) -> dict[str, float]:

@@ -22,6 +22,12 @@ ON_GROUND_TOL = 1e-9
 STANCE_RANGE_TOL = 1e-12
 
 
+def along_slope(dx, dz, phi: float):
+    """Component along the slope (downhill, +x rotated by phi) of a displacement (dx, dz) [m]:
+    dx cos(phi) - dz sin(phi). Works on floats and arrays."""
+    return dx * math.cos(phi) - dz * math.sin(phi)
+
+
 @dataclass(frozen=True)
 class State:
     """Generalized coordinates q and rates qdot in the paper's order (COORDS), SI units."""

@@ -18,7 +18,6 @@ from .params import Config
 
 def _guards(state: State, config: Config, t: float = 0.0) -> np.ndarray:
     y, p = _kernel_args(state, config)
-    p[K.P_STALL_TIME] = np.inf
     g = np.empty(K.N_GUARDS)
     K.guards(t, y, p, g)
     return g
@@ -75,6 +74,6 @@ def impact_reset(state: State, config: Config, wheel: int, direction: int = 1) -
     y, p = _kernel_args(state, config)
     record = np.empty(K.EV_COLS)
     K.impact_reset(y, p, wheel, direction, record)
-    after = State.from_reduced(y, p[K.P_FEET:K.P_FEET + 4])
+    after = State.from_reduced(y, p.data[K.D_FEET:K.D_FEET + 4])
     return Impact(after, float(record[K.EV_KE_LOSS]), float(record[K.EV_OLD_FOOT_VN]),
                   float(record[K.EV_IMPULSE_N]), float(record[K.EV_IMPULSE_T]))

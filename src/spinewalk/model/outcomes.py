@@ -31,10 +31,16 @@ class Outcome(enum.StrEnum):
         """The Outcome of a kernel outcome code (``_kernel.layout.WALKING`` ...)."""
         return _OUTCOME_OF_CODE[int(code)]
 
+    @property
+    def code(self) -> int:
+        """The kernel's integer code of this outcome (what a store keeps)."""
+        return _CODE_OF_OUTCOME[self]
+
 
 _OUTCOME_OF_CODE = {K.WALKING: Outcome.WALKING, K.FELL: Outcome.FELL,
                     K.COLLAPSED: Outcome.COLLAPSED, K.STALLED: Outcome.STALLED,
                     K.LIFTED_OFF: Outcome.LIFTED_OFF, K.DIVERGED: Outcome.DIVERGED}
+_CODE_OF_OUTCOME = {outcome: code for code, outcome in _OUTCOME_OF_CODE.items()}
 
 
 class Cause(enum.IntEnum):

@@ -12,12 +12,15 @@ import math
 import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .. import _kernel as K
+
+if TYPE_CHECKING:
+    from .geometry import State
 
 
 class ParameterError(ValueError):
@@ -311,8 +314,10 @@ def parse_value(raw: str) -> Any:
     return raw
 
 
-def pack(config: Config) -> np.ndarray:
-    """The kernels' parameter vector (layout in ``spinewalk._kernel.layout``); feet from the start."""
+def pack(config: Config, state: State | None = None) -> K.Packed:
+    """The kernels' arrays (layout in ``spinewalk._kernel.layout``): the read-only model vector
+    from ``config`` and the run-state array, with the stance feet of ``state`` (zeros without one,
+    for kernels that set the feet themselves, e.g. per time-series sample)."""
     from .geometry import natural_lengths
 
     w, s, r = config.walker, config.spine, config.run
@@ -334,4 +339,7 @@ def pack(config: Config) -> np.ndarray:
     p[K.P_LN:K.P_LN + 4] = natural_lengths(config)
     p[K.P_STALL_TIME] = r.stall_time
     p[K.P_RATE_MAX] = r.rate_max
-    return p
+    data = np.zeros(K.D_SIZE)
+    if state is not None:
+        data[K.D_FEET:K.D_FEET + 4] = state.reduced()[1]
+    return K.Packed(K.frozen(p), data)
