@@ -1,6 +1,7 @@
 """The compiled kernel (private): plain float arrays in, plain arrays out.
 
-``layout`` names the slots of the packed arrays; ``tableau`` and ``integrator`` are a generic DOP853
+``layout`` names the slots of the packed arrays (``Packed``: the read-only model vector and the
+run-state array); ``interrupt`` lets the compiled loop notice Ctrl-C; ``tableau`` and ``integrator`` are a generic DOP853
 hybrid integrator that knows nothing of wheels; ``walker``, ``guards`` and ``impact`` are the model's
 right-hand side, guards and reset map; ``run`` is the hybrid run loop. The public modules import this
 package as ``K`` and use the names re-exported here.

@@ -10,7 +10,9 @@ Calling convention of the model functions (all numba-compiled):
 - ``rhs(t, y, p, dydt)`` writes the derivative into ``dydt``;
 - ``guards(t, y, p, g)`` writes the guard values into ``g``.
 
-``p`` is a float array the caller owns and may change between calls (e.g. after a reset).
+``p`` is opaque here: whatever the model functions take, passed through untouched (the walker
+passes ``layout.Packed(model, data)``, whose run-state array the caller may change between calls,
+e.g. after a reset).
 
 The integrator polls for Ctrl-C after every accepted step (``interrupt.interrupt_pending``) and
 returns ``INTERRUPTED`` with the state at the end of that step; the caller must return promptly.
