@@ -117,7 +117,7 @@ def test_sigint_runs_a_custom_handler_once_and_still_stops_the_run():
 
 def test_ignored_sigint_leaves_the_run_alone():
     """In a process that ignores SIGINT (as a pool worker may), the signal, sent 1 s into a 6000 s
-    run (~5 s of kernel time), does not stop it: it reaches t_end walking."""
+    run (> 2 s of kernel time), does not stop it: it reaches t_end walking."""
     proc = _child("""
         import signal
         import spinewalk as sw
@@ -134,21 +134,23 @@ def test_ignored_sigint_leaves_the_run_alone():
 
 
 def test_sigint_while_a_worker_thread_runs_does_not_crash():
-    """Python handles SIGINT in the main thread only: a run in another thread (6000 s, ~5 s of
-    kernel time) goes on to its end (the kernel's poll answers False there) and the process does
-    not crash. (Whether the main thread then sees the KeyboardInterrupt depends on when the signal
-    lands; CPython sometimes drops it while another thread holds the GIL, so that is not
-    asserted.)"""
+    """Python handles SIGINT in the main thread only: a run in another thread (12000 s, > 4 s of
+    kernel time) goes on to its end (the kernel's poll answers False there), and the main thread
+    gets the KeyboardInterrupt once the run returns the GIL. The worker itself says "started":
+    while its kernel holds the GIL, the main thread cannot print."""
     proc = _child("""
         import threading
         import time
         import spinewalk as sw
         sw.simulate(t_end=0.1)
         result = {}
-        worker = threading.Thread(target=lambda: result.update(tr=sw.simulate(t_end=6000,
-                                                                             output_rate=0)))
+
+        def work():
+            print("started", flush=True)
+            result["tr"] = sw.simulate(t_end=12000, output_rate=0)
+
+        worker = threading.Thread(target=work)
         worker.start()
-        print("started", flush=True)
         try:  # not join(): a KeyboardInterrupt inside join() can leave it returning early
             while worker.is_alive():
                 time.sleep(0.05)
@@ -161,7 +163,8 @@ def test_sigint_while_a_worker_thread_runs_does_not_crash():
     _wait_started(proc)
     rc, out, err, _ = _interrupt_and_collect(proc)
     assert rc == 0, (rc, out, err)
-    assert "worker walking 6000.0" in out, (out, err)
+    assert "worker walking 12000.0" in out, (out, err)
+    assert "main caught KeyboardInterrupt" in out, (out, err)
 
 
 def test_cli_simulate_interrupted_exits_130_not_a_crash():
