@@ -56,7 +56,7 @@ class RawRun:
 
 # Bytes the buffers of one run take: the kernel's time series (time, 9 states, 4 feet) and, when
 # the Trajectory's time series is built from them, its 15 observables and 30 columns of the Dataset.
-_BYTES_PER_SAMPLE = 8 * (1 + K.NY + 4 + 15 + 30)
+_BYTES_PER_SAMPLE = 8 * (1 + K.NY + 4 + K.N_OBS + 30)
 _BYTES_PER_EVENT = 8 * K.EV_COLS
 _EVENTS_PER_S = 200  # event buffer size; more touchdowns per second than this is chattering
 # Runs below this size are not checked against the free memory (reading it costs ~50 us a run).
@@ -277,28 +277,28 @@ class Trajectory:
         raw = self.raw
         y, feet, t = raw.out_y, raw.out_feet, raw.out_times
         p0 = pack(self.config)
-        obs = K.observe(y, feet, p0) if len(t) else np.zeros((0, 15))
+        obs = K.observe(y, feet, p0) if len(t) else np.zeros((0, K.N_OBS))
         # Impact losses accumulated up to each sample.
         ev_t = raw.events[:, K.EV_T]
         cum = np.concatenate([[0.0], np.cumsum(raw.events[:, K.EV_KE_LOSS])])
         impact = cum[np.searchsorted(ev_t, t, side="left")]
-        total = obs[:, 12] + obs[:, 13] + obs[:, 14]
+        total = obs[:, K.OBS_KINETIC] + obs[:, K.OBS_GRAVITY] + obs[:, K.OBS_ELASTIC]
         tw = ("time", "wheel")
         data = {
             "theta": (tw, y[:, [0, 2]]),
             "gamma": (tw, y[:, [1, 3]]),
             "dtheta": (tw, y[:, [4, 6]]),
             "dgamma": (tw, y[:, [5, 7]]),
-            "hub_x": (tw, obs[:, [8, 10]]),
-            "hub_z": (tw, obs[:, [9, 11]]),
+            "hub_x": (tw, obs[:, [K.OBS_HUB, K.OBS_HUB + 2]]),
+            "hub_z": (tw, obs[:, [K.OBS_HUB + 1, K.OBS_HUB + 3]]),
             "foot_x": (tw, feet[:, [0, 2]]),
             "foot_z": (tw, feet[:, [1, 3]]),
-            "tension": (("time", "cable"), obs[:, 0:4]),
-            "normal_force": (tw, obs[:, 4:6]),
-            "tangential_force": (tw, obs[:, 6:8]),
-            "kinetic_energy": ("time", obs[:, 12]),
-            "gravity_energy": ("time", obs[:, 13]),
-            "elastic_energy": ("time", obs[:, 14]),
+            "tension": (("time", "cable"), obs[:, K.OBS_TENSION:K.OBS_TENSION + 4]),
+            "normal_force": (tw, obs[:, K.OBS_NORMAL:K.OBS_NORMAL + 2]),
+            "tangential_force": (tw, obs[:, K.OBS_TANGENTIAL:K.OBS_TANGENTIAL + 2]),
+            "kinetic_energy": ("time", obs[:, K.OBS_KINETIC]),
+            "gravity_energy": ("time", obs[:, K.OBS_GRAVITY]),
+            "elastic_energy": ("time", obs[:, K.OBS_ELASTIC]),
             "total_energy": ("time", total),
             "damping_loss": ("time", y[:, 8]),
             "impact_loss": ("time", impact),

@@ -106,3 +106,11 @@ EV_Y_BEFORE_COLS = slice(EV_Y_BEFORE, EV_Y_BEFORE + NY)
 EV_Y_AFTER_COLS = slice(EV_Y_AFTER, EV_Y_AFTER + NY)
 EV_FEET_BEFORE_COLS = slice(EV_FEET_BEFORE, EV_FEET_BEFORE + 4)
 EV_FEET_AFTER_COLS = slice(EV_FEET_AFTER, EV_FEET_AFTER + 4)
+
+# ---- columns of the observables (run.observe: one row per time-series sample) ------------------
+OBS_TENSION = 0  # 4 columns, in cable order [N]
+OBS_NORMAL = 4  # 2 columns (rear, front) [N]
+OBS_TANGENTIAL = 6  # 2 columns (rear, front) [N]
+OBS_HUB = 8  # 4 columns: x_r, z_r, x_f, z_f of the hubs [m]
+OBS_KINETIC, OBS_GRAVITY, OBS_ELASTIC = 12, 13, 14  # energies [J]
+N_OBS = 15

@@ -28,7 +28,15 @@ from .layout import (
     G_TOUCH_R,
     GUARD_DIRECTION,
     N_GUARDS,
+    N_OBS,
     NY,
+    OBS_ELASTIC,
+    OBS_GRAVITY,
+    OBS_HUB,
+    OBS_KINETIC,
+    OBS_NORMAL,
+    OBS_TANGENTIAL,
+    OBS_TENSION,
     P_CABLE,
     P_R,
     STALLED,
@@ -180,11 +188,12 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
 
 @njit(cache=True)
 def observe(ys, feet, p_in):
-    """Observables at each sample: tensions (4), normal (2), tangential (2), hubs (4), energies (3).
+    """Observables at each sample, columns ``layout.OBS_*``: tensions (4), normal (2) and
+    tangential (2) ground forces, hubs (4), energies (3).
 
     ``p_in`` is a Packed; each sample's feet replace its data's (on a copy)."""
     n = ys.shape[0]
-    out = np.empty((n, 15))
+    out = np.empty((n, N_OBS))
     p = Packed(p_in.model, p_in.data.copy())
     for i in range(n):
         y = ys[i]
@@ -192,15 +201,15 @@ def observe(ys, feet, p_in):
             p.data[D_FEET + j] = feet[i, j]
         acc, tension, force_r, force_f, power = mechanics(y, p)
         for j in range(4):
-            out[i, j] = tension[j]
+            out[i, OBS_TENSION + j] = tension[j]
         for h in range(2):
             normal, tangential = ground_reaction(y, p, h, acc, force_r if h == 0 else force_f)
-            out[i, 4 + h] = normal
-            out[i, 6 + h] = tangential
-            out[i, 8 + 2 * h] = p.data[D_FEET + 2 * h] + p.model[P_R] * np.sin(y[2 * h])
-            out[i, 9 + 2 * h] = p.data[D_FEET + 2 * h + 1] + p.model[P_R] * np.cos(y[2 * h])
+            out[i, OBS_NORMAL + h] = normal
+            out[i, OBS_TANGENTIAL + h] = tangential
+            out[i, OBS_HUB + 2 * h] = p.data[D_FEET + 2 * h] + p.model[P_R] * np.sin(y[2 * h])
+            out[i, OBS_HUB + 2 * h + 1] = p.data[D_FEET + 2 * h + 1] + p.model[P_R] * np.cos(y[2 * h])
         kinetic, gravity, elastic = energy(y, p)
-        out[i, 12] = kinetic
-        out[i, 13] = gravity
-        out[i, 14] = elastic
+        out[i, OBS_KINETIC] = kinetic
+        out[i, OBS_GRAVITY] = gravity
+        out[i, OBS_ELASTIC] = elastic
     return out
