@@ -1,9 +1,12 @@
-"""One run of the walker: ``simulate()`` and the :class:`Trajectory` it returns."""
+"""One run of the walker: ``simulate()`` and the :class:`Trajectory` it returns.
+
+``Outcome`` and ``Cause`` live in :mod:`spinewalk.model.outcomes` and are re-exported here.
+"""
 
 from __future__ import annotations
 
-import enum
 import math
+import os
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -12,48 +15,17 @@ import numpy as np
 import xarray as xr
 
 from . import _kernel as K
-from .metrics import gait_period, poincare_states, walking_measures
+from ._kernel.interrupt import call_deferring_sigint, redeliver_sigint
+from .metrics import forward_steps, gait_period, poincare_states, walking_measures
 from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
+from .model.outcomes import LEGACY_CAUSE_MESSAGES, Cause, Outcome
 from .model.params import Config, ParameterError, Run, Spine, Walker, make_config, pack
+from .summary import check_summary
 
-
-class Outcome(enum.StrEnum):
-    """How a run ended (MODEL.md, "Outcomes a run must tell apart")."""
-
-    WALKING = "walking"  # reached t_end still stepping forward
-    FELL = "fell"  # a rod's top reached the ground
-    COLLAPSED = "collapsed"  # the rods no longer cross between their cable points
-    STALLED = "stalled"  # a backward touchdown, or no forward step for stall_time
-    LIFTED_OFF = "lifted_off"  # a normal force turned negative (only with stop_on_lift_off)
-    DIVERGED = "diverged"  # non-finite or runaway state, or the integrator failed
-
-    def __str__(self) -> str:
-        return self.value
-
-
-_OUTCOMES = {K.WALKING: Outcome.WALKING, K.FELL: Outcome.FELL, K.COLLAPSED: Outcome.COLLAPSED,
-             K.STALLED: Outcome.STALLED, K.LIFTED_OFF: Outcome.LIFTED_OFF,
-             K.DIVERGED: Outcome.DIVERGED}
-
-_CAUSES = {
-    -1: "reached t_end",
-    -2: "integrator failure (step size underflow or non-finite state)",
-    -3: "event buffer full (more than 200 touchdowns per second)",
-    -4: "stopped after the requested number of front steps",
-    K.G_BACK_R: "rear wheel rolled back (backward touchdown)",
-    K.G_BACK_F: "front wheel rolled back (backward touchdown)",
-    K.G_FALL_R: "top of the rear rod reached the ground",
-    K.G_FALL_F: "top of the front rod reached the ground",
-    K.G_COLLAPSE + 0: "rods cross below the rear rod's lower cable point",
-    K.G_COLLAPSE + 1: "rods cross above the rear rod's top",
-    K.G_COLLAPSE + 2: "rods cross below the front rod's lower cable point",
-    K.G_COLLAPSE + 3: "rods cross above the front rod's top",
-    K.G_LIFT_R: "rear foot's normal force turned negative",
-    K.G_LIFT_F: "front foot's normal force turned negative",
-    K.G_RUNAWAY: "an angular rate exceeded rate_max",
-    K.G_STALL_R: "rear wheel made no forward step for stall_time",
-    K.G_STALL_F: "front wheel made no forward step for stall_time",
-}
+# Kept for the callers that read them by kernel code (analysis.gait, studies.sweep).
+_OUTCOMES = {code: Outcome.from_code(code) for code in (K.WALKING, K.FELL, K.COLLAPSED,
+                                                        K.STALLED, K.LIFTED_OFF, K.DIVERGED)}
+_CAUSES = LEGACY_CAUSE_MESSAGES
 
 UNITS = {"time": "s", "theta": "rad", "gamma": "rad", "dtheta": "rad/s", "dgamma": "rad/s",
          "hub_x": "m", "hub_z": "m", "foot_x": "m", "foot_z": "m", "tension": "N",
@@ -70,7 +42,7 @@ class RawRun:
     cause: int
     t_final: float
     y_final: np.ndarray
-    p_final: np.ndarray
+    data_final: np.ndarray  # the run-state array at t_final (layout D_*: feet, last-step times)
     events: np.ndarray
     out_times: np.ndarray
     out_y: np.ndarray
@@ -82,28 +54,85 @@ class RawRun:
     n_rhs: int
 
 
+# Bytes the buffers of one run take: the kernel's time series (time, 9 states, 4 feet) and, when
+# the Trajectory's time series is built from them, its 15 observables and 30 columns of the Dataset.
+_BYTES_PER_SAMPLE = 8 * (1 + K.NY + 4 + K.N_OBS + 30)
+_BYTES_PER_EVENT = 8 * K.EV_COLS
+_EVENTS_PER_S = 200  # event buffer size; more touchdowns per second than this is chattering
+# Runs below this size are not checked against the free memory (reading it costs ~50 us a run).
+_UNCHECKED_BYTES = 256 * 2 ** 20
+#: Share of the memory available now that one run's output may take: the rest is left to the
+#: process's other data (and to other programs), so that a run too big is refused, not swapped.
+MEMORY_SHARE = 0.5
+
+
+def available_memory() -> int | None:
+    """Memory available to new allocations now [bytes] (Linux MemAvailable: free memory plus
+    the caches the kernel can drop), or None where it cannot be read."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def output_bytes(n_samples: int, max_events: int) -> int:
+    """Estimated bytes of a run's output buffers and of the time series built from them."""
+    return n_samples * _BYTES_PER_SAMPLE + max_events * _BYTES_PER_EVENT
+
+
+def check_output_fits(n_samples: int, max_events: int) -> None:
+    """Refuse, before it starts, a run whose output cannot fit in memory (ParameterError)."""
+    need = output_bytes(n_samples, max_events)
+    if need < _UNCHECKED_BYTES:
+        return
+    free = available_memory()
+    if free is None:
+        return
+    limit = int(MEMORY_SHARE * free)
+    if need > limit:
+        raise ParameterError(
+            f"this run's output would take about {need / 2**30:.3g} GiB ({n_samples} time-series "
+            f"samples, room for {max_events} touchdowns), more than the limit of "
+            f"{limit / 2**30:.3g} GiB ({MEMORY_SHARE:.0%} of the {free / 2**30:.3g} GiB available); "
+            f"lower output_rate (0 keeps events only) or t_end")
+
+
 def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) -> RawRun:
     """Run the compiled hybrid simulation from ``start`` (already checked) for config.run.t_end.
 
     ``stop_after_front_steps`` > 0 ends the run right after that many front forward touchdowns
     (their reset applied): one or n iterates of the Poincare return map.
+
+    Raises ParameterError for a run whose output cannot fit in memory, and KeyboardInterrupt
+    (after running the installed SIGINT handler) when Ctrl-C arrives during the run.
     """
     r = config.run
-    p = pack(config)
-    y0, feet = start.reduced()
-    p[K.P_FEET:K.P_FEET + 4] = feet
+    p = pack(config, start)
+    y0 = start.reduced()[0]
     if r.output_rate > 0:
         n_out = int(math.floor(r.t_end * r.output_rate + 1e-9)) + 1
-        out_times = np.arange(n_out) / r.output_rate
     else:
-        out_times = np.empty(0)
-    max_events = int(200 * r.t_end) + 64
+        n_out = 0
+    max_events = int(_EVENTS_PER_S * r.t_end) + 64
+    check_output_fits(n_out, max_events)
+    out_times = np.arange(n_out) / r.output_rate if n_out else np.empty(0)
     max_steps = 2_000_000 + int(100_000 * r.t_end)
-    (outcome, cause, t_final, y_final, p_final, events, n_events, out_y, out_feet, out_k, g_min,
-     lift_t, lift_w, n_steps, n_rhs) = K.simulate_kernel(
-        p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol, r.simultaneous,
-        out_times, r.stop_on_lift_off, max_events, max_steps, stop_after_front_steps)
-    return RawRun(int(outcome), int(cause), float(t_final), y_final, p_final, events[:n_events],
+    result, late_interrupts = call_deferring_sigint(
+        K.simulate_kernel, p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol,
+        r.simultaneous, out_times, r.stop_on_lift_off, max_events, max_steps,
+        stop_after_front_steps)
+    (outcome, cause, t_final, y_final, data_final, events, n_events, out_y, out_feet, out_k, g_min,
+     lift_t, lift_w, n_steps, n_rhs) = result
+    if cause == Cause.INTERRUPTED or late_interrupts:
+        redeliver_sigint()
+    return RawRun(int(outcome), int(cause), float(t_final), y_final, data_final, events[:n_events],
                   out_times[:out_k], out_y[:out_k], out_feet[:out_k], g_min, float(lift_t),
                   int(lift_w), int(n_steps), int(n_rhs))
 
@@ -118,12 +147,13 @@ class Trajectory:
 
     @property
     def outcome(self) -> Outcome:
-        return _OUTCOMES[self.raw.outcome]
+        """How the run ended."""
+        return Outcome.from_code(self.raw.outcome)
 
     @property
-    def cause(self) -> str:
-        """Why the run ended, in words (the guard that fired, or "reached t_end")."""
-        return _CAUSES.get(self.raw.cause, f"guard {self.raw.cause}")
+    def cause(self) -> Cause:
+        """Why the run ended (its ``str()`` and ``.message`` say it in words)."""
+        return Cause(self.raw.cause)
 
     @property
     def t_final(self) -> float:
@@ -132,7 +162,7 @@ class Trajectory:
 
     @property
     def final_state(self) -> State:
-        return State.from_reduced(self.raw.y_final, self.raw.p_final[K.P_FEET:K.P_FEET + 4])
+        return State.from_reduced(self.raw.y_final, self.raw.data_final[K.D_FEET:K.D_FEET + 4])
 
     @property
     def min_normal_force(self) -> float:
@@ -147,11 +177,10 @@ class Trajectory:
     @cached_property
     def energy_balance(self) -> dict[str, float]:
         """E(0), E(t_final), impact and damping losses and the residual E(t)-E(0)+losses [J]."""
-        p0 = pack(self.config)
+        p0 = pack(self.config, self.start)
         y0, feet0 = self.start.reduced()
-        p0[K.P_FEET:K.P_FEET + 4] = feet0
         e0 = sum(K.energy(y0, p0))
-        e1 = sum(K.energy(self.raw.y_final, self.raw.p_final))
+        e1 = sum(K.energy(self.raw.y_final, K.Packed(p0.model, self.raw.data_final)))
         impact = float(self.raw.events[:, K.EV_KE_LOSS].sum())
         damping = float(self.raw.y_final[8])
         w = self.config.walker
@@ -181,16 +210,17 @@ class Trajectory:
         return gait_period(self.poincare(), r.max_period, r.gait_tol)
 
     def n_steps(self, wheel: int) -> int:
-        ev = self.raw.events
-        return int(np.sum((ev[:, K.EV_WHEEL] == wheel) & (ev[:, K.EV_DIR] == 1)))
+        """Forward steps of ``wheel`` (0 rear, 1 front)."""
+        return len(forward_steps(self.raw.events, wheel))
 
     def summary(self) -> dict[str, Any]:
-        """MODEL.md's measures of this run, JSON-ready (None where undefined)."""
+        """docs/model.md's measures of this run, JSON-ready (None where undefined); the fields
+        are those of :data:`spinewalk.summary.SUMMARY_FIELDS`, checked."""
         m = self.measures
         e = self.energy_balance
-        return {
+        return check_summary({
             "outcome": self.outcome.value,
-            "cause": self.cause,
+            "cause": self.cause.message,
             "t_end_s": self.t_final,
             "speed_mps": m["speed_mps"],
             "step_period_s": m["step_period_s"],
@@ -205,7 +235,7 @@ class Trajectory:
             "lift_off_time_s": self.lift_off_time,
             "impact_loss_J": e["impact_loss_J"],
             "damping_loss_J": e["damping_loss_J"],
-        }
+        })
 
     @cached_property
     def events(self) -> xr.Dataset:
@@ -213,10 +243,10 @@ class Trajectory:
         ev = self.raw.events
         n = len(ev)
 
-        def full(col_y: int, col_feet: int) -> np.ndarray:
+        def full(col_y: slice, col_feet: slice) -> np.ndarray:
             out = np.zeros((n, 16))
-            y = ev[:, col_y:col_y + K.NY]
-            f = ev[:, col_feet:col_feet + 4]
+            y = ev[:, col_y]
+            f = ev[:, col_feet]
             out[:, [0, 1, 4, 5]] = f
             out[:, [2, 3, 6, 7]] = y[:, :4]
             out[:, [10, 11, 14, 15]] = y[:, 4:8]
@@ -229,8 +259,8 @@ class Trajectory:
                 "wheel": ("event", np.array(WHEELS)[ev[:, K.EV_WHEEL].astype(int)]),
                 "direction": ("event", ev[:, K.EV_DIR].astype(int),
                               {"description": "+1 forward step, -1 backward"}),
-                "state_before": (("event", "coordinate"), full(K.EV_Y_BEFORE, K.EV_FEET_BEFORE)),
-                "state_after": (("event", "coordinate"), full(K.EV_Y_AFTER, K.EV_FEET_AFTER)),
+                "state_before": (("event", "coordinate"), full(K.EV_Y_BEFORE_COLS, K.EV_FEET_BEFORE_COLS)),
+                "state_after": (("event", "coordinate"), full(K.EV_Y_AFTER_COLS, K.EV_FEET_AFTER_COLS)),
                 "kinetic_energy_loss": ("event", ev[:, K.EV_KE_LOSS], {"units": "J"}),
                 "old_foot_normal_velocity": ("event", ev[:, K.EV_OLD_FOOT_VN],
                                              {"units": "m/s", "description": "> 0: it leaves"}),
@@ -247,28 +277,28 @@ class Trajectory:
         raw = self.raw
         y, feet, t = raw.out_y, raw.out_feet, raw.out_times
         p0 = pack(self.config)
-        obs = K.observe(y, feet, p0) if len(t) else np.zeros((0, 15))
+        obs = K.observe(y, feet, p0) if len(t) else np.zeros((0, K.N_OBS))
         # Impact losses accumulated up to each sample.
         ev_t = raw.events[:, K.EV_T]
         cum = np.concatenate([[0.0], np.cumsum(raw.events[:, K.EV_KE_LOSS])])
         impact = cum[np.searchsorted(ev_t, t, side="left")]
-        total = obs[:, 12] + obs[:, 13] + obs[:, 14]
+        total = obs[:, K.OBS_KINETIC] + obs[:, K.OBS_GRAVITY] + obs[:, K.OBS_ELASTIC]
         tw = ("time", "wheel")
         data = {
             "theta": (tw, y[:, [0, 2]]),
             "gamma": (tw, y[:, [1, 3]]),
             "dtheta": (tw, y[:, [4, 6]]),
             "dgamma": (tw, y[:, [5, 7]]),
-            "hub_x": (tw, obs[:, [8, 10]]),
-            "hub_z": (tw, obs[:, [9, 11]]),
+            "hub_x": (tw, obs[:, [K.OBS_HUB, K.OBS_HUB + 2]]),
+            "hub_z": (tw, obs[:, [K.OBS_HUB + 1, K.OBS_HUB + 3]]),
             "foot_x": (tw, feet[:, [0, 2]]),
             "foot_z": (tw, feet[:, [1, 3]]),
-            "tension": (("time", "cable"), obs[:, 0:4]),
-            "normal_force": (tw, obs[:, 4:6]),
-            "tangential_force": (tw, obs[:, 6:8]),
-            "kinetic_energy": ("time", obs[:, 12]),
-            "gravity_energy": ("time", obs[:, 13]),
-            "elastic_energy": ("time", obs[:, 14]),
+            "tension": (("time", "cable"), obs[:, K.OBS_TENSION:K.OBS_TENSION + 4]),
+            "normal_force": (tw, obs[:, K.OBS_NORMAL:K.OBS_NORMAL + 2]),
+            "tangential_force": (tw, obs[:, K.OBS_TANGENTIAL:K.OBS_TANGENTIAL + 2]),
+            "kinetic_energy": ("time", obs[:, K.OBS_KINETIC]),
+            "gravity_energy": ("time", obs[:, K.OBS_GRAVITY]),
+            "elastic_energy": ("time", obs[:, K.OBS_ELASTIC]),
             "total_energy": ("time", total),
             "damping_loss": ("time", y[:, 8]),
             "impact_loss": ("time", impact),
