@@ -21,14 +21,13 @@ def kernel(config, start=None, *, max_events=1000, max_steps=10**6, chatter_s=No
     """simulate_kernel called directly, with the event and step budgets the caller picks (simulate()
     sizes them from t_end). ``chatter_s`` runs a copy compiled with another CHATTER_S."""
     start = start or sw.rest_state(config)
-    p = pack(config)
-    y0, feet = start.reduced()
-    p[K.P_FEET:K.P_FEET + 4] = feet
+    p = pack(config, start)
+    y0, _ = start.reduced()
     r = config.run
     fn = K.simulate_kernel if chatter_s is None else _kernel_with_chatter(chatter_s)
     out = fn(p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol, r.simultaneous,
              np.empty(0), r.stop_on_lift_off, max_events, max_steps, 0)
-    keys = ("outcome", "cause", "t_final", "y_final", "p_final", "events", "n_events", "out_y",
+    keys = ("outcome", "cause", "t_final", "y_final", "data_final", "events", "n_events", "out_y",
             "out_feet", "out_k", "g_min", "lift_off_t", "lift_off_wheel", "n_steps", "n_rhs")
     return dict(zip(keys, out))
 
@@ -49,7 +48,7 @@ def test_runaway_ends_the_run_when_a_rate_first_reaches_rate_max():
     like any guard: the fastest rate at t_final is 2.5 to 1e-9, and every sample before is slower."""
     traj = sw.simulate(rate_max=2.5, output_rate=1000)
     assert traj.outcome is Outcome.DIVERGED
-    assert traj.cause == "an angular rate exceeded rate_max"
+    assert traj.cause.message == "an angular rate exceeded rate_max"
     assert 0 < traj.t_final < 1
     assert np.max(np.abs(traj.final_state.qdot)) == pytest.approx(2.5, abs=1e-9)
     ts = traj.timeseries
@@ -83,7 +82,7 @@ def test_integrator_failure_through_simulate():
     the budget ran out (about 2.005e6 steps of 2e-8 s = 0.0401 s)."""
     traj = sw.simulate(max_step=2e-8, t_end=0.05, output_rate=0)
     assert traj.outcome is Outcome.DIVERGED
-    assert traj.cause.startswith("integrator failure")
+    assert traj.cause.message.startswith("integrator failure")
     assert traj.raw.n_steps == 2_000_000 + int(100_000 * 0.05)
     assert traj.t_final == pytest.approx(traj.raw.n_steps * 2e-8, rel=1e-6)
 
@@ -102,11 +101,11 @@ def test_full_event_buffer_ends_the_run_at_the_next_touchdown(max_events):
     assert out["t_final"] == pytest.approx(times[max_events], abs=1e-12)
     np.testing.assert_array_equal(out["events"][:max_events, K.EV_T], times[:max_events])
     raw = RawRun(int(out["outcome"]), int(out["cause"]), float(out["t_final"]), out["y_final"],
-                 out["p_final"], out["events"][:max_events], np.empty(0), np.empty((0, K.NY)),
+                 out["data_final"], out["events"][:max_events], np.empty(0), np.empty((0, K.NY)),
                  np.empty((0, 4)), out["g_min"], float(out["lift_off_t"]),
                  int(out["lift_off_wheel"]), int(out["n_steps"]), int(out["n_rhs"]))
     traj = Trajectory(cfg, sw.rest_state(cfg), raw)
-    assert traj.outcome is Outcome.DIVERGED and traj.cause.startswith("event buffer full")
+    assert traj.outcome is Outcome.DIVERGED and traj.cause.message.startswith("event buffer full")
     assert traj.summary()["speed_mps"] is None  # no measures of a run that did not walk
 
 
