@@ -21,6 +21,7 @@ from typer.testing import CliRunner
 import spinewalk as sw
 from spinewalk.cli import app
 from spinewalk.model.params import ParameterError
+from spinewalk.studies import executors as E
 from spinewalk.studies import sweep as S
 
 runner = CliRunner()
@@ -408,7 +409,7 @@ def test_a_killed_dask_worker_costs_only_its_chunk(tmp_path, kill_reference):
 
 def test_unreachable_scheduler_is_a_clear_error(monkeypatch):
     pytest.importorskip("distributed")
-    monkeypatch.setattr(S, "CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr(E, "CONNECT_TIMEOUT", "1s")
     with pytest.raises(ParameterError, match="cannot reach the Dask scheduler"):
         S.run_sweep({"alpha": [150.0]}, SHORT, scheduler="tcp://127.0.0.1:9")
 

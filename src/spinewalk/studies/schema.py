@@ -1,0 +1,132 @@
+"""What a sweep stores at each point: its variables, and the integer codes of outcome and cause.
+
+The one place that defines the store's variables (:data:`VARIABLES`) and decodes its codes
+(:func:`cause_message`, :func:`labels`). A file holds codes, never texts: the outcome is the
+kernel's outcome code (``_kernel.layout``: WALKING = 0 .. DIVERGED = 5) or one of the sweep's own
+(:data:`INVALID`, :data:`ERROR`); the cause is the kernel's cause code (``RawRun.cause``: -4 .. -1,
+or the index of the guard that ended the run, ``G_*`` in ``_kernel/layout.py``) or one of the
+sweep's own (:data:`CAUSE_INVALID`, :data:`CAUSE_ERROR`). A reworded message therefore never makes
+a store unreadable.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from ..model.params import ParameterError
+from ..simulate import _CAUSES, _OUTCOMES
+
+# ---- outcome codes ------------------------------------------------------------------------------
+
+if sorted(_OUTCOMES) != list(range(len(_OUTCOMES))):  # pragma: no cover - a kernel change
+    raise ImportError("the kernel's outcome codes are no longer 0..n-1; update studies.schema")
+#: Outcome names by code: the kernel's outcomes in their code order, then "invalid" (this point's
+#: parameters are rejected, e.g. a >= kappa L when both are swept) and "error" (the run raised).
+OUTCOMES: tuple[str, ...] = tuple(_OUTCOMES[k].value for k in sorted(_OUTCOMES)) + (
+    "invalid", "error")
+PENDING = -1  # outcome of a point not computed yet
+WALKING = OUTCOMES.index("walking")
+INVALID, ERROR = len(_OUTCOMES), len(_OUTCOMES) + 1
+
+# ---- cause codes --------------------------------------------------------------------------------
+
+CAUSE_PENDING = -128  # not computed yet (int8's smallest: no kernel code comes near it)
+CAUSE_INVALID = -100  # the point's parameters were rejected
+CAUSE_ERROR = -101  # the run raised an exception
+_SWEEP_CAUSES = {CAUSE_PENDING: "pending", CAUSE_INVALID: "invalid parameters",
+                 CAUSE_ERROR: "exception in the run"}
+
+
+def cause_message(code: int) -> str:
+    """Why a run ended, in words, from its cause code: the one decoder of stored causes.
+
+    (When ``spinewalk.model.outcomes.Cause`` exists, the kernel's part is ``Cause(code).message``.)
+    """
+    code = int(code)
+    if code in _SWEEP_CAUSES:
+        return _SWEEP_CAUSES[code]
+    return _CAUSES.get(code, f"guard {code}")
+
+
+#: Every cause code a sweep can store (pending aside), ascending, with its message.
+CAUSES: dict[int, str] = {c: cause_message(c) for c in sorted({*_CAUSES, CAUSE_INVALID,
+                                                                CAUSE_ERROR})}
+
+# ---- the variables ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One variable of a sweep's Dataset: a summary field, how it is stored, what it means."""
+
+    name: str
+    dtype: str
+    fill: Any
+    units: str
+    description: str
+
+
+_NONE_INT = "; -1 where undefined"
+VARIABLES: tuple[Variable, ...] = (
+    Variable("outcome", "i1", PENDING, "", "how the run ended (codes in flag_values, names in "
+             "labels; -1 pending)"),
+    Variable("cause", "i1", CAUSE_PENDING, "", "why the run ended: the kernel's cause code "
+             "(the guard that fired, or -1 reached t_end; texts in labels; -128 pending)"),
+    Variable("t_end_s", "f8", np.nan, "s", "time at which the run ended"),
+    Variable("speed_mps", "f8", np.nan, "m/s", "walking speed over the last 10 front steps"),
+    Variable("step_period_s", "f8", np.nan, "s", "front wheel's step period"),
+    Variable("step_period_rear_s", "f8", np.nan, "s", "rear wheel's step period"),
+    Variable("step_length_m", "f8", np.nan, "m", "front foot's advance per step"),
+    Variable("phase_lag", "f8", np.nan, "1", "rear impact after front impact, in step periods"),
+    Variable("gait_period", "i2", 0, "steps", "period of the gait in front steps; 0: none (not "
+             "walking, or no period up to max_period: multi-period)"),
+    Variable("n_steps_front", "i4", -1, "steps", "forward steps of the front wheel" + _NONE_INT),
+    Variable("n_steps_rear", "i4", -1, "steps", "forward steps of the rear wheel" + _NONE_INT),
+    Variable("energy_residual_rel", "f8", np.nan, "1", "(E(t)-E(0)+losses)/E(0): integrator check"),
+    Variable("min_normal_force_N", "f8", np.nan, "N", "smallest stance normal force seen"),
+    Variable("lift_off_time_s", "f8", np.nan, "s", "first negative normal force (NaN: none)"),
+    Variable("impact_loss_J", "f8", np.nan, "J", "energy lost in impacts"),
+    Variable("damping_loss_J", "f8", np.nan, "J", "energy dissipated in the cables"),
+)
+DONE = Variable("done", "bool", False, "", "the point has been computed")
+SUMMARY_NAMES = tuple(v.name for v in VARIABLES)
+MEASURES = VARIABLES[2:]  # the numbers, after the two categorical codes
+
+
+def _codes(name: str) -> dict[int, str]:
+    """Code -> text of a categorical variable, pending first."""
+    if name == "outcome":
+        return {PENDING: "pending", **dict(enumerate(OUTCOMES))}
+    if name == "cause":
+        return {CAUSE_PENDING: "pending", **CAUSES}
+    raise ParameterError(f"'{name}' is not a categorical sweep variable (outcome, cause)")
+
+
+def var_attrs(var: Variable) -> dict[str, Any]:
+    """A variable's attributes: description, units and, for the codes, CF flag_values /
+    flag_meanings with the readable texts as ``labels`` (for people; never read back)."""
+    attrs: dict[str, Any] = {"description": var.description}
+    if var.units:
+        attrs["units"] = var.units
+    if var.name in ("outcome", "cause"):
+        table = _codes(var.name)
+        attrs["flag_values"] = list(table)
+        attrs["flag_meanings"] = " ".join(re.sub(r"[^A-Za-z0-9]+", "_", t).strip("_")
+                                          for t in table.values())
+        attrs["labels"] = list(table.values())
+    return attrs
+
+
+def labels(var: xr.DataArray) -> xr.DataArray:
+    """Decode a categorical variable (``outcome``, ``cause``) to its texts."""
+    table = _codes(str(var.name))
+    codes = np.asarray(var.values, dtype=int)
+    texts = np.empty(codes.shape, dtype=object)
+    for code in np.unique(codes):
+        texts[codes == code] = table.get(int(code), f"code {int(code)}")
+    return xr.DataArray(texts, dims=var.dims, coords=var.coords, name=var.name)
