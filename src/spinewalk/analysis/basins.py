@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,6 +26,7 @@ import xarray as xr
 from ..metrics import gait_period
 from ..model.geometry import State, check_start, rest_state
 from ..model.params import Config, ParameterError, make_config
+from ..studies.executors import map_ordered
 
 AXES = {
     "dtheta_r": "rear wheel's initial rate [rad/s]",
@@ -162,8 +162,10 @@ def basin(config: Config | Mapping[str, Any] | None = None,
           workers: int | None = 1, **params: Any) -> Basin:
     """Classify a grid of start states (two of :data:`AXES` varied about Eq. 22).
 
-    ``config``: a Config, a dict of MODEL.md parameters or None, ``params`` overriding by name
-    (``t_end`` sets how long each start runs). ``workers`` > 1 runs rows in that many processes.
+    ``config``: a Config, a dict of docs/model.md parameters or None, ``params`` overriding by
+    name (``t_end`` sets how long each start runs). ``workers`` > 1 runs rows in that many
+    processes (the studies' executor layer: a dead worker costs only its row). Ctrl-C stops the
+    workers and raises KeyboardInterrupt.
     """
     import time
 
@@ -183,12 +185,8 @@ def basin(config: Config | Mapping[str, Any] | None = None,
     ys = np.asarray(ys, dtype=float)
     if xs.size == 0 or ys.size == 0:
         raise ParameterError("each basin axis needs at least one value")
-    jobs = [(config, x_name, xs, y_name, float(yv), tol) for yv in ys]
-    if workers is not None and workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            rows = list(pool.map(_run_row, jobs))
-    else:
-        rows = [_run_row(job) for job in jobs]
+    jobs = [((config, x_name, xs, y_name, float(yv), tol),) for yv in ys]
+    rows = map_ordered(_run_row, jobs, workers=1 if workers is None else workers)
     classes: list[Attractor] = []
     by_name: dict[str, int] = {}
     labels = np.zeros((len(ys), len(xs)), dtype=int)

@@ -46,6 +46,8 @@ import xarray as xr
 from .. import _kernel as K
 from ..model.geometry import rest_state
 from ..model.params import Config, ParameterError, as_config, make_config, pack
+from ..studies.interrupts import clean_interrupts
+from ..studies.sweep import run_sweep
 
 MODE_DOFS = ("theta_r", "gamma_r", "theta_f", "gamma_f")
 SPINE_INDEX = (1, 3)
@@ -208,37 +210,30 @@ def spine_modes(config: Config | Mapping[str, Any] | None = None, *, dofs: str =
 
 def gait_grid(grid: dict[str, Sequence[float]], base: Mapping[str, Any] | None = None, *,
               workers: int | None = None, progress: bool = False) -> xr.Dataset:
-    """Plain runs from the rest shape over a parameter grid: the studies machinery
-    (``spinewalk.studies.sweep.run_sweep``) when it is there, else a plain loop over simulate()."""
-    try:
-        from ..studies.sweep import run_sweep
-    except ImportError:  # pragma: no cover - the sweep module ships with spinewalk
-        return _gait_grid_loop(grid, base)
+    """Plain runs from the rest shape over a parameter grid (:func:`run_sweep`: its executors,
+    and its handling of Ctrl-C, which raises KeyboardInterrupt and is never a result)."""
     return run_sweep(grid, dict(base or {}), workers=workers, progress=progress)
 
 
-def _gait_grid_loop(grid: dict[str, Sequence[float]],
-                    base: Mapping[str, Any] | None) -> xr.Dataset:  # pragma: no cover
-    from ..simulate import simulate
-
-    names = list(grid)
-    values = [np.asarray(grid[n], dtype=float) for n in names]
-    shape = tuple(len(v) for v in values)
-    speed = np.full(shape, np.nan)
-    period = np.full(shape, np.nan)
-    gait = np.zeros(shape, dtype=int)
-    for index in np.ndindex(*shape):
-        params = {**(base or {}), **{n: float(v[i]) for n, v, i in zip(names, values, index)}}
-        try:
-            s = simulate(output_rate=0, **params).summary()
-        except ParameterError:
-            continue
-        if s["outcome"] == "walking" and s["speed_mps"] is not None:
-            speed[index], period[index] = s["speed_mps"], s["step_period_s"]
-            gait[index] = s["gait_period"] or 0
-    coords = dict(zip(names, values))
-    return xr.Dataset({"speed_mps": (names, speed), "step_period_s": (names, period),
-                       "gait_period": (names, gait)}, coords=coords)
+def _modes_over(alphas: np.ndarray, kappas: np.ndarray, base: Mapping[str, Any] | None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Elastic mode frequencies (4 DOF, 3 modes), spine-only frequencies (2) and the elastic
+    modes' damping ratios at every alpha x kappa point (NaN where the walker is invalid)."""
+    f_all = np.full((len(alphas), len(kappas), 3), np.nan)
+    f_spine = np.full((len(alphas), len(kappas), 2), np.nan)
+    zeta = np.full((len(alphas), len(kappas), 3), np.nan)
+    for i, a in enumerate(alphas):
+        for j, kp in enumerate(kappas):
+            try:
+                config = make_config(**{**(base or {}), "alpha": float(a), "kappa": float(kp)})
+            except ParameterError:
+                continue
+            m = spine_modes(config)
+            f = m.frequencies_hz[m.elastic]
+            f_all[i, j, :len(f)] = f[:3]
+            zeta[i, j, :len(f)] = m.damping_ratio[m.elastic][:3]
+            f_spine[i, j] = spine_modes(config, dofs="spine").frequencies_hz
+    return f_all, f_spine, zeta
 
 
 def resonance_study(alphas: Sequence[float], kappas: Sequence[float],
@@ -254,20 +249,8 @@ def resonance_study(alphas: Sequence[float], kappas: Sequence[float],
                    progress=progress)
     alphas = ds["alpha"].values
     kappas = ds["kappa"].values
-    f_all = np.full((len(alphas), len(kappas), 3), np.nan)
-    f_spine = np.full((len(alphas), len(kappas), 2), np.nan)
-    zeta = np.full((len(alphas), len(kappas), 3), np.nan)
-    for i, a in enumerate(alphas):
-        for j, kp in enumerate(kappas):
-            try:
-                config = make_config(**{**(base or {}), "alpha": float(a), "kappa": float(kp)})
-            except ParameterError:
-                continue
-            m = spine_modes(config)
-            f = m.frequencies_hz[m.elastic]
-            f_all[i, j, :len(f)] = f[:3]
-            zeta[i, j, :len(f)] = m.damping_ratio[m.elastic][:3]
-            f_spine[i, j] = spine_modes(config, dofs="spine").frequencies_hz
+    with clean_interrupts():  # the modes call compiled code: Ctrl-C there is no SystemError
+        f_all, f_spine, zeta = _modes_over(alphas, kappas, base)
     step_f = 1.0 / ds["step_period_s"].values
     out = xr.Dataset(
         {
@@ -288,7 +271,7 @@ def resonance_study(alphas: Sequence[float], kappas: Sequence[float],
         },
         coords={"alpha": alphas, "kappa": kappas, "mode": [1, 2, 3], "spine_mode": [1, 2]},
     )
-    out.attrs["gait_source"] = "spinewalk.studies.sweep.run_sweep" if "done" in ds else "simulate loop"
+    out.attrs["gait_source"] = "spinewalk.studies.sweep.run_sweep"
     return out
 
 

@@ -43,7 +43,15 @@ from typing import Any
 
 from .. import __version__
 from ..model.params import ParameterError
-from .interrupts import is_interrupt, raise_if_interrupt, sigint_deferred, sigint_noted
+from .interrupts import (
+    clean_interrupts,
+    is_interrupt,
+    raise_if_interrupt,
+    sigint_deferred,
+    sigint_held,
+    sigint_noted,
+)
+from .interrupts import main_thread as _main_thread
 
 log = logging.getLogger(__name__)
 
@@ -220,6 +228,29 @@ def _mp_context():
     return multiprocessing.get_context("spawn")
 
 
+def _start_forkserver(ctx) -> None:
+    """Start the forkserver (if it is one and not running yet) with SIGINT ignored.
+
+    Ctrl-C reaches the whole process group. The server ignores SIGINT only once it has imported
+    its preload modules (a second or more), and its workers only once their initializer ran; a
+    Ctrl-C before would print their KeyboardInterrupt tracebacks. An ignored signal stays
+    ignored through exec (and Python then installs no handler for it), so the server and every
+    worker forked from it never see it. (A Ctrl-C in the millisecond of the spawn itself is
+    lost: the price of that.)"""
+    if ctx.get_start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver
+
+    if not _main_thread():
+        forkserver.ensure_running()
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with _without_main():  # the server records the main module's path at its start
+            forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
 
 def _kill(pool: ProcessPoolExecutor) -> None:
     """Kill a pool's worker at once and reap it (its task is lost), so that nothing - neither
@@ -269,6 +300,7 @@ class LocalProcesses(Executor):
 
     def _pool(self, slot: int) -> ProcessPoolExecutor:
         if self.pools[slot] is None:
+            _start_forkserver(self.ctx)
             self.pools[slot] = ProcessPoolExecutor(max_workers=1, mp_context=self.ctx,
                                                    initializer=_follow_driver,
                                                    initargs=(os.getpid(),))
@@ -295,7 +327,9 @@ class LocalProcesses(Executor):
                         exhausted = True
                         break
                     try:
-                        with _without_main():  # the pool starts its process on first submit
+                        # The pool starts its process on first submit; a Ctrl-C waits until
+                        # the pool knows that process (and can kill it).
+                        with sigint_held(), _without_main():
                             fut = self._pool(slot).submit(fn, *task.args)
                     except BrokenProcessPool:  # it died before its futures said so
                         queue.appendleft(task)
@@ -489,11 +523,12 @@ def n_workers_hint(workers: int | None, dask_local: int | None) -> int:
     return dask_local or workers or os.cpu_count() or 1
 
 
-def map_ordered(fn: Callable[..., Any], args: Sequence[tuple], *, workers: int | None = 1,
+def map_ordered(fn: Callable[..., Any], args: Sequence[tuple], *, workers: int | None = None,
                 scheduler: str | None = None, dask_local: int | None = None,
                 on_result: Callable[[Task, Any], None] | None = None) -> list:
-    """``[fn(*a) for a in args]`` on the chosen executor (see :func:`choose_executor`), results
-    in the order of ``args``; ``on_result(task, result)`` is called as each finishes (progress).
+    """``[fn(*a) for a in args]`` on the chosen executor (see :func:`choose_executor`; with none
+    chosen, this process), results in the order of ``args``; ``on_result(task, result)`` is
+    called as each finishes (progress).
 
     Raises KeyboardInterrupt on Ctrl-C (workers stopped) and WorkersLost when tasks had to be
     given up. This is the call for brute-force diagrams, basins and optimisers' batches.
@@ -506,9 +541,16 @@ def map_ordered(fn: Callable[..., Any], args: Sequence[tuple], *, workers: int |
             on_result(task, result)
 
     tasks = [Task(i, tuple(a)) for i, a in enumerate(args)]
+    if workers is None and scheduler is None and dask_local is None:
+        workers = 1
     with choose_executor(workers, scheduler, dask_local) as executor:
         lost = executor.map_blocks(fn, tasks, keep)
     if lost:
         raise WorkersLost(f"{len(lost)} of {len(tasks)} tasks were given up after their workers "
                           f"died {MAX_TRIES} times", lost)
     return out
+
+
+__all__ = ["CONNECT_TIMEOUT", "MAX_TRIES", "DaskCluster", "Executor", "ExecutorStats", "InProcess",
+           "LocalProcesses", "Task", "WorkersLost", "choose_executor", "clean_interrupts",
+           "is_interrupt", "map_ordered", "n_workers_hint", "raise_if_interrupt"]

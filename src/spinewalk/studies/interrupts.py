@@ -45,7 +45,7 @@ def clean_interrupts():
         raise
 
 
-def _main_thread() -> bool:
+def main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
@@ -55,7 +55,7 @@ def sigint_noted():
     that code below swallows (or wraps) is still seen: ``yield``s a one-element list, True once a
     SIGINT arrived. Only with Python's default handler, and only in the main thread."""
     noted = [False]
-    if not _main_thread() or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+    if not main_thread() or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
         yield noted
         return
 
@@ -75,7 +75,7 @@ def sigint_deferred():
     """While inside (stopping workers, closing), Ctrl-C is noted, not raised: a second Ctrl-C
     cannot break the cleanup half-way. ``yield``s a one-element list, True if one came."""
     noted = [False]
-    if not _main_thread():
+    if not main_thread():
         yield noted
         return
 
@@ -87,3 +87,15 @@ def sigint_deferred():
         yield noted
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def sigint_held():
+    """While inside, a Ctrl-C waits, then comes as KeyboardInterrupt on leaving: for steps that
+    must not be cut in two, like starting a worker process (a pool interrupted there loses track
+    of the process it started). A Python signal handler, not a blocked signal mask: Python runs
+    its handlers in the main thread whichever thread the signal reached."""
+    with sigint_deferred() as noted:
+        yield
+    if noted[0]:
+        raise KeyboardInterrupt
