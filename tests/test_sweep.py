@@ -19,6 +19,7 @@ import xarray as xr
 from typer.testing import CliRunner
 
 import spinewalk as sw
+from spinewalk import _kernel as K
 from spinewalk.cli import app
 from spinewalk.model.params import ParameterError
 from spinewalk.studies import executors as E
@@ -165,6 +166,27 @@ def test_every_point_is_its_own_simulate(reference):
     assert attrs["labels"][1:] == list(S.OUTCOMES)
 
 
+def test_outcomes_and_causes_are_stored_as_the_kernels_codes(reference):
+    """Each point's ``outcome`` and ``cause`` are the integer codes of its own run
+    (``RawRun.outcome``, ``RawRun.cause``: the guard that ended it, -1 for t_end), decoded to
+    the run's own words by the one table; the store's record holds codes, never texts."""
+    assert reference["cause"].dtype.kind == "i" and reference["outcome"].dtype.kind == "i"
+    for a in GRID["alpha"]:
+        for k in GRID["kappa"]:
+            traj = sw.simulate(alpha=a, kappa=k, output_rate=0)
+            cell = reference.sel(alpha=a, kappa=k)
+            assert int(cell["cause"]) == traj.raw.cause
+            assert int(cell["outcome"]) == traj.raw.outcome
+            assert S.OUTCOMES[int(cell["outcome"])] == traj.outcome.value
+            assert S.cause_message(int(cell["cause"])) == traj.cause
+    causes = set(np.unique(reference["cause"].values).tolist())
+    assert -1 in causes  # walking to t_end
+    assert causes & set(range(K.G_COLLAPSE, K.G_COLLAPSE + 4))  # the collapsed points' guards
+    record = json.loads(reference.attrs[S.FINGERPRINT_ATTR])
+    assert record["format"] == S.STORE_FORMAT == 2
+    assert "causes" not in record and all(isinstance(c, int) for c in record["cause_codes"])
+
+
 def test_invalid_combinations_are_recorded_not_raised():
     # a = 0.5 m is valid with kappa = 0.8 (d = 1.2 m) but not with kappa = 0.2 (d = 0.3 m).
     ds = S.run_sweep({"a": [0.0, 0.5], "kappa": [0.2, 0.8]}, SHORT, workers=1)
@@ -243,6 +265,41 @@ def test_a_store_of_another_sweep_is_refused_untouched(tmp_path):
     zarr.open_group(tmp_path / "foreign.zarr", mode="w")
     with pytest.raises(ParameterError, match="not one made by spinewalk"):
         S.run_sweep({"alpha": [150.0]}, SHORT, store=tmp_path / "foreign.zarr", workers=1)
+
+
+def _as_format_1(store: Path) -> None:
+    """Rewrite a store's record as spinewalk format 1 wrote it: causes as indices into a table of
+    texts (the fingerprint's "causes" list), no "cause_codes"."""
+    meta = store / "zarr.json"
+    doc = json.loads(meta.read_text())
+    record = json.loads(doc["attributes"][S.FINGERPRINT_ATTR])
+    texts = list(dict.fromkeys(S.CAUSES[c] for c in S.CAUSES if c > S.CAUSE_INVALID))
+    record.update(format=1, causes=texts + ["invalid parameters", "exception in the run",
+                                            "other cause"])
+    del record["cause_codes"]
+    doc["attributes"][S.FINGERPRINT_ATTR] = json.dumps(record)
+    meta.write_text(json.dumps(doc))
+
+
+def test_a_format_1_store_is_refused_with_how_to_recompute(tmp_path):
+    """Its cause codes meant other things: every way in (resume, open, export, the CLI) refuses
+    it, says how to recompute, and leaves it untouched."""
+    store = tmp_path / "old.zarr"
+    S.run_sweep({"alpha": [140.0, 150.0]}, SHORT, store=store, workers=1)
+    _as_format_1(store)
+    before = _snapshot(store)
+    words = (r"store .*old.zarr was written by spinewalk format 1 \(causes as indices into a "
+             r"table of texts\); this version reads format 2: delete it or use a new --store "
+             r"path to recompute")
+    with pytest.raises(ParameterError, match=words):
+        S.run_sweep({"alpha": [140.0, 150.0]}, SHORT, store=store, workers=1)
+    for call in (S.open_sweep, S.resume_sweep, S.sweep_of_store,
+                 lambda path: S.export(path, tmp_path / "x.csv")):
+        with pytest.raises(ParameterError, match=words):
+            call(store)
+    res = runner.invoke(app, ["sweep", "--store", str(store), "--workers", "1"])
+    assert res.exit_code == 2 and "format 1" in res.output
+    assert _snapshot(store) == before and not (tmp_path / "x.csv").exists()
 
 
 def test_a_store_in_use_is_refused(tmp_path):
