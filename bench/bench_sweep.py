@@ -3,6 +3,7 @@
     python bench/bench_sweep.py                 # Fig. 4 grid: 1 and 2 workers, Dask, scipy
     python bench/bench_sweep.py --scipy-points 6
     python bench/bench_sweep.py --big 100000    # bounded memory: a 100,000-point sweep to a store
+    python bench/bench_sweep.py --interrupt 3   # Ctrl-C twice, 0.3 s apart: how fast a sweep stops
 
 The Fig. 4 grid is the paper's: alpha = 90..175 deg step 5 x kappa = 1/15..14/15 (252 runs of
 40 s, MODEL.md defaults). Every wall time includes starting the executor (processes, cluster)
@@ -12,6 +13,7 @@ unless said otherwise, and assumes a warm numba cache (the script warms it first
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -155,6 +157,55 @@ def big_benchmark(points: int, t_end: float) -> list[dict]:
     return rows
 
 
+INTERRUPT_SCRIPT = """
+import sys, time
+from spinewalk.studies.sweep import run_sweep
+try:
+    run_sweep({grid!r}, store=sys.argv[1], workers=int(sys.argv[2]))
+except KeyboardInterrupt:
+    print("interrupted", time.monotonic(), flush=True)
+    sys.exit(130)
+"""
+
+
+def interrupt_benchmark(trials: int) -> list[dict]:
+    """Ctrl-C as a terminal sends it (SIGINT to the process group), twice 0.3 s apart, once the
+    first block of a Fig. 4 sweep is in its store: when the library raises KeyboardInterrupt and
+    when the process is gone (the clocks are CLOCK_MONOTONIC, shared by both processes)."""
+    import signal
+
+    rows = []
+    for workers in (1, 2):
+        for _ in range(trials):
+            tmp = Path(tempfile.mkdtemp())
+            store = tmp / "s.zarr"
+            try:
+                proc = subprocess.Popen([sys.executable, "-c", INTERRUPT_SCRIPT.format(grid=FIG4),
+                                         str(store), str(workers)], stdout=subprocess.PIPE,
+                                        stderr=subprocess.PIPE, text=True, start_new_session=True)
+                done = store / "done" / "c"
+                while proc.poll() is None and not (done.exists() and any(
+                        p.is_file() for p in done.rglob("*"))):
+                    time.sleep(0.005)
+                sent = time.monotonic()
+                os.killpg(proc.pid, signal.SIGINT)
+                time.sleep(0.3)
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGINT)
+                out, err = proc.communicate(timeout=120)
+                gone = time.monotonic() - sent
+            finally:
+                shutil.rmtree(tmp, ignore_errors=True)
+            raised = float(out.split()[1]) - sent if out.startswith("interrupted") else None
+            row = {"workers": workers, "rc": proc.returncode, "raised_after_s": raised,
+                   "gone_after_s": gone, "stderr_chars": len(err)}
+            rows.append(row)
+            print(f"workers={workers}: KeyboardInterrupt {raised if raised is None else f'{raised:.3f}'} s "
+                  f"after the first SIGINT, process gone after {gone:.2f} s, exit status "
+                  f"{proc.returncode}, {len(err)} characters on stderr", flush=True)
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs per case (best is kept)")
@@ -162,11 +213,15 @@ def main() -> None:
                         help="grid points to time with the scipy reference (0: skip)")
     parser.add_argument("--big", type=int, default=0, help="points of the bounded-memory sweep")
     parser.add_argument("--big-t-end", type=float, default=1.0)
+    parser.add_argument("--interrupt", type=int, default=0,
+                        help="trials of the Ctrl-C benchmark per executor (0: skip)")
     parser.add_argument("--json", type=Path, help="write the results here")
     args = parser.parse_args()
     print(f"machine: {os.cpu_count()} cores; load average {os.getloadavg()}", flush=True)
     results: dict = {"load_before": os.getloadavg()}
-    if args.big:
+    if args.interrupt:
+        results["interrupt"] = interrupt_benchmark(args.interrupt)
+    elif args.big:
         results["big"] = big_benchmark(args.big, args.big_t_end)
     else:
         results["fig4"] = fig4_benchmarks(args.repeat)

@@ -5,6 +5,7 @@ import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
+from spinewalk import _kernel as K
 from spinewalk.cli import app
 from spinewalk.studies import reproduce as R
 from spinewalk.studies import sweep as S
@@ -58,11 +59,10 @@ def _grid(speeds, outcome=None):
     a = [100.0, 110.0, 120.0][:speeds.shape[0]]
     k = [0.2, 0.4, 0.6][:speeds.shape[1]]
     out = np.zeros(speeds.shape, "i1") if outcome is None else np.asarray(outcome, "i1")
+    cause = np.where(out == S.WALKING, -1, K.G_COLLAPSE).astype("i1")  # t_end, or a collapse
     return xr.Dataset({"speed_mps": (("alpha", "kappa"), speeds),
-                       "outcome": (("alpha", "kappa"), out,
-                                   {"labels": ["pending", *S.OUTCOMES]}),
-                       "cause": (("alpha", "kappa"), np.zeros(speeds.shape, "i1"),
-                                 {"labels": ["pending", *S.CAUSES]})},
+                       "outcome": (("alpha", "kappa"), out),
+                       "cause": (("alpha", "kappa"), cause)},
                       coords={"alpha": a, "kappa": k})
 
 

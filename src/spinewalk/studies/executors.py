@@ -103,7 +103,7 @@ class Executor:
         return self
 
     def __exit__(self, *exc):
-        with sigint_deferred():
+        with sigint_held():  # a Ctrl-C while closing comes after, as KeyboardInterrupt
             self.close(graceful=exc[0] is None)
         return False
 
