@@ -300,6 +300,13 @@ def test_a_format_1_store_is_refused_with_how_to_recompute(tmp_path):
     res = runner.invoke(app, ["sweep", "--store", str(store), "--workers", "1"])
     assert res.exit_code == 2 and "format 1" in res.output
     assert _snapshot(store) == before and not (tmp_path / "x.csv").exists()
+    meta = store / "zarr.json"
+    doc = json.loads(meta.read_text())
+    record = json.loads(doc["attributes"][S.FINGERPRINT_ATTR])
+    doc["attributes"][S.FINGERPRINT_ATTR] = json.dumps({**record, "format": 3})
+    meta.write_text(json.dumps(doc))
+    with pytest.raises(ParameterError, match="newer spinewalk .format 3.*upgrade spinewalk"):
+        S.open_sweep(store)
 
 
 def test_a_store_in_use_is_refused(tmp_path):

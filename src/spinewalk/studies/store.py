@@ -280,12 +280,16 @@ def read_fingerprint(path: str | Path) -> dict[str, Any]:
                              f"(no '{FINGERPRINT_ATTR}' record); choose another --store path"
                              ) from None
     version = found.get("format") if isinstance(found, dict) else None
-    if version != STORE_FORMAT:
-        what = f" ({_FORMATS[version]})" if version in _FORMATS else ""
-        raise ParameterError(f"store {path} was written by spinewalk format {version}{what}; "
-                             f"this version reads format {STORE_FORMAT}: delete it or use a new "
-                             f"--store path to recompute")
-    return found
+    if version == STORE_FORMAT:
+        return found
+    if isinstance(version, int) and version > STORE_FORMAT:
+        raise ParameterError(f"store {path} was written by a newer spinewalk (format {version}); "
+                             f"this version reads format {STORE_FORMAT}: upgrade spinewalk to "
+                             f"read it, or use a new --store path to recompute")
+    what = f" ({_FORMATS[version]})" if version in _FORMATS else ""
+    raise ParameterError(f"store {path} was written by spinewalk format {version}{what}; this "
+                         f"version reads format {STORE_FORMAT}: delete it or use a new --store "
+                         f"path to recompute")
 
 
 def read_layout(path: str | Path) -> dict[str, Any]:
