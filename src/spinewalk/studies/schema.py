@@ -35,6 +35,9 @@ INVALID, ERROR = len(_OUTCOMES), len(_OUTCOMES) + 1
 
 # ---- cause codes --------------------------------------------------------------------------------
 
+#: The kernel's causes, code -> message. The one line that reads the kernel's table: with
+#: ``spinewalk.model.outcomes.Cause`` it becomes ``{int(c): c.message for c in Cause}``.
+KERNEL_CAUSES: dict[int, str] = dict(_CAUSES)
 CAUSE_PENDING = -128  # not computed yet (int8's smallest: no kernel code comes near it)
 CAUSE_INVALID = -100  # the point's parameters were rejected
 CAUSE_ERROR = -101  # the run raised an exception
@@ -43,18 +46,15 @@ _SWEEP_CAUSES = {CAUSE_PENDING: "pending", CAUSE_INVALID: "invalid parameters",
 
 
 def cause_message(code: int) -> str:
-    """Why a run ended, in words, from its cause code: the one decoder of stored causes.
-
-    (When ``spinewalk.model.outcomes.Cause`` exists, the kernel's part is ``Cause(code).message``.)
-    """
+    """Why a run ended, in words, from its cause code: the one decoder of stored causes."""
     code = int(code)
     if code in _SWEEP_CAUSES:
         return _SWEEP_CAUSES[code]
-    return _CAUSES.get(code, f"guard {code}")
+    return KERNEL_CAUSES.get(code, f"guard {code}")
 
 
 #: Every cause code a sweep can store (pending aside), ascending, with its message.
-CAUSES: dict[int, str] = {c: cause_message(c) for c in sorted({*_CAUSES, CAUSE_INVALID,
+CAUSES: dict[int, str] = {c: cause_message(c) for c in sorted({*KERNEL_CAUSES, CAUSE_INVALID,
                                                                 CAUSE_ERROR})}
 
 # ---- the variables ------------------------------------------------------------------------------
