@@ -1,0 +1,128 @@
+"""Worker processes for the local executor: how they start (a forkserver that ignores Ctrl-C),
+how they follow their driver, and how they are killed at once."""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import select
+import signal
+import sys
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from .interrupts import main_thread
+
+JOIN_TIMEOUT_S = 5.0  # for a killed worker to be reaped; it is SIGKILLed, so this is ample
+
+
+@contextlib.contextmanager
+def without_main():
+    """Start worker processes without re-running the caller's ``__main__`` in them.
+
+    spawn and forkserver children re-import the main module (so that functions defined there
+    unpickle); workers here only ever run a module-level function on plain values, so that import is
+    pure cost - and in a script without an ``if __name__ == "__main__"`` guard it would run the
+    whole script again in every worker. multiprocessing decides from ``__main__.__spec__`` and
+    ``__file__`` at process start; hide both for that moment.
+    """
+    main = sys.modules.get("__main__")
+    saved = {k: main.__dict__[k] for k in ("__spec__", "__file__")
+             if main is not None and k in main.__dict__}
+    try:
+        if main is not None:
+            main.__dict__.pop("__file__", None)
+            main.__spec__ = None
+        yield
+    finally:
+        if main is not None:
+            main.__dict__.update(saved)
+            if "__spec__" not in saved:
+                main.__dict__.pop("__spec__", None)
+
+
+def follow_driver(driver: int) -> None:
+    """Worker initializer: exit when the driver process ends, however it ends.
+
+    A pool's workers wait for work on a pipe whose write end they hold themselves, so a driver
+    killed with SIGKILL would leave them (and the forkserver they keep alive) asleep forever. A
+    daemon thread waits on the driver's pidfd (Linux), or polls it elsewhere, and exits the
+    worker when it is gone; a block in progress is lost either way (its driver cannot store it).
+    Ctrl-C reaches the whole process group: the driver handles it (and stops the workers), so
+    workers ignore it instead of printing a traceback each.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        try:
+            fd = os.pidfd_open(driver)
+        except (AttributeError, OSError):
+            fd = None
+        if fd is not None:
+            select.select([fd], [], [])  # readable once the process has ended
+        else:
+            while True:
+                try:
+                    os.kill(driver, 0)
+                except ProcessLookupError:
+                    break
+                except PermissionError:
+                    pass
+                time.sleep(1.0)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="spinewalk-driver-watch", daemon=True).start()
+
+
+def mp_context():
+    """forkserver where there is one: workers fork from a clean server that has imported
+    spinewalk once (fast to start, and no threads of the driver - zarr's event loop, the progress
+    bar - are forked); spawn elsewhere."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["spinewalk.studies.sweep", "spinewalk._warm"])
+        return ctx
+    return multiprocessing.get_context("spawn")
+
+
+def start_forkserver(ctx) -> None:
+    """Start the forkserver (if it is one and not running yet) with SIGINT ignored.
+
+    Ctrl-C reaches the whole process group. The server ignores SIGINT only once it has imported
+    its preload modules (a second or more), and its workers only once their initializer ran; a
+    Ctrl-C before would print their KeyboardInterrupt tracebacks. An ignored signal stays
+    ignored through exec (and Python then installs no handler for it), so the server and every
+    worker forked from it never see it. (A Ctrl-C in the millisecond of the spawn itself is
+    lost: the price of that.)"""
+    if ctx.get_start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver
+
+    if not main_thread():
+        forkserver.ensure_running()
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with without_main():  # the server records the main module's path at its start
+            forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def kill_pool(pool: ProcessPoolExecutor) -> None:
+    """Kill a pool's worker at once and reap it (its task is lost), so that nothing - neither
+    the pool's manager thread nor the interpreter's exit, which joins it - waits for a task to
+    finish. CPython keeps the workers in ``_processes`` (3.14 adds ``kill_workers()``)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in procs:
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            proc.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        with contextlib.suppress(OSError, ValueError, AttributeError, AssertionError):
+            proc.join(JOIN_TIMEOUT_S)
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None and manager.is_alive():
+        manager.join(JOIN_TIMEOUT_S)
