@@ -202,12 +202,6 @@ def test_oscillator_zero_crossings_are_located_to_event_tol():
         assert r["ev_fired"][0].tolist() == [True, False, False, False]
 
 
-@pytest.mark.xfail(strict=True, reason="bug: after an event integrate_to_event re-evaluates the "
-                   "dense output at (t_stop - t) / step, which differs by rounding from the "
-                   "fraction where _locate saw the guard crossed (or exactly 0), so the returned "
-                   "state can lie ~1e-16 on the uncrossed side (half of 200 probed crossings); "
-                   "restarting there finds the same crossing again at the same t (t does not "
-                   "advance) and never reaches t_end")
 def test_restarting_at_an_event_goes_on_to_the_next_crossing():
     """The caller may restart from the returned event state without a reset (the walker does this
     for its cable switches): the guard has already crossed there, so the run goes on and sees each
@@ -278,14 +272,15 @@ def test_guard_minimum_is_tracked():
                                            (1e-6, False)])
 def test_simultaneous_guards_fire_together_within_simultaneous_s(gap, together):
     """Two clock guards t - 0.5 and t - (0.5 + gap): roots exactly known. Within simultaneous_s
-    = 1e-10 s of each other both fire in one event at 0.5; further apart the first fires alone
-    and the second in the next event, at 0.5 + gap."""
+    = 1e-10 s of each other both fire in one event, at the later root 0.5 + gap (where both have
+    crossed); further apart the first fires alone at 0.5 and the second in the next event, at
+    0.5 + gap."""
     t1 = 0.5
     p = params(A=((-1.0, 0.0), (0.0, -1.0)), clocks=(t1, t1 + gap))
     r = integrate(p, (1.0, 1.0), 1.0, active=(False, False, True, True), t_tol=1e-13,
                   simultaneous_s=1e-10)
     assert r["code"] == H.REACHED_END
-    assert r["ev_t"][0] == pytest.approx(t1, abs=1e-13)
+    assert r["ev_t"][0] == pytest.approx(t1 + gap if together else t1, abs=1e-13)
     if together:
         assert r["ev_fired"][0].tolist() == [False, False, True, True]
     else:
@@ -297,11 +292,6 @@ def test_simultaneous_guards_fire_together_within_simultaneous_s(gap, together):
     np.testing.assert_allclose(r["y"], math.exp(-1.0), rtol=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: a guard that fires with an earlier one (root within "
-                   "simultaneous_s after t_first) is returned at t_first, before its own root, so "
-                   "a restart sees the same crossing again as a second event (in the walker, a "
-                   "cable switching 1e-12 s after another is then taken for chattering and its "
-                   "guards are switched off)")
 def test_a_guard_that_fired_together_does_not_fire_again():
     """Clock guards t - 0.5 and t - (0.5 + 1e-12) fire together (gap < simultaneous_s); each
     crossing is one event, so the run to t_end has exactly one."""

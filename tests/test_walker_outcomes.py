@@ -111,12 +111,11 @@ def test_full_event_buffer_ends_the_run_at_the_next_touchdown(max_events):
 
 # ---- chattering tension-only cables ---------------------------------------------------------------
 
-# A tension-only spine whose cable guards re-fire at the instant they fired (found by running the
-# copy of the kernel without the chatter rule on random round spines: it then makes no progress
-# from t = 0.265 s on, until its step budget is spent). The kernel's rule switches such a guard
-# off until the next touchdown. The re-fire comes from the returned event state lying ~1e-16 on
-# the uncrossed side of the guard (see test_integrator.py's xfail), so which spines chatter depends
-# on rounding; this one does on x86-64 with numba 0.68 and numpy 2.4.
+# A tension-only spine whose cable guards used to re-fire at the instant they fired (found by
+# running a copy of the kernel without the chatter rule on random round spines: it then made no
+# progress from t = 0.265 s on, until its step budget was spent). The re-fire came from the
+# integrator's event state lying ~1e-16 on the uncrossed side of the guard, since fixed
+# (test_integrator.py::test_restarting_at_an_event_goes_on_to_the_next_crossing).
 CHATTERING = {"alpha": 120.0, "kappa": 0.4, "k": 2900.0, "c": 13.0, "cable": "tension_only",
               "t_end": 2.0}
 
@@ -133,17 +132,20 @@ def test_chattering_cables_end_in_a_defined_outcome_with_the_energy_balance():
 
 
 @pytest.mark.slow
-def test_without_the_chatter_rule_the_same_run_makes_no_progress():
-    """The chattering case above is one: compiled with CHATTER_S = 0 (no guard ever switched off)
-    the same run spends its whole step budget and ends as an integrator failure well before t_end,
-    while with the rule it walks to t_end on the same budget. (Compiles a copy of the kernel.)"""
+def test_without_the_chatter_rule_the_same_run_still_walks():
+    """The case above used to chatter only because the integrator returned its event state ~1e-16
+    on the uncrossed side of a cable guard, which then fired again at once (fixed: the state is
+    evaluated at the very fraction where the root was bracketed). Compiled with CHATTER_S = 0 (no
+    guard ever switched off) the same run now walks to t_end like the protected one, to the same
+    final state: no guard re-fires at the instant it fired. (Compiles a copy of the kernel.)"""
     cfg = sw.make_config(**CHATTERING, output_rate=0)
     budget = 100_000
     protected = kernel(cfg, max_steps=budget)
     assert protected["outcome"] == K.WALKING and protected["t_final"] == 2.0
-    stuck = kernel(cfg, max_steps=budget, chatter_s=0.0)
-    assert stuck["outcome"] == K.DIVERGED and stuck["cause"] == -2
-    assert stuck["n_steps"] == budget and stuck["t_final"] < 2.0
+    free = kernel(cfg, max_steps=budget, chatter_s=0.0)
+    assert free["outcome"] == K.WALKING and free["t_final"] == 2.0
+    assert free["n_steps"] < budget // 10
+    np.testing.assert_allclose(free["y_final"], protected["y_final"], atol=1e-9)
 
 
 # ---- ground reactions ---------------------------------------------------------------------------

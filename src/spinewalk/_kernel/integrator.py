@@ -164,8 +164,11 @@ def _locate(guards, k, t0, h, y0, F, p, ga, gb, g_work, y_work, t_tol):
     """Root of guard k on the dense output in [t0, t0 + h], bracketed by ga = g(t0) and gb = g(t1).
 
     Illinois (modified regula falsi) with a bisection safeguard, stopped when the bracket is
-    narrower than t_tol seconds. Returns the right end of the final bracket, so that the guard
-    has already crossed (or is exactly zero) at the returned time.
+    narrower than t_tol seconds. Returns the right end of the final bracket as a fraction of the
+    step, so that the guard has already crossed (or is exactly zero) there. The caller evaluates
+    the state at that same fraction: converting to a time and back would round it, and the state
+    could then lie ~1e-16 on the side the guard has not crossed (a restart there would find the
+    same crossing again).
     """
     xa = 0.0
     xb = 1.0
@@ -183,7 +186,7 @@ def _locate(guards, k, t0, h, y0, F, p, ga, gb, g_work, y_work, t_tol):
         guards(t0 + x * h, y_work, p, g_work)
         fx = g_work[k]
         if fx == 0.0:
-            return t0 + x * h
+            return x
         if (fx > 0.0) == (fb > 0.0):
             xb = x
             fb = fx
@@ -196,7 +199,7 @@ def _locate(guards, k, t0, h, y0, F, p, ga, gb, g_work, y_work, t_tol):
             if side == -1:
                 fb *= 0.5
             side = -1
-    return t0 + xb * h
+    return xb
 
 
 @njit(cache=True, inline='always')  # inlined: passing the model's functions on to a call defeats caching
@@ -213,7 +216,8 @@ def integrate_to_event(rhs, guards, direction, active, t, y, t_end, h, p, rtol, 
     t_tol : float
         Width in seconds under which a guard's root is considered located.
     simultaneous_s : float
-        Guards whose roots lie within this many seconds of the earliest fire together.
+        Guards whose roots lie within this many seconds of the earliest fire together; the event
+        is at the latest of their roots, where all of them have crossed.
     out_times, out_y, out_k : arrays, int
         Requested output times (sorted), the buffer for the states there, and the index of the next
         output time still to fill. Outputs up to the stop time are filled.
@@ -298,24 +302,31 @@ def integrate_to_event(rhs, guards, direction, active, t, y, t_end, h, p, rtol, 
             n_rhs += N_STAGES_EXTENDED - N_STAGES - 1
 
         t_stop = t_new
+        x_stop = 1.0
         if any_cross:
-            t_first = np.inf
+            # Roots as fractions of the step. The guards within simultaneous_s of the earliest
+            # root fire together, and the event is put at the LATEST of their roots, where every
+            # one of them has crossed: a guard returned before its own root would fire again.
+            x_first = np.inf
             for i in range(ng):
                 roots[i] = np.inf
                 if active[i] and _crossed(g0[i], g1[i], direction[i]):
                     roots[i] = _locate(guards, i, t, step, y, F, p, g0[i], g1[i],
                                        g_work, ytmp, t_tol)
-                    t_first = min(t_first, roots[i])
+                    x_first = min(x_first, roots[i])
+            x_stop = x_first
             for i in range(ng):
-                fired[i] = roots[i] <= t_first + simultaneous_s
-            t_stop = t_first
+                fired[i] = roots[i] <= x_first + simultaneous_s / step
+                if fired[i]:
+                    x_stop = max(x_stop, roots[i])
+            t_stop = t_new if x_stop >= 1.0 else t + x_stop * step
 
         while out_k < out_times.shape[0] and out_times[out_k] <= t_stop:
             dense_eval(F, y, (out_times[out_k] - t) / step, out_y[out_k])
             out_k += 1
 
         if any_cross:
-            dense_eval(F, y, (t_stop - t) / step, ytmp)
+            dense_eval(F, y, x_stop, ytmp)
             for j in range(n):
                 y[j] = ytmp[j]
             guards(t_stop, y, p, g1)
