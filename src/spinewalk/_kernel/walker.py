@@ -50,11 +50,17 @@ def point(y, p, half, s):
 
 @njit(cache=True)
 def cable_tension(stretch, Ddot, k, c, mode):
-    """Paper Eq. 14: F = k (D - l_n) + c dD/dt; tension-only cables neither push nor damp when slack."""
+    """Paper Eq. 14: F = k (D - l_n) + c dD/dt; tension-only cables neither push nor damp when slack.
+
+    Comparisons look at ``.real`` so that the function also takes complex arguments (complex-step
+    derivatives, ``_kernel.variational``); for floats it is the same function."""
     if mode == CABLE_TENSION_ONLY:
-        if stretch <= 0.0:
+        if stretch.real <= 0.0:
             return 0.0
-        return max(k * stretch + c * Ddot, 0.0)
+        F = k * stretch + c * Ddot
+        if F.real <= 0.0:
+            return 0.0
+        return F
     return k * stretch + c * Ddot
 
 
@@ -77,7 +83,7 @@ def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, k, c, mode):
     Ddot = (vxq - vxp) * ux + (vzq - vzp) * uz
     stretch = D - ln
     F = cable_tension(stretch, Ddot, k, c, mode)
-    if mode == CABLE_TENSION_ONLY and stretch <= 0.0:
+    if mode == CABLE_TENSION_ONLY and stretch.real <= 0.0:
         power = 0.0
     else:
         power = (F - k * stretch) * Ddot  # c Ddot^2 for a linear cable
