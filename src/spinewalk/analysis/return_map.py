@@ -1,0 +1,161 @@
+"""The Poincare return map ``P^n`` and its Jacobian (docs/gait.md, "The return map").
+
+One evaluation is one compiled hybrid run (``_kernel.variational.flow_map``) from a section state
+for n front steps. Its Jacobian comes from the variational equations integrated with the state,
+with saltation matrices at the touchdowns and cable switches (:meth:`ReturnMap.linearize`, the
+default), or by central finite differences (:func:`map_jacobian`, kept as a check).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _kernel as K
+from .._kernel import variational as V
+from ..metrics import poincare_states
+from ..model.geometry import State
+from ..model.params import Config, ParameterError, pack
+from .section import N_SECTION, Y_INDEX, GaitError, SectionState, section_state
+
+# Simulated time allowed per front step in a map evaluation [s]; a step takes ~0.4 s, and a wheel
+# that takes longer than Run.stall_time (5 s) has stalled anyway.
+MAP_TIME_S = 5.0
+# Relative finite-difference step of the Jacobian. Measured on the default walker (docs/gait.md):
+# |J(h) - J(2h)| falls as h^2 (the map's third derivatives are large, ~1e4, through the touchdown
+# times) down to h ~ 3e-6, below which integrator noise / h takes over. At h = 1e-5 it is 2e-7,
+# and the multipliers change by only ~1e-8 between h and 2h.
+FD_STEP = 1e-5
+# The rear wheel may sit this far below its stance range on the section [rad]: it has then landed
+# "virtually" before the section (its leg behind dips under the ground line, which the model does
+# not see). The section border rule puts a rear touchdown that comes within this angle after the
+# front's there (docs/gait.md, "Simultaneous touchdowns"), so the map is continuous across it.
+STANCE_EXTENSION = 1e-3  # rad
+# A state that returns with the gap changed by more than this [m] took a different number of rear
+# and front steps (the change is then a multiple of the step length, ~0.38 m by default).
+GAP_TOL = 1e-6
+JACOBIANS = ("variational", "fd")
+"""How a Jacobian of the map is computed: the variational equations with saltation matrices
+(exact up to the integration error), or central finite differences with step ``fd_step``."""
+# The variational Jacobian's error estimate: the change when recomputed with tolerances this
+# many times tighter (DOP853 at rtol = atol = 1e-12 is still far from rounding).
+TIGHTER = 100.0
+
+
+@dataclass(frozen=True)
+class MapStep:
+    """One evaluation of ``P^n``: where it lands, how long it took, and what happened on the way."""
+
+    z_next: np.ndarray  # section coordinates after n front steps
+    time_s: float  # duration of the n steps [s]
+    orbit: np.ndarray  # (n, 7): section coordinates after each of the n front steps
+    min_normal_force_N: float  # smallest stance normal force on the way [N] (< 0: lift-off)
+    border_rule: bool = False  # the last rear touchdown came right after the front's (see module)
+    unlocated_switches: int = 0  # chattering cable switches whose saltation Phi misses
+
+
+class ReturnMap:
+    """``P^n``: the state right after the front wheel's n-th next forward touchdown.
+
+    ``config``'s walker, spine and tolerances are used; at most ``period * map_time_s`` seconds
+    are simulated. Calling it gives ``P^n(z)``; :meth:`step` the whole :class:`MapStep`;
+    :meth:`linearize` the step and the exact 7x7 Jacobian.
+    """
+
+    def __init__(self, config: Config, gap: float, period: int = 1,
+                 map_time_s: float = MAP_TIME_S):
+        if period < 1:
+            raise ParameterError(f"period must be >= 1; got {period}")
+        self.base_config = config
+        self.config = config.replace(t_end=period * map_time_s, output_rate=0.0)
+        self.gap = float(gap)
+        self.period = int(period)
+        self.n_evaluations = 0
+        self.n_jacobians = 0
+        self._p = pack(self.config)
+        w = config.walker
+        self._stance = (w.phi - w.alpha0, w.phi + w.alpha0)
+
+    def state(self, z: np.ndarray) -> State:
+        return section_state(z, self.gap, self.config)
+
+    def _run(self, z: np.ndarray, with_jacobian: bool, tighter: float = 1.0):
+        from ..simulate import _CAUSES, _OUTCOMES
+
+        z = np.asarray(z, dtype=float)
+        if not np.all(np.isfinite(z)):
+            raise GaitError("the return map is undefined at a non-finite state")
+        lo, hi = self._stance
+        if not lo - STANCE_EXTENSION <= z[0] <= hi:
+            where = ("past its touchdown: it would land with the front wheel" if z[0] > hi
+                     else "behind its stance range")
+            raise GaitError(f"theta_r = {z[0]:.6g} rad is outside the rear wheel's stance range "
+                            f"[{lo:.6g}, {hi:.6g}] on the section, {where}", border=True)
+        self.n_evaluations += 1
+        r = self.config.run
+        y0, feet = self.state(z).reduced()
+        (outcome, cause, t_final, y, feet_final, events, n_events, Phi, g_min, unlocated,
+         extended, _, _) = V.flow_map(
+            self._p, feet, y0, with_jacobian, self.period, r.t_end, r.rtol / tighter,
+            r.atol / tighter, r.max_step, r.event_tol, r.simultaneous, r.stop_on_lift_off,
+            STANCE_EXTENSION, int(200 * r.t_end) + 64, 2_000_000 + int(100_000 * r.t_end))
+        events = events[:n_events]
+        end = SectionState.from_reduced(y, feet_final, self.config)
+        if outcome != K.WALKING or cause not in (V.DONE, V.NO_REAR_TOUCHDOWN):
+            what = _OUTCOMES[outcome].value if outcome != K.WALKING else "did not step"
+            raise GaitError(f"the return map is undefined here: the walker {what} "
+                            f"({_CAUSES.get(cause, cause)}) at t = {t_final:.4g} s, "
+                            f"before its front wheel's step {self.period}")
+        if abs(end.gap_m - self.gap) > GAP_TOL:
+            rear = int(np.sum((events[:, K.EV_WHEEL] == 0) & (events[:, K.EV_DIR] == 1)))
+            shift = (end.gap_m - self.gap) / self.config.walker.step_length
+            border = abs(abs(shift) - 1.0) < 1e-6
+            raise GaitError(f"the return map leaves the cycle's family here: the rear wheel took "
+                            f"{rear} steps while the front took {self.period}, changing the foot "
+                            f"gap from {self.gap:.6g} m to {end.gap_m:.6g} m"
+                            + (" (its touchdown crossed the front one's)" if border else ""),
+                            border=border)
+        orbit = poincare_states(events, self.config)[:, :N_SECTION].copy()
+        orbit[-1] = end.z
+        g = float(min(g_min[K.G_LIFT_R], g_min[K.G_LIFT_F]))
+        step = MapStep(end.z, float(t_final), orbit, g, bool(extended), int(unlocated))
+        return step, Phi[np.ix_(Y_INDEX, Y_INDEX)].copy()
+
+    def step(self, z: np.ndarray) -> MapStep:
+        """Evaluate the map at z; raises GaitError where it is undefined."""
+        return self._run(z, False)[0]
+
+    def linearize(self, z: np.ndarray, tighter: float = 1.0) -> tuple[MapStep, np.ndarray]:
+        """(step, DP^n at z) from the variational equations (``_kernel.variational``); with
+        ``tighter`` > 1 the integration tolerances are divided by it (an error estimate)."""
+        self.n_jacobians += 1
+        return self._run(z, True, tighter)
+
+    def jacobian(self, z: np.ndarray, method: str = "variational", h: float = FD_STEP):
+        """DP^n at z by ``method`` (one of JACOBIANS)."""
+        if method == "variational":
+            return self.linearize(z)[1]
+        if method == "fd":
+            return map_jacobian(self, z, h)
+        raise ParameterError(f"unknown Jacobian method '{method}' (known: {', '.join(JACOBIANS)})")
+
+    def __call__(self, z: np.ndarray) -> np.ndarray:
+        return self.step(z).z_next
+
+
+def fd_steps(z: np.ndarray, h: float) -> np.ndarray:
+    """Per-coordinate finite-difference steps: h relative to the coordinate, at least h absolute."""
+    return h * np.maximum(1.0, np.abs(z))
+
+
+def map_jacobian(f, z: np.ndarray, h: float = FD_STEP) -> np.ndarray:
+    """Jacobian of ``f`` at ``z`` by central differences, column j with step fd_steps(z, h)[j]."""
+    z = np.asarray(z, dtype=float)
+    steps = fd_steps(z, h)
+    cols = []
+    for j, hj in enumerate(steps):
+        e = np.zeros_like(z)
+        e[j] = hj
+        cols.append((np.asarray(f(z + e)) - np.asarray(f(z - e))) / (2 * hj))
+    return np.column_stack(cols)
