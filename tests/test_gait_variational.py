@@ -1,0 +1,188 @@
+"""The exact Jacobian of the return map (variational equations + saltation matrices) and the
+section at simultaneous touchdowns (spinewalk.analysis.return_map, _kernel.variational)."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+import spinewalk as sw
+from spinewalk import _kernel as K
+from spinewalk._kernel import variational as V
+from spinewalk.analysis import gait
+from spinewalk.model.params import pack
+
+# A tension-only walker with a period-1 gait (the default shape collapses with slack cables).
+TENSION_ONLY = dict(cable="tension_only", alpha=90, kappa=0.65, k=500)
+
+
+def rimless(config):
+    """docs/model.md's plain rimless wheel for l_c = 0: the rod's mass sits on the hub and the rod
+    takes no impulse (M's rod column vanishes), so each wheel has mass M = m + m_l, hub inertia I,
+    and angular momentum about the new foot gives eps = (M R^2 cos 2 alpha0 + I) / (M R^2 + I)."""
+    w = config.walker
+    M, R, I, a0, phi, g = w.m + w.m_l, w.R, w.I, w.alpha0, w.phi, w.g
+    J = M * R ** 2 + I
+    eps = (M * R ** 2 * math.cos(2 * a0) + I) / J
+    dE = 2 * M * g * R * math.sin(a0) * math.sin(phi)
+    w_plus = eps * math.sqrt(2 * dE / (1 - eps ** 2) / J)
+
+    def rate(theta):
+        return math.sqrt(w_plus ** 2 + 2 * M * g * R * (math.cos(phi - a0) - math.cos(theta)) / J)
+
+    period = quad(lambda th: 1 / rate(th), phi - a0, phi + a0, epsabs=1e-14, epsrel=1e-13)[0]
+    return eps, w_plus, period
+
+
+def fd_check(rmap, z, J, h=gait.FD_STEP):
+    """max abs(J - J_fd(h)) and the FD's own error estimate max abs(J_fd(h) - J_fd(2h))."""
+    Jh = gait.map_jacobian(rmap, z, h)
+    J2h = gait.map_jacobian(rmap, z, 2 * h)
+    return float(np.max(np.abs(J - Jh))), float(np.max(np.abs(Jh - J2h)))
+
+
+@pytest.fixture(scope="module")
+def default_cycle():
+    return gait.limit_cycle()
+
+
+def test_variational_jacobian_matches_central_differences(default_cycle):
+    """Independent fact: central differences of the map (plain runs, no variational equations)
+    converge to the true Jacobian with error ~ their h / 2h change (h^2 truncation: the error of
+    J(h) is a third of abs(J(h) - J(2h)); integrator noise is below it at h = 1e-5, docs/gait.md)."""
+    c = default_cycle
+    rmap = gait.ReturnMap(c.config, c.gap_m)
+    diff, fd_err = fd_check(rmap, c.fixed_point, c.jacobian)
+    assert diff <= fd_err, (diff, fd_err)
+    assert diff < 3e-7
+    # The cycle and its spectral radius are those of the finite-difference computation.
+    cf = gait.limit_cycle(jacobian="fd")
+    np.testing.assert_allclose(c.fixed_point, cf.fixed_point, atol=1e-12)
+    assert c.spectral_radius == pytest.approx(cf.spectral_radius, abs=1e-8)
+    assert c.jacobian_method == "variational" and cf.jacobian_method == "fd"
+
+
+def test_variational_jacobian_tension_only():
+    """Tension-only cables: the variational Jacobian carries the saltation of every cable turning
+    taut (the force jumps by c dD/dt); central differences agree within their own error."""
+    c = gait.limit_cycle(sw.make_config(**TENSION_ONLY))
+    rmap = gait.ReturnMap(c.config, c.gap_m)
+    step, J = rmap.linearize(c.fixed_point)
+    assert step.unlocated_switches == 0
+    for h in (1e-4, 1e-5):
+        diff, fd_err = fd_check(rmap, c.fixed_point, J, h)
+        assert diff <= fd_err, (h, diff, fd_err)
+    assert c.multiplier_error < 1e-8
+
+
+def test_saltation_of_a_reset_against_differences_of_the_impact_map():
+    """dR/dy of one touchdown (closed form in reset_jacobian) against central differences of the
+    impact map itself (walker's impact_map, step 1e-6; its truncation error is ~1e-12)."""
+    config = sw.make_config()
+    p = pack(config)
+    y = np.array([0.39, 1.3, -0.2, -1.1, 2.1, 0.4, 1.8, -0.7, 0.0])
+    for half in (0, 1):
+        D = V.reset_jacobian(y, p, half, 1)
+        th, ga, om, nu = (2 * half, 2 * half + 1, 4 + 2 * half, 5 + 2 * half)
+        for col, j in enumerate((th, ga, om, nu)):
+            h = 1e-6
+            outs = []
+            for s in (1, -1):
+                x = y.copy()
+                x[j] += s * h
+                r = K.impact_map(x[th], x[ga], x[om], x[nu], p, 1)
+                outs.append(np.array([r[0], r[1], r[2]]))
+            fd = (outs[0] - outs[1]) / (2 * h)
+            np.testing.assert_allclose(D[[th, om, nu], j], fd, atol=1e-8, err_msg=f"{half} {col}")
+        # The other half is untouched.
+        other = [i for i in range(8) if i not in (th, om, nu)]
+        np.testing.assert_array_equal(D[np.ix_(other, range(8))], np.eye(8)[other])
+
+
+def test_flow_sensitivity_preserves_phase_volume():
+    """Liouville: without damping and impacts the stance flow is Hamiltonian, so in (q, p = M q')
+    its Jacobian has determinant 1, i.e. det Phi = det M(q(0)) / det M(q(t)) in (q, q') (M the
+    4x4 stance inertia, block diagonal over the halves). Checks A = df/dy (complex steps)."""
+    config = sw.make_config(c=0.0)
+    p = pack(config)
+    y0, feet = sw.rest_state(config).reduced()
+    r = config.run
+    out = V.flow_map(p, feet, y0, True, 1, 0.15, r.rtol, r.atol, r.max_step, r.event_tol,
+                     r.simultaneous, False, 0.0, 64, 10 ** 6)
+    assert out[1] == -1  # reached t_end before any touchdown
+    y1, Phi = out[3], out[7]
+
+    def det_m(y):
+        w = config.walker
+        out = 1.0
+        for h in (0, 1):
+            M = K.half_inertia(y[2 * h], y[2 * h + 1], p)[2:, 2:]
+            out *= np.linalg.det(M)
+        assert w.lc > 0
+        return out
+
+    assert np.linalg.det(Phi) == pytest.approx(det_m(y0) / det_m(y1), rel=1e-8)
+    assert abs(np.linalg.det(Phi) - 1.0) > 1e-3  # the check is not trivial
+
+
+def test_symmetric_rimless_wheels_touching_down_together():
+    """Two plain rimless wheels (l_c = k = c = 0) from the paper's symmetric start land at the same
+    instants; the cycle is the closed form's, both wheels with the multiplier eps^2 to 1e-9."""
+    config = sw.make_config(l_c=0.0, k=0.0, c=0.0)
+    eps, w_plus, period = rimless(config)
+    c = gait.limit_cycle(config)
+    fp = c.named_fixed_point
+    lo = config.walker.phi - config.walker.alpha0
+    assert fp["theta_r"] == pytest.approx(lo, abs=1e-9)  # the rear landed with the front
+    assert fp["dtheta_r"] == pytest.approx(w_plus, abs=1e-9)
+    assert fp["dtheta_f"] == pytest.approx(w_plus, abs=1e-9)
+    assert c.step_period_s == pytest.approx(period, abs=1e-8)
+    assert int(c.neutral.sum()) == 5
+    mu = np.sort(c.multipliers[~c.neutral].real)
+    np.testing.assert_allclose(mu, [eps ** 2] * 2, atol=1e-9)
+    # Finite differences now work too (the border rule makes the map continuous there).
+    cf = gait.limit_cycle(config, jacobian="fd")
+    np.testing.assert_allclose(np.sort(cf.multipliers[~cf.neutral].real), [eps ** 2] * 2,
+                               atol=1e-6)
+
+
+def test_cli_symmetric_rimless_wheels():
+    import json
+
+    from typer.testing import CliRunner
+
+    from spinewalk.cli import app
+
+    result = CliRunner().invoke(app, ["gait", "--set", "l_c=0", "--set", "k=0", "--set", "c=0",
+                                      "--json"])
+    assert result.exit_code == 0, result.output
+    d = json.loads(result.stdout)
+    eps, _, period = rimless(sw.make_config(l_c=0.0, k=0.0, c=0.0))
+    assert d["step_period_s"] == pytest.approx(period, abs=1e-8)
+    mu = sorted(m[0] for m, n in zip(d["multipliers"], d["neutral"]) if not n)
+    assert mu == pytest.approx([eps ** 2] * 2, abs=1e-9)
+
+
+def test_in_phase_gait_of_the_coupled_walker():
+    """With l_c = 0 and the spine at rest, both wheels rolling alike is an invariant motion of the
+    coupled walker (hubs move together, the X keeps its shape, the cables their natural length,
+    and the rods feel no gravity torque): a gait with simultaneous touchdowns whose section state,
+    period and in-phase multiplier eps^2 are the rimless wheel's, here with k = 500, c = 5."""
+    config = sw.make_config(l_c=0.0)
+    eps, w_plus, period = rimless(config)
+    c = gait.limit_cycle(config)
+    fp = c.named_fixed_point
+    w = config.walker
+    alpha = math.radians(config.spine.alpha)
+    assert fp["theta_r"] == pytest.approx(w.phi - w.alpha0, abs=1e-9)
+    assert fp["dtheta_r"] == pytest.approx(w_plus, abs=1e-9)
+    assert fp["dtheta_f"] == pytest.approx(w_plus, abs=1e-9)
+    assert fp["gamma_r"] == pytest.approx(w.phi + alpha / 2, abs=1e-9)
+    assert fp["gamma_f"] == pytest.approx(w.phi - alpha / 2, abs=1e-9)
+    assert c.step_period_s == pytest.approx(period, abs=1e-8)
+    assert not c.neutral.any()
+    # The in-phase perturbation (both wheels' rates alike) stays in the invariant motion and
+    # decays by eps^2 per step: an exact multiplier; the others belong to the spine.
+    assert np.min(np.abs(c.multipliers - eps ** 2)) < 1e-9
+    assert c.stable
