@@ -2,11 +2,14 @@
 
     .venv/bin/python bench/bench_gait.py [--repeat 20] [--json FILE]       # timings
     .venv/bin/python bench/bench_gait.py --study [--figures DIR] [--json FILE]
+    .venv/bin/python bench/bench_gait.py --jacobians [--repeat 20]    # only the Jacobian comparison
 
 Timings (wall clock, numba cache warm, median of the repeats):
 - ``limit_cycle()`` of the default walker with its Floquet multipliers (simulated 40 s guess,
   Newton, Jacobians at steps h and 2h), and from a guess 1e-2 off (Newton iterations shown);
 - one evaluation of the return map; the finite-difference Jacobian;
+- the Jacobian of the map by the variational equations against central differences (time per
+  Jacobian, digits of agreement) on the default cycle and a tension-only cycle;
 - a 40-point continuation with a period doubling and a fold (k = 1000, phi from 0.05 down);
 - a basin start (one 40 s run and its classification);
 - the spine modes of one walker.
@@ -70,6 +73,7 @@ def timings(repeat: int) -> dict:
                    "multiplier_change": float(np.max(gait.match_eigenvalues(mu, mu2))),
                    "spectral_radius": float(np.max(np.abs(mu)))})
     return {
+        "jacobians": jacobian_comparison(repeat),
         "fd_step_study": fd,
         "rimless_limit": rimless_limit(),
         "limit_cycle_default_s": t_lc,
@@ -89,6 +93,52 @@ def timings(repeat: int) -> dict:
         "default_cycle": cycle.to_dict(),
         "load_average": os.getloadavg()[0],
     }
+
+
+TENSION_ONLY = dict(cable="tension_only", alpha=90, kappa=0.65, k=500)
+
+
+def jacobian_comparison(repeat: int) -> dict:
+    """Variational vs central-difference Jacobian of P at two cycles: ms per Jacobian and the
+    number of digits they agree to, -log10(max abs(J_var - J_fd) / max abs(J_var)), beside the
+    FD's own error estimate (h / 2h) and the variational one (tolerances 100x tighter)."""
+    out = {}
+    for name, params in (("default", {}), ("tension_only", TENSION_ONLY)):
+        cycle = gait.limit_cycle(**params)
+        rmap = gait.ReturnMap(cycle.config, cycle.gap_m)
+        z = cycle.fixed_point
+        t_var, _, (_, J) = timed(lambda rmap=rmap, z=z: rmap.linearize(z), repeat)
+        _, Jt = rmap.linearize(z, gait.TIGHTER)
+        t_fd, _, Jf = timed(lambda rmap=rmap, z=z: gait.map_jacobian(rmap, z), repeat)
+        Jf2 = gait.map_jacobian(rmap, z, 2 * gait.FD_STEP)
+        scale = float(np.max(np.abs(J)))
+        mu, mu_f = np.linalg.eigvals(J), np.linalg.eigvals(Jf)
+        out[name] = {
+            "params": params,
+            "variational_ms": t_var * 1e3,
+            "fd_ms": t_fd * 1e3,
+            "fd_with_error_estimate_ms": 2 * t_fd * 1e3,
+            "max_abs_J": scale,
+            "var_minus_fd": float(np.max(np.abs(J - Jf))),
+            "digits_var_fd": float(-np.log10(np.max(np.abs(J - Jf)) / scale)),
+            "fd_error_estimate": float(np.max(np.abs(Jf - Jf2))),
+            "var_error_estimate": float(np.max(np.abs(J - Jt))),
+            "multipliers_var_minus_fd": float(np.max(gait.match_eigenvalues(mu, mu_f))),
+            "spectral_radius_var": float(np.max(np.abs(mu))),
+            "spectral_radius_fd": float(np.max(np.abs(mu_f))),
+        }
+    return out
+
+
+def print_jacobians(jc: dict) -> None:
+    for name, r in jc.items():
+        print(f"Jacobian at the {name} cycle: variational {r['variational_ms']:.2f} ms, central "
+              f"differences {r['fd_ms']:.2f} ms ({r['fd_with_error_estimate_ms']:.2f} ms with the "
+              f"2h check); agree to {r['digits_var_fd']:.1f} digits (max abs diff "
+              f"{r['var_minus_fd']:.1e}; FD error estimate {r['fd_error_estimate']:.1e}, "
+              f"variational {r['var_error_estimate']:.1e}); multipliers differ by "
+              f"{r['multipliers_var_minus_fd']:.1e}; spectral radius {r['spectral_radius_var']:.10f}"
+              f" (FD {r['spectral_radius_fd']:.10f})")
 
 
 def rimless_limit() -> dict:
@@ -195,7 +245,14 @@ def main() -> None:
     ap.add_argument("--figures", type=Path, default=None)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--jacobians", action="store_true", help="only the Jacobian comparison")
     args = ap.parse_args()
+    if args.jacobians:
+        jc = jacobian_comparison(args.repeat)
+        print_jacobians(jc)
+        if args.json is not None:
+            args.json.write_text(json.dumps(jc, indent=1, default=float))
+        return
     out = {"timings": timings(args.repeat)}
     t = out["timings"]
     print(f"limit_cycle() default walker with multipliers: {t['limit_cycle_default_s'] * 1e3:.1f} "
@@ -211,6 +268,7 @@ def main() -> None:
           + ", ".join(f"{k} at {v:.6f}" for k, v in t["continuation_bifurcations"]))
     print(f"basin start: {t['basin_start_s'] * 1e3:.1f} ms; spine modes: "
           f"{t['spine_modes_s'] * 1e3:.2f} ms; load average {t['load_average']:.2f}")
+    print_jacobians(t["jacobians"])
     for row in t["fd_step_study"]:
         print(f"  FD step h = {row['h']:.0e}: max|J(h)-J(2h)| = {row['jacobian_change']:.2e}, "
               f"multipliers change {row['multiplier_change']:.2e}")
