@@ -24,7 +24,7 @@ follows m_l when I_l is left at its uniform-rod default)."""
 
 
 def param_value(config: Config, name: str) -> float:
-    """The current value of a continuation parameter (MODEL.md name or ``mass_ratio``)."""
+    """The current value of a continuation parameter (docs/model.md name or ``mass_ratio``)."""
     if name == "mass_ratio":
         return config.walker.m / config.walker.m_l
     if name not in CONTINUABLE:

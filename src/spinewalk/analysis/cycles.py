@@ -123,7 +123,7 @@ class LimitCycle:
     @property
     def speed_mps(self) -> float:
         """Mean speed along the slope of the hubs' midpoint over the cycle [m/s]: both wheels
-        advance n step lengths in one cycle (MODEL.md's walking speed on the cycle)."""
+        advance n step lengths in one cycle (docs/model.md's walking speed on the cycle)."""
         return self.period * self.config.walker.step_length / self.cycle_time_s
 
     @property
@@ -272,7 +272,7 @@ def limit_cycle(config: Config | Mapping[str, Any] | None = None, period: int = 
                 **params: Any) -> LimitCycle:
     """The period-``period`` limit cycle near a guess, with its Floquet multipliers.
 
-    ``config``: a Config, a dict of MODEL.md parameters, or None (defaults), with ``params``
+    ``config``: a Config, a dict of docs/model.md parameters, or None (defaults), with ``params``
     overriding by name. ``guess``: None (simulate ``config.run.t_end`` seconds from the rest shape
     and start from its last front touchdown), a start State to simulate from, a LimitCycle, or
     ``(z, gap)`` on the section. Newton shooting then solves ``P^n(z) = z``; it converges to
