@@ -186,3 +186,42 @@ def test_in_phase_gait_of_the_coupled_walker():
     # decays by eps^2 per step: an exact multiplier; the others belong to the spine.
     assert np.min(np.abs(c.multipliers - eps ** 2)) < 1e-9
     assert c.stable
+
+
+def run_through(config, y0, feet, t_end, with_jacobian=True):
+    """The run from y0 for t_end seconds through whatever touchdowns and switches come (it stops
+    at t_end, not at a section): (y(t_end), Phi)."""
+    r = config.run
+    out = V.flow_map(pack(config), feet, y0, with_jacobian, 1000, t_end, r.rtol, r.atol,
+                     r.max_step, r.event_tol, r.simultaneous, False, 0.0, 256, 10 ** 6)
+    assert out[0] == K.WALKING and out[1] == -1
+    assert out[9] == 0 or not with_jacobian  # every switch located where Phi is used
+    return out[3][:8], out[7], out[6]
+
+
+@pytest.mark.parametrize("params, t_end", [({}, 0.1), (TENSION_ONLY, 0.3)])
+def test_saltation_through_events_against_differences_of_the_run(params, t_end):
+    """Over a stretch with the rear wheel's touchdown in it (and, tension-only, cables turning
+    taut and slack), Phi (flow sensitivities and saltation matrices) against central differences
+    of the final state of plain runs (no variational equations). The runs for the differences use
+    tolerances 1e-13 and event location to 1e-14 s, so that their noise (tolerance / h, and the
+    location error times the force jump / h) stays below their h^2 truncation; the error of
+    FD(h) is then a third of abs(FD(h) - FD(2h)), which bounds the difference."""
+    cycle = gait.limit_cycle(sw.make_config(**params))
+    y0, feet = cycle.state.reduced()
+    y1, Phi, n_events = run_through(cycle.config, y0, feet, t_end)
+    assert n_events >= 1  # the rear wheel's touchdown happened on the way
+    tight = cycle.config.replace(rtol=1e-13, atol=1e-13, event_tol=1e-14)
+    fd = {}
+    for h in (1e-5, 2e-5):
+        cols = []
+        for j in range(8):
+            e = np.zeros(9)
+            e[j] = h
+            plus = run_through(tight, y0 + e, feet, t_end, False)[0]
+            minus = run_through(tight, y0 - e, feet, t_end, False)[0]
+            cols.append((plus - minus) / (2 * h))
+        fd[h] = np.column_stack(cols)
+    err = float(np.max(np.abs(fd[1e-5] - fd[2e-5])))
+    diff = float(np.max(np.abs(Phi - fd[1e-5])))
+    assert diff <= err, (diff, err)
