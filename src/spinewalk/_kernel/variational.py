@@ -68,6 +68,9 @@ NV = 8  # coordinates the sensitivity covers: y[0:8] (the damping quadrature y[8
 N_AUG = NY + NV * NV
 COMPLEX_STEP = 1e-20  # imaginary step of the complex-step derivative (any tiny value is exact)
 HALF_PI = 0.5 * np.pi
+# Relative stretch at which a cable's taut side is evaluated (then extrapolated to 0): small enough
+# that k eps D stays below c dD/dt at any switch that is not grazing, large against rounding.
+TAUT_EPS = 1e-10
 
 # Return codes besides the run's outcome (cause): done, or the rear touchdown that the border
 # rule waited for did not come in time (the wheels then stepped unequally).
@@ -240,17 +243,20 @@ def touchdown_saltation(y_minus, y_plus, p_minus, p_plus, half, step, final):
 def cable_saltation(y, p, cable):
     """Saltation matrix where tension-only ``cable`` turns taut or slack (stretch = 0) at y.
 
-    The two sides of the switch are the flows with the cable slack and taut; they are evaluated at
-    the same state with the cable's natural length put exactly at its length (slack) or a relative
-    1e-15 under it (taut), so that only the cable's switch differs.
+    The two sides of the switch are the flows with the cable slack and taut at the same state: the
+    cable's natural length put at its length (slack), and the taut flow at zero stretch
+    extrapolated from stretches eps D and 2 eps D (the accelerations are linear in the force,
+    the force in the stretch), so that only the cable's switch differs.
     """
     grad = stretch_gradient(y, p, cable)
     D = cable_lengths(y, p)[cable]
     q = p.copy()
     q[P_LN + cable] = D
     f_slack = _flow(y, q)
-    q[P_LN + cable] = D * (1.0 - 1e-15)
-    f_taut = _flow(y, q)
+    q[P_LN + cable] = D * (1.0 - TAUT_EPS)
+    f_1 = _flow(y, q)
+    q[P_LN + cable] = D * (1.0 - 2.0 * TAUT_EPS)
+    f_taut = 2.0 * f_1 - _flow(y, q)
     f = _flow(y, p)
     rate = grad @ f  # d stretch / dt: > 0 turning taut
     if rate > 0.0:
