@@ -225,3 +225,21 @@ def test_saltation_through_events_against_differences_of_the_run(params, t_end):
     err = float(np.max(np.abs(fd[1e-5] - fd[2e-5])))
     diff = float(np.max(np.abs(Phi - fd[1e-5])))
     assert diff <= err, (diff, err)
+
+
+def test_section_state_dataclass(default_cycle):
+    """SectionState names the coordinates and round-trips through the full state."""
+    c = default_cycle
+    s = c.section
+    assert s.dtheta_f == c.fixed_point[5] and s.gap_m == c.gap_m
+    back = gait.SectionState.of(s.state(c.config), c.config)
+    np.testing.assert_allclose(back.z, s.z, atol=1e-15)
+    assert back.gap_m == pytest.approx(s.gap_m, abs=1e-12)
+    with pytest.raises(sw.ParameterError, match="7 coordinates"):
+        gait.SectionState(np.zeros(6), 1.0)
+
+
+def test_unknown_jacobian_method_is_an_error():
+    with pytest.raises(sw.ParameterError, match="unknown Jacobian method"):
+        gait.limit_cycle(jacobian="exact")
+

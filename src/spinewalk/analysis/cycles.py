@@ -29,7 +29,14 @@ import numpy as np
 from ..model.geometry import State
 from ..model.params import Config, ParameterError, as_config
 from .return_map import FD_STEP, JACOBIANS, MAP_TIME_S, TIGHTER, ReturnMap, map_jacobian
-from .section import N_SECTION, SECTION_COORDS, GaitError, gap_in_steps, section_state
+from .section import (
+    N_SECTION,
+    SECTION_COORDS,
+    GaitError,
+    SectionState,
+    gap_in_steps,
+    section_state,
+)
 
 # Newton stops when the largest residual |P^n(z) - z| is below this [rad, rad/s]: well above the
 # noise floor of a map evaluation at the default rtol = atol = 1e-10 (converged residuals reach
@@ -135,6 +142,11 @@ class LimitCycle:
                     np.roll(self.orbit, m, axis=0) - self.orbit)) < 1e3 * NEWTON_TOL:
                 return m
         return self.period
+
+    @property
+    def section(self) -> SectionState:
+        """The fixed point with its gap as a section state."""
+        return SectionState(self.fixed_point, self.gap_m)
 
     @property
     def state(self) -> State:

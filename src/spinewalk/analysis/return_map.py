@@ -104,6 +104,17 @@ class ReturnMap:
         end = SectionState.from_reduced(y, feet_final, self.config)
         if outcome != K.WALKING or cause not in (V.DONE, V.NO_REAR_TOUCHDOWN):
             what = _OUTCOMES[outcome].value if outcome != K.WALKING else "did not step"
+            if with_jacobian and cause == -2:
+                try:
+                    self._run(z, False)
+                except GaitError:
+                    pass
+                else:
+                    raise GaitError(
+                        f"the variational equations could not be integrated here (the map "
+                        f"itself is defined; {_CAUSES[-2]} at t = {t_final:.4g} s, e.g. a "
+                        f"tension-only cable sliding along its slack/taut switch); "
+                        f"jacobian='fd' computes the Jacobian by finite differences instead")
             raise GaitError(f"the return map is undefined here: the walker {what} "
                             f"({_CAUSES.get(cause, cause)}) at t = {t_final:.4g} s, "
                             f"before its front wheel's step {self.period}")
