@@ -32,8 +32,8 @@ class GaitError(ParameterError):
     A ParameterError, so the command line reports it and exits with code 2.
 
     ``border`` is True when the map failed because the rear wheel's touchdown crossed the section
-    (it now lands just before the front one, or just after where it landed before): the cycle
-    itself goes on, described on the section with the gap one step length different.
+    further than the border rule reaches (``return_map.STANCE_EXTENSION``): the cycle itself goes
+    on, described on the section with the gap one step length different.
     """
 
     def __init__(self, message: str, border: bool = False):
