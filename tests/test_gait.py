@@ -93,8 +93,9 @@ def test_rimless_wheel_limit_matches_closed_form():
     assert fp["dgamma_f"] == pytest.approx(0.0, abs=1e-9)
     assert c.step_period_s == pytest.approx(period, abs=1e-6)
     # Two wheels, each with multiplier eps^2; five structurally neutral ones (rear phase, rods).
+    # The variational Jacobian is exact up to the integration error (~1e-10): eps^2 to 1e-9.
     assert int(c.neutral.sum()) == 5
-    np.testing.assert_allclose(np.sort(c.multipliers[~c.neutral].real), [eps**2] * 2, atol=1e-6)
+    np.testing.assert_allclose(np.sort(c.multipliers[~c.neutral].real), [eps**2] * 2, atol=1e-9)
     np.testing.assert_allclose(c.multipliers[c.neutral], 1.0, atol=gait.NEUTRAL_TOL)
     assert c.stable
 
