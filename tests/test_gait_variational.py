@@ -243,3 +243,36 @@ def test_unknown_jacobian_method_is_an_error():
     with pytest.raises(sw.ParameterError, match="unknown Jacobian method"):
         gait.limit_cycle(jacobian="exact")
 
+
+
+def one_sided_jacobian(rmap, z, h, rear_first):
+    """Second-order one-sided differences, each column on the side where the rear wheel lands
+    before the front (``rear_first``) or after it (the border rule applied)."""
+    f0 = rmap(z)
+    cols = []
+    for j in range(len(z)):
+        for sign in (1.0, -1.0):
+            e = np.zeros(len(z))
+            e[j] = sign * h * max(1.0, abs(z[j]))
+            a, b = rmap.step(z + e), rmap.step(z + 2 * e)
+            if a.border_rule != rear_first and b.border_rule != rear_first:
+                break
+        else:
+            raise AssertionError(f"no side of column {j} has the rear landing "
+                                 f"{'first' if rear_first else 'second'}")
+        cols.append((-3 * f0 + 4 * a.z_next - b.z_next) / (2 * e[j]))
+    return np.column_stack(cols)
+
+
+def test_in_phase_gait_is_a_corner_and_the_jacobian_its_rear_first_side():
+    """At the damped in-phase gait (both touchdowns at one instant) the map is continuous but has a
+    corner: which impact comes first changes the cable's damping force in between. The
+    variational Jacobian is the rear-first side's: one-sided differences there agree with it to
+    their noise (map noise ~1e-9 times the one-sided weights 8 / 2h = 4e4 at h = 1e-4), while the
+    other side's differ by far more."""
+    c = gait.limit_cycle(sw.make_config(l_c=0.0))
+    rmap = gait.ReturnMap(c.config, c.gap_m)
+    first = one_sided_jacobian(rmap, c.fixed_point, 1e-4, rear_first=True)
+    second = one_sided_jacobian(rmap, c.fixed_point, 1e-4, rear_first=False)
+    assert np.max(np.abs(first - c.jacobian)) < 5e-5
+    assert np.max(np.abs(second - c.jacobian)) > 5e-4
