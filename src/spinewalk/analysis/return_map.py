@@ -127,6 +127,10 @@ class ReturnMap:
                             f"gap from {self.gap:.6g} m to {end.gap_m:.6g} m"
                             + (" (its touchdown crossed the front one's)" if border else ""),
                             border=border)
+        if cause == V.NO_REAR_TOUCHDOWN:  # the rear landed, but the flow back missed the section
+            raise GaitError(f"the return map is undefined here: after the rear wheel's touchdown "
+                            f"at t = {t_final:.6g} s, just after the front's, the flow back to the "
+                            f"section did not reach it", border=True)
         orbit = poincare_states(events, self.config)[:, :N_SECTION].copy()
         orbit[-1] = end.z
         g = float(min(g_min[K.G_LIFT_R], g_min[K.G_LIFT_F]))
