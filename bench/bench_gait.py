@@ -143,7 +143,7 @@ def print_jacobians(jc: dict) -> None:
 
 def rimless_limit() -> dict:
     """l_c = 0, k = c = 0: two plain rimless wheels; the multiplier eps^2 and the post-impact
-    rate eps * w_minus of MODEL.md's closed form against limit_cycle()."""
+    rate eps * w_minus of docs/model.md's closed form against limit_cycle()."""
     import math
 
     config = sw.make_config(l_c=0.0, k=0.0, c=0.0)

@@ -6,7 +6,7 @@
     python bench/bench_sweep.py --interrupt 3   # Ctrl-C twice, 0.3 s apart: how fast a sweep stops
 
 The Fig. 4 grid is the paper's: alpha = 90..175 deg step 5 x kappa = 1/15..14/15 (252 runs of
-40 s, MODEL.md defaults). Every wall time includes starting the executor (processes, cluster)
+40 s, docs/model.md defaults). Every wall time includes starting the executor (processes, cluster)
 unless said otherwise, and assumes a warm numba cache (the script warms it first).
 """
 

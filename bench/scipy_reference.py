@@ -1,10 +1,10 @@
 """Independent reference simulation of the combined rimless wheel with tensegrity spine.
 
-Plain numpy + scipy, written from /work/shared/MODEL.md only (no code shared with the
-fast implementation).  It serves as the speed baseline and as a cross-check of the
+Plain numpy + scipy, written from the model specification alone (docs/model.md states it), with no
+code shared with the fast implementation. It serves as the speed baseline and as a cross-check of the
 numbers of the fast implementation.
 
-Model in brief (see MODEL.md):
+Model in brief (see docs/model.md):
   * two halves i in {r, f}; each is a rimless wheel (N massless legs of length R, hub
     mass m, hub inertia I) with a rod hinged at the hub (mass m_l, COM at l_c, inertia
     I_l about its COM, length L);
@@ -87,7 +87,7 @@ def make_params(**overrides):
 
 
 def rest_lengths(p, alpha, d):
-    """Natural cable lengths = lengths in the rest shape (MODEL.md)."""
+    """Natural cable lengths = lengths in the rest shape (docs/model.md)."""
     L, a = p['L'], p['a']
     top = 2.0 * (L - d) * np.sin(alpha / 2.0)
     side = np.sqrt((L - d) ** 2 + (d - a) ** 2 + 2.0 * (L - d) * (d - a) * np.cos(alpha))
@@ -459,7 +459,7 @@ def _simulate(alpha_deg=150.0, kappa=0.8, t_end=40.0, rtol=1e-10, atol=1e-10,
 
 
 def simulate_scipy(alpha_deg=150.0, kappa=0.8, t_end=40.0, rtol=1e-10, atol=1e-10, **params):
-    """Simulate one run (MODEL.md) with scipy's DOP853 and event location.
+    """Simulate one run (docs/model.md) with scipy's DOP853 and event location.
 
     params override the defaults by name: m, I, R, L, m_l, l_c, I_l, N, a, g, phi, k, c.
     Returns a dict with outcome, t_final, speed, step_period, front_impacts, rear_impacts,

@@ -25,8 +25,6 @@ STOP_S = 20.0  # Ctrl-C to exit: workers stop, a run in the kernel is cut short 
 _SCRIPT = Path(sys.executable).with_name("spinewalk")
 SPINEWALK = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "spinewalk.cli"]
 pytestmark = pytest.mark.slow
-NEEDS_KERNEL = pytest.mark.xfail(strict=False, reason="needs the interruptible kernel")
-
 
 def _cpu_seconds(pgid: int) -> float:
     """User + system CPU time of the processes of a process group (from /proc/PID/stat)."""
@@ -39,7 +37,6 @@ def _cpu_seconds(pgid: int) -> float:
         if int(fields[2]) == pgid:  # state, ppid, pgrp, ...; utime and stime are fields 11, 12
             ticks += int(fields[11]) + int(fields[12])
     return ticks / os.sysconf("SC_CLK_TCK")
-
 
 def interrupt(args: list[str], *, ready=None) -> tuple[int, list[str]]:
     """Start ``spinewalk ARGS``, wait until it works (CPU time, or ``ready()``), send SIGINT to
@@ -63,7 +60,6 @@ def interrupt(args: list[str], *, ready=None) -> tuple[int, list[str]]:
             proc.wait()
     return proc.returncode, [line for line in err.splitlines() if line.strip()]
 
-
 def _check_one_line(code: int, lines: list[str], *words: str) -> None:
     assert code == 130, lines
     assert len(lines) == 1, lines
@@ -71,13 +67,10 @@ def _check_one_line(code: int, lines: list[str], *words: str) -> None:
     for word in words:
         assert word in lines[0], lines
 
-
-@NEEDS_KERNEL
 def test_simulate_interrupt():
     """A 1e5 s run (about a minute) stops at once: one line, exit 130."""
     code, lines = interrupt(["simulate", "--t-end", "100000", "--set", "output_rate=0"])
     _check_one_line(code, lines, "nothing was saved")
-
 
 def test_sweep_interrupt_keeps_the_store(tmp_path):
     """Ctrl-C in a sweep on local worker processes: the line names the store to resume."""
@@ -87,7 +80,6 @@ def test_sweep_interrupt_keeps_the_store(tmp_path):
                              "--chunk-size", "4", "--no-progress"], ready=store.exists)
     _check_one_line(code, lines, str(store), "resume")
 
-
 def test_reproduce_interrupt(tmp_path):
     """Today reproduce exits 130 without a word: the line says what is kept and how to go on."""
     out = tmp_path / "repro"
@@ -96,13 +88,10 @@ def test_reproduce_interrupt(tmp_path):
     _check_one_line(code, lines)
     assert "--force" in lines[0] or "nothing was saved" in lines[0]
 
-
-@NEEDS_KERNEL
 def test_gait_interrupt():
     """The guess run of a gait search (1e5 s) is interrupted like a plain run."""
     code, lines = interrupt(["gait", "--t-end", "100000"])
     _check_one_line(code, lines, "nothing was saved")
-
 
 def test_continue_interrupt():
     """Today a SystemError traceback: a long continuation with tiny steps, interrupted."""
@@ -110,13 +99,11 @@ def test_continue_interrupt():
                              "1e-4", "--ds-max", "1e-4", "--max-points", "5000"])
     _check_one_line(code, lines, "nothing was saved")
 
-
 def test_basin_interrupt_in_worker_processes():
     """Today each worker prints a KeyboardInterrupt traceback: now the workers die quietly."""
     code, lines = interrupt(["basin", "--x", "dtheta_r=0.5:4:0.05", "--y", "dtheta_f=0.5:4:0.05",
                              "--t-end", "40", "--workers", "2"])
     _check_one_line(code, lines, "nothing was saved")
-
 
 def test_basin_interrupt_in_process():
     """Today numba's SystemError ("returned a result with an exception set") and its traceback."""
@@ -124,8 +111,6 @@ def test_basin_interrupt_in_process():
                              "--t-end", "40"])
     _check_one_line(code, lines, "nothing was saved")
 
-
-@pytest.mark.xfail(strict=False, reason="needs an in-process sweep that stops on Ctrl-C (studies)")
 def test_modes_interrupt():
     """The resonance study's sweep, interrupted."""
     code, lines = interrupt(["modes", "--grid", "alpha=90:175:1", "--grid", "kappa=1/10:9/10:1/10",

@@ -65,7 +65,7 @@ def test_fixed_point_is_a_fixed_point_of_plain_simulation(default_cycle):
 
 
 def rimless_closed_form(config):
-    """MODEL.md's plain rimless wheel with the rod mass at the hub (l_c = 0): m_eff = m + m_l."""
+    """docs/model.md's plain rimless wheel with the rod mass at the hub (l_c = 0): m_eff = m + m_l."""
     w = config.walker
     M, R, I, a0, phi, g = w.m + w.m_l, w.R, w.I, w.alpha0, w.phi, w.g
     eps = (M * R**2 * math.cos(2 * a0) + I) / (M * R**2 + I)

@@ -1,4 +1,4 @@
-"""Rest shape (paper Eq. 22-23, MODEL.md Spine): cable lengths and zero tension at t = 0."""
+"""Rest shape (paper Eq. 22-23, docs/model.md Spine): cable lengths and zero tension at t = 0."""
 
 import math
 
@@ -19,7 +19,7 @@ def test_rest_shape_cable_lengths(alpha, kappa, a):
                 2 * (d - a) * math.sin(al / 2)]
     expected.append(expected[1])
     start = sw.rest_state(cfg)
-    # The lengths measured on the Eq. 22 geometry are MODEL.md's formulas (to rounding).
+    # The lengths measured on the Eq. 22 geometry are docs/model.md's formulas (to rounding).
     np.testing.assert_allclose(geometry.cable_lengths(start, cfg), expected, rtol=1e-13)
     np.testing.assert_allclose(sw.natural_lengths(cfg), expected, rtol=1e-13)
 

@@ -1,4 +1,4 @@
-"""The impact map (paper Eq. 16-21 with MODEL.md's J_I) on states taken from a real run."""
+"""The impact map (paper Eq. 16-21 with docs/model.md's J_I) on states taken from a real run."""
 
 import math
 

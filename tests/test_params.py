@@ -1,4 +1,4 @@
-"""Validated parameters: defaults from MODEL.md and one clear message for every bad input."""
+"""Validated parameters: defaults from docs/model.md and one clear message for every bad input."""
 
 import math
 

@@ -1,5 +1,5 @@
 """Cross-check against bench/scipy_reference.py, an independent plain-scipy implementation of
-MODEL.md written without this package's code (its own derivation, solve_ivp's DOP853 and events).
+docs/model.md written without this package's code (its own derivation, solve_ivp's DOP853 and events).
 """
 
 import importlib.util
@@ -21,7 +21,7 @@ _spec.loader.exec_module(reference)
                                                  (100, 0.3, {"c": 1.0, "m_l": 0.2})])
 def test_touchdown_times_agree_with_independent_scipy_model(alpha, kappa, extra):
     """Touchdown times agree with the independent plain-scipy model (its own derivation of
-    MODEL.md) to 1e-7 s over 5 s, for three spines."""
+    docs/model.md) to 1e-7 s over 5 s, for three spines."""
     t_end = 5.0
     ours = sw.simulate(alpha=alpha, kappa=kappa, t_end=t_end, output_rate=0, **extra)
     ref = reference.simulate_scipy(alpha_deg=alpha, kappa=kappa, t_end=t_end, **extra)

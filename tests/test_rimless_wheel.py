@@ -1,4 +1,4 @@
-"""The closed-form rimless wheel (MODEL.md "Checks with known answers").
+"""The closed-form rimless wheel (docs/model.md "Checks with known answers").
 
 With l_c = 0 the rod's mass sits on the hub and the rod cannot turn (gravity acts at its pivot),
 and with k = c = 0 nothing couples the halves: each wheel is a plain rimless wheel of mass
@@ -35,7 +35,7 @@ def closed_form(cfg):
 
 @pytest.mark.parametrize("N", [8, 10, 12])
 def test_rimless_wheel_closed_form(N):
-    """Against the closed-form rimless wheel (MODEL.md): step period (stance integral), speed and
+    """Against the closed-form rimless wheel (docs/model.md): step period (stance integral), speed and
     post-impact rate of the fixed point to 1e-6, both wheels touching down together."""
     traj = sw.simulate(N=N, l_c=0, k=0, c=0, output_rate=0)
     cf = closed_form(traj.config)

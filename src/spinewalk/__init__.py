@@ -1,7 +1,7 @@
 """spinewalk: passive dynamic walking of a combined rimless wheel with a tensegrity spine.
 
 One entry point for one run, :func:`simulate`, returning a :class:`Trajectory`; parameters are
-the validated models :class:`Walker`, :class:`Spine` and :class:`Run` (MODEL.md's names).
+the validated models :class:`Walker`, :class:`Spine` and :class:`Run` (docs/model.md's names).
 """
 
 from .model.geometry import State, natural_lengths, rest_state

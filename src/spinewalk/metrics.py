@@ -1,4 +1,4 @@
-"""MODEL.md's measures, computed from a run's touchdown events.
+"""docs/model.md's measures, computed from a run's touchdown events.
 
 All take the raw event records of the kernels (one row per impact, columns ``_kernel.layout.EV_*``).
 """
@@ -32,7 +32,7 @@ def _hub_midpoint_along_slope(rows: np.ndarray, config: Config) -> np.ndarray:
 def walking_measures(events: np.ndarray, config: Config, n_steps: int = N_EVAL_STEPS) -> dict:
     """Speed, step periods, step length and phase lag over the last ``n_steps`` front steps.
 
-    Speed (MODEL.md): mean velocity along the slope of the hubs' midpoint between the front
+    Speed (docs/model.md): mean velocity along the slope of the hubs' midpoint between the front
     wheel's (n+1)-th-last and last forward impacts. None where fewer than n+1 front steps exist.
     """
     out = {"speed_mps": None, "step_period_s": None, "step_period_rear_s": None,

@@ -340,7 +340,7 @@ def _attr(v: Any) -> Any:
 
 def resolve_config(walker: Walker | Config | None = None, spine: Spine | None = None,
                    run: Run | None = None, **params: Any) -> Config:
-    """A checked Config from optional models and MODEL.md-named overrides."""
+    """A checked Config from optional models and docs/model.md-named overrides."""
     if isinstance(walker, Config):
         base = walker
         if spine is not None or run is not None:
@@ -352,7 +352,7 @@ def resolve_config(walker: Walker | Config | None = None, spine: Spine | None = 
 
 def simulate(walker: Walker | Config | None = None, spine: Spine | None = None,
              run: Run | None = None, *, state: State | None = None, **params: Any) -> Trajectory:
-    """Simulate the walker (MODEL.md) and return its :class:`Trajectory`.
+    """Simulate the walker (docs/model.md) and return its :class:`Trajectory`.
 
     With no arguments this is the paper's default run (Table I, alpha = 150 deg, kappa = 0.8,
     40 s from Eq. 22). Parameters can be given as models and/or by name (``simulate(k=200,

@@ -54,7 +54,7 @@ def half_inertia(theta, gamma, p):
 
 @njit(cache=True)
 def impact_map(theta, gamma, omega, nu, p, step):
-    """Inelastic impact of one half's touching leg (paper Eq. 16-21 with MODEL.md's J_I).
+    """Inelastic impact of one half's touching leg (paper Eq. 16-21 with docs/model.md's J_I).
 
     ``step`` is +1 for a forward touchdown (new leg at theta - 2 alpha0), -1 for a backward one.
     Returns (theta_new, omega_plus, nu_plus, dx_foot, dz_foot, qdot_plus, impulse) where the foot

@@ -54,7 +54,7 @@ NY = 9
 REAR = 0
 FRONT = 1
 
-# Cables, in the paper's order S_a -> S_b -> S_c -> S_d -> S_a with S_a = T_f (MODEL.md):
+# Cables, in the paper's order S_a -> S_b -> S_c -> S_d -> S_a with S_a = T_f (docs/model.md):
 # 1: T_f - T_r (top), 2: T_r - A_f (front side), 3: A_f - A_r (bottom), 4: A_r - T_f (rear side).
 CABLE_NAMES = ("top", "front_side", "bottom", "rear_side")
 

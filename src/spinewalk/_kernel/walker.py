@@ -92,7 +92,7 @@ def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, k, c, mode):
 
 @njit(cache=True)
 def mechanics(y, p):
-    """Stance dynamics (paper Eq. 1-15 in reduced coordinates, MODEL.md).
+    """Stance dynamics (paper Eq. 1-15 in reduced coordinates, docs/model.md).
 
     Returns (acc, tension, force_r, force_f, power): the angular accelerations
     (ddtheta_r, ddgamma_r, ddtheta_f, ddgamma_f), the four cable tensions, the total cable force

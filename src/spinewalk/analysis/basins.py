@@ -7,7 +7,7 @@ with two of its quantities (:data:`AXES`) set to each pair of values. Each start
 - a failure outcome (fell, collapsed, stalled, lifted_off, diverged), by name;
 - a walking run whose section states (right after the front touchdowns) repeat with a period
   n <= max_period to within ``tol`` over its last steps: an attractor, told apart from the others
-  by its period, its foot gap (a conserved parameter of the cycle, MODEL.md: two starts can reach
+  by its period, its foot gap (a conserved parameter of the cycle, docs/model.md: two starts can reach
   "the same" gait with the feet one step further apart, a different attractor) and its orbit;
 - a walking run that has not settled on a cycle ("walking, not periodic": multi-period,
   quasi-periodic, chaotic or still in its transient at t_end).

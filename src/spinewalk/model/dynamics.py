@@ -1,4 +1,4 @@
-"""Functions of the state: energy, cable tensions, ground reactions, accelerations (MODEL.md).
+"""Functions of the state: energy, cable tensions, ground reactions, accelerations (docs/model.md).
 
 They wrap the compiled kernels for users and tests; the simulator calls the kernels directly.
 """

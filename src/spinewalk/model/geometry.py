@@ -64,7 +64,7 @@ class State:
 
 
 def natural_lengths(config: Config) -> np.ndarray:
-    """Cable lengths in the rest shape (MODEL.md, Spine), in cable order: top, front side,
+    """Cable lengths in the rest shape (docs/model.md, Spine), in cable order: top, front side,
     bottom, rear side."""
     L = config.walker.L
     a = config.spine.a
@@ -109,7 +109,7 @@ def check_start(state: State, config: Config) -> None:
 
 
 def hubs(state: State, config: Config) -> np.ndarray:
-    """Hub positions [[x_r, z_r], [x_f, z_f]] (MODEL.md, Frame and bodies)."""
+    """Hub positions [[x_r, z_r], [x_f, z_f]] (docs/model.md, Frame and bodies)."""
     R = config.walker.R
     q = state.q
     return np.array([[q[0] + R * math.sin(q[2]), q[1] + R * math.cos(q[2])],

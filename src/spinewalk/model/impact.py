@@ -1,7 +1,7 @@
 """Touchdown, fall and collapse guards and the impact reset map, one small function each.
 
 A guard is a signed distance: the simulator locates where it crosses zero; the reset map says what
-happens then (paper Eq. 16-21 with MODEL.md's corrected J_I).
+happens then (paper Eq. 16-21 with docs/model.md's corrected J_I).
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def spine_crossing(state: State, config: Config) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Impact:
-    """What one impact did: the state after, and the checks MODEL.md asks to report."""
+    """What one impact did: the state after, and the checks docs/model.md asks to report."""
 
     state: State
     kinetic_energy_loss: float  # J

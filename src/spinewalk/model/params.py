@@ -1,6 +1,6 @@
-"""What a walker is: validated parameters of the walker, the spine and the run (MODEL.md).
+"""What a walker is: validated parameters of the walker, the spine and the run (docs/model.md).
 
-Each symbol of MODEL.md is a field with its unit, default and source in its description. The names
+Each symbol of docs/model.md is a field with its unit, default and source in its description. The names
 are the same in Python, in TOML files and on the command line (``--set NAME=VALUE``). Bad input
 raises :class:`ParameterError` (a ``ValueError``) naming the field and its allowed range.
 """
@@ -50,11 +50,11 @@ class Walker(_Checked):
     I: float = Field(0.0625, ge=0, description="hub inertia about the hub [kg m^2] (Table I)")
     R: float = Field(0.5, gt=0, description="leg length [m] (Table I)")
     L: float = Field(1.5, gt=0, description="upper-body rod length [m] (Table I)")
-    m_l: float = Field(0.5, gt=0, description="rod mass [kg] (MODEL.md: leg/spine mass ratio 1)")
+    m_l: float = Field(0.5, gt=0, description="rod mass [kg] (docs/model.md: leg/spine mass ratio 1)")
     l_c: float | None = Field(None, ge=0, description="hub to rod centre of mass [m]; default L/2")
     I_l: float | None = Field(None, ge=0, description="rod inertia about its centre of mass "
                               "[kg m^2]; default m_l L^2 / 12 (uniform rod)")
-    N: int = Field(8, ge=3, description="legs per wheel (MODEL.md; 4 or 6 cannot walk at phi=0.1)")
+    N: int = Field(8, ge=3, description="legs per wheel (docs/model.md; 4 or 6 cannot walk at phi=0.1)")
     g: float = Field(9.81, gt=0, description="gravity [m/s^2] (Table I)")
     phi: float = Field(0.1, gt=-math.pi / 2, lt=math.pi / 2, description="slope angle [rad] "
                        "(Table I), downhill is +x")
@@ -151,7 +151,7 @@ class Config(_Checked):
         return self.spine.kappa * self.walker.L
 
     def flat(self) -> dict[str, Any]:
-        """Every parameter by its MODEL.md name (unset l_c, I_l resolved)."""
+        """Every parameter by its docs/model.md name (unset l_c, I_l resolved)."""
         out = {**self.walker.model_dump(), **self.spine.model_dump(), **self.run.model_dump()}
         out["l_c"] = self.walker.lc
         out["I_l"] = self.walker.Il
@@ -216,7 +216,7 @@ def _describe(name: str) -> str:
 
 
 def make_config(base: Config | None = None, **params: Any) -> Config:
-    """Build a checked :class:`Config` from MODEL.md names (``alpha=140, k=200, t_end=10``).
+    """Build a checked :class:`Config` from docs/model.md names (``alpha=140, k=200, t_end=10``).
 
     Raises :class:`ParameterError` for unknown names, values out of range, NaN/inf, or a spine
     shape that breaks ``0 <= a < d = kappa L < L``.
@@ -236,7 +236,7 @@ def make_config(base: Config | None = None, **params: Any) -> Config:
 
 
 def as_config(config: Config | Mapping[str, Any] | None, params: Mapping[str, Any]) -> Config:
-    """A checked Config from a Config, a dict of MODEL.md-named parameters or None (defaults),
+    """A checked Config from a Config, a dict of docs/model.md-named parameters or None (defaults),
     with ``params`` applied on top."""
     if config is None:
         return make_config(**params)
@@ -248,7 +248,7 @@ def as_config(config: Config | Mapping[str, Any] | None, params: Mapping[str, An
 
 
 def check_shape(config: Config) -> None:
-    """The rest shape of the X must exist: 0 <= a < d < L (MODEL.md, Spine)."""
+    """The rest shape of the X must exist: 0 <= a < d < L (docs/model.md, Spine)."""
     d = config.d
     a = config.spine.a
     if not a < d:
@@ -273,7 +273,7 @@ def load_toml(path: str | Path) -> dict[str, Any]:
 
 
 def flatten_params(data: dict[str, Any], path: str | Path) -> dict[str, Any]:
-    """Parameters by MODEL.md name from TOML tables, flat or in [walker]/[spine]/[run] sections;
+    """Parameters by docs/model.md name from TOML tables, flat or in [walker]/[spine]/[run] sections;
     unknown names are a ParameterError citing ``path``."""
     flat: dict[str, Any] = {}
     for key, value in data.items():

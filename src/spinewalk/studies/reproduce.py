@@ -1,7 +1,7 @@
 """The paper's results, reproduced with this model: Fig. 4-8, an animation, and report.md.
 
-One entry point, :func:`reproduce`, returning a :class:`Reproduction`. It runs, with MODEL.md's
-defaults (Table I plus MODEL.md's choices for what the paper omits):
+One entry point, :func:`reproduce`, returning a :class:`Reproduction`. It runs, with docs/model.md's
+defaults (Table I plus docs/model.md's choices for what the paper omits):
 
 - Fig. 4: walking speed over alpha x kappa (alpha = 90..175 deg step 5, d = 0.1..1.4 m step 0.1,
   i.e. kappa = d / L in steps of 1/15), as a surface, a top view and a map of every cell's outcome;
@@ -501,7 +501,7 @@ VERDICT_RULES = (
     "worst cells agree when ours are the paper's cells. A failure region (the grid cut in thirds "
     "of alpha and of kappa) agrees when the paper's outcome is the majority there, partly when "
     "it occurs there or elsewhere. Gait claims compare gait periods (the smallest n with a "
-    "repeating Poincare state, MODEL.md) at the paper's cell and at ours: agrees when both "
+    "repeating Poincare state, docs/model.md) at the paper's cell and at ours: agrees when both "
     "match, partly when one does. The phase of gamma_f agrees within 0.1 step periods at both "
     "points (partly: 0.25 at one). The valley's tension agrees when its largest |tension| is "
     "1.5 times the best point's for both pairs (partly: larger for one). Fig. 8: most gaits "
@@ -552,7 +552,7 @@ def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Pat
         "# The paper's results, reproduced with spinewalk",
         "",
         f"Made by `spinewalk reproduce{' --quick' if plan.quick else ''}` (spinewalk "
-        f"{__version__}) with MODEL.md's defaults: Table I of the paper plus MODEL.md's "
+        f"{__version__}) with docs/model.md's defaults: Table I of the paper plus docs/model.md's "
         "choices for what it omits (N = 8 legs, m_l = 0.5 kg, a uniform rod, a = 0, natural "
         "lengths = the rest shape, linear cables). Those choices change the results: the "
         "paper's figures cannot be matched number for number, and this report says where our "
@@ -609,7 +609,7 @@ def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Pat
         f"![Fig. 8]({rel['fig8']})", "",
         "## The walker at the fastest cell", "",
         f"![walker]({rel['gif']})", "",
-        "Cables are coloured by tension (red pulls, blue pushes: MODEL.md's cables are linear).",
+        "Cables are coloured by tension (red pulls, blue pushes: docs/model.md's cables are linear).",
         "",
         "## Every parameter used", "",
         "All runs use these values except the swept ones (Fig. 4: alpha, kappa; Fig. 8: k, m_l "
