@@ -26,6 +26,7 @@ _SCRIPT = Path(sys.executable).with_name("spinewalk")
 SPINEWALK = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "spinewalk.cli"]
 pytestmark = pytest.mark.slow
 
+
 def _cpu_seconds(pgid: int) -> float:
     """User + system CPU time of the processes of a process group (from /proc/PID/stat)."""
     ticks = 0
@@ -37,6 +38,7 @@ def _cpu_seconds(pgid: int) -> float:
         if int(fields[2]) == pgid:  # state, ppid, pgrp, ...; utime and stime are fields 11, 12
             ticks += int(fields[11]) + int(fields[12])
     return ticks / os.sysconf("SC_CLK_TCK")
+
 
 def interrupt(args: list[str], *, ready=None) -> tuple[int, list[str]]:
     """Start ``spinewalk ARGS``, wait until it works (CPU time, or ``ready()``), send SIGINT to
@@ -60,6 +62,7 @@ def interrupt(args: list[str], *, ready=None) -> tuple[int, list[str]]:
             proc.wait()
     return proc.returncode, [line for line in err.splitlines() if line.strip()]
 
+
 def _check_one_line(code: int, lines: list[str], *words: str) -> None:
     assert code == 130, lines
     assert len(lines) == 1, lines
@@ -67,10 +70,12 @@ def _check_one_line(code: int, lines: list[str], *words: str) -> None:
     for word in words:
         assert word in lines[0], lines
 
+
 def test_simulate_interrupt():
     """A 1e5 s run (about a minute) stops at once: one line, exit 130."""
     code, lines = interrupt(["simulate", "--t-end", "100000", "--set", "output_rate=0"])
     _check_one_line(code, lines, "nothing was saved")
+
 
 def test_sweep_interrupt_keeps_the_store(tmp_path):
     """Ctrl-C in a sweep on local worker processes: the line names the store to resume."""
@@ -80,6 +85,7 @@ def test_sweep_interrupt_keeps_the_store(tmp_path):
                              "--chunk-size", "4", "--no-progress"], ready=store.exists)
     _check_one_line(code, lines, str(store), "resume")
 
+
 def test_reproduce_interrupt(tmp_path):
     """Today reproduce exits 130 without a word: the line says what is kept and how to go on."""
     out = tmp_path / "repro"
@@ -88,10 +94,12 @@ def test_reproduce_interrupt(tmp_path):
     _check_one_line(code, lines)
     assert "--force" in lines[0] or "nothing was saved" in lines[0]
 
+
 def test_gait_interrupt():
     """The guess run of a gait search (1e5 s) is interrupted like a plain run."""
     code, lines = interrupt(["gait", "--t-end", "100000"])
     _check_one_line(code, lines, "nothing was saved")
+
 
 def test_continue_interrupt():
     """Today a SystemError traceback: a long continuation with tiny steps, interrupted."""
@@ -99,17 +107,20 @@ def test_continue_interrupt():
                              "1e-4", "--ds-max", "1e-4", "--max-points", "5000"])
     _check_one_line(code, lines, "nothing was saved")
 
+
 def test_basin_interrupt_in_worker_processes():
     """Today each worker prints a KeyboardInterrupt traceback: now the workers die quietly."""
     code, lines = interrupt(["basin", "--x", "dtheta_r=0.5:4:0.05", "--y", "dtheta_f=0.5:4:0.05",
                              "--t-end", "40", "--workers", "2"])
     _check_one_line(code, lines, "nothing was saved")
 
+
 def test_basin_interrupt_in_process():
     """Today numba's SystemError ("returned a result with an exception set") and its traceback."""
     code, lines = interrupt(["basin", "--x", "dtheta_r=0.5:4:0.05", "--y", "dtheta_f=0.5:4:0.05",
                              "--t-end", "40"])
     _check_one_line(code, lines, "nothing was saved")
+
 
 def test_modes_interrupt():
     """The resonance study's sweep, interrupted."""
