@@ -2,28 +2,47 @@
 
 One entry point for one run, :func:`simulate`, returning a :class:`Trajectory`; parameters are
 the validated models :class:`Walker`, :class:`Spine` and :class:`Run` (docs/model.md's names).
+
+``import spinewalk`` and the command line's ``--help`` stay quick: the compiled kernel (numba)
+loads with the first run, xarray with a trajectory's time series, and the studies, analyses and
+figures on first use (PEP 562).
 """
 
-from .model.geometry import State, natural_lengths, rest_state
-from .model.outcomes import Cause, Outcome
-from .model.params import Config, ParameterError, Run, Spine, Walker, load_toml, make_config
-from .simulate import Trajectory, simulate
+import importlib
 
-__all__ = ["Cause", "Config", "Outcome", "ParameterError", "Run", "Spine", "State", "Trajectory",
-           "Walker", "load_toml", "make_config", "natural_lengths", "rest_state", "simulate"]
 __version__ = "0.1.0"
 
-# Layers beyond the walker load on first use, so that `import spinewalk` (and the CLI) stays quick:
-# ``sw.gait`` is ``spinewalk.analysis.gait``, ``sw.sweep`` is ``spinewalk.studies.sweep``, ...
-_LAZY = {"sweep": "studies.sweep", "reproduce": "studies.reproduce", "gait": "analysis.gait",
-         "modes": "analysis.modes", "basins": "analysis.basins", "figures": "plots.figures",
-         "animation": "plots.animation", "dynamics": "model.dynamics", "impact": "model.impact",
-         "geometry": "model.geometry", "params": "model.params"}
+from .model.geometry import State, natural_lengths, rest_state  # noqa: E402
+from .model.outcomes import Cause, Outcome  # noqa: E402
+from .model.params import (  # noqa: E402
+    Config,
+    ParameterError,
+    Run,
+    Spine,
+    Walker,
+    load_toml,
+    make_config,
+)
+from .simulate import Trajectory, simulate  # noqa: E402  (the function over its module's name)
+
+# Layers beyond the walker: ``sw.gait`` is ``spinewalk.analysis.gait``, ``sw.sweep`` is
+# ``spinewalk.studies.sweep``, ...
+_MODULES = {"sweep": "studies.sweep", "reproduce": "studies.reproduce", "gait": "analysis.gait",
+            "modes": "analysis.modes", "basins": "analysis.basins", "figures": "plots.figures",
+            "animation": "plots.animation", "dynamics": "model.dynamics", "impact": "model.impact",
+            "geometry": "model.geometry", "params": "model.params"}
+__all__ = ["Cause", "Config", "Outcome", "ParameterError", "Run", "Spine", "State", "Trajectory",
+           "Walker", "load_toml", "make_config", "natural_lengths", "rest_state", "simulate"]
 
 
 def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
+    if name in _MODULES:
+        value = importlib.import_module(f".{_MODULES[name]}", __name__)
+    else:
+        raise AttributeError(f"module 'spinewalk' has no attribute '{name}'")
+    globals()[name] = value
+    return value
 
-        return importlib.import_module(f".{_LAZY[name]}", __name__)
-    raise AttributeError(f"module 'spinewalk' has no attribute '{name}'")
+
+def __dir__():
+    return sorted(set(globals()) | set(_MODULES))

@@ -9,18 +9,19 @@ import math
 import os
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
 
 from . import _kernel as K
-from ._kernel.interrupt import call_deferring_sigint, redeliver_sigint
 from .metrics import forward_steps, gait_period, poincare_states, walking_measures
 from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
 from .model.outcomes import LEGACY_CAUSE_MESSAGES, Cause, Outcome
 from .model.params import Config, ParameterError, Run, Spine, Walker, make_config, pack
 from .summary import check_summary
+
+if TYPE_CHECKING:  # xarray loads with the first time series or events table (start-up)
+    import xarray as xr
 
 # Kept for the callers that read them by kernel code (analysis.gait, studies.sweep).
 _OUTCOMES = {code: Outcome.from_code(code) for code in (K.WALKING, K.FELL, K.COLLAPSED,
@@ -124,6 +125,8 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
     check_output_fits(n_out, max_events)
     out_times = np.arange(n_out) / r.output_rate if n_out else np.empty(0)
     max_steps = 2_000_000 + int(100_000 * r.t_end)
+    from ._kernel.interrupt import call_deferring_sigint, redeliver_sigint  # numba: start-up
+
     result, late_interrupts = call_deferring_sigint(
         K.simulate_kernel, p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol,
         r.simultaneous, out_times, r.stop_on_lift_off, max_events, max_steps,
@@ -253,6 +256,8 @@ class Trajectory:
             return out
 
         coords = {"event": np.arange(n), "coordinate": list(COORDS + RATES)}
+        import xarray as xr
+
         ds = xr.Dataset(
             {
                 "time": ("event", ev[:, K.EV_T], {"units": "s"}),
@@ -303,6 +308,8 @@ class Trajectory:
             "damping_loss": ("time", y[:, 8]),
             "impact_loss": ("time", impact),
         }
+        import xarray as xr
+
         ds = xr.Dataset({k: (dims, v, {"units": UNITS[k]}) for k, (dims, v) in data.items()},
                         coords={"time": ("time", t, {"units": "s"}), "wheel": list(WHEELS),
                                 "cable": list(CABLES)})

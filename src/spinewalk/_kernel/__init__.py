@@ -1,29 +1,48 @@
 """The compiled kernel (private): plain float arrays in, plain arrays out.
 
 ``layout`` names the slots of the packed arrays (``Packed``: the read-only model vector and the
-run-state array); ``interrupt`` lets the compiled loop notice Ctrl-C; ``tableau`` and ``integrator`` are a generic DOP853
-hybrid integrator that knows nothing of wheels; ``walker``, ``guards`` and ``impact`` are the model's
-right-hand side, guards and reset map; ``run`` is the hybrid run loop. The public modules import this
-package as ``K`` and use the names re-exported here.
+run-state array); ``interrupt`` lets the compiled loop notice Ctrl-C; ``tableau`` and
+``integrator`` are a generic DOP853 hybrid integrator that knows nothing of wheels; ``walker``,
+``witness`` and ``impact`` are the model's right-hand side, guards (witness functions, and the
+judge of a run's fate) and reset map; ``run`` is the hybrid run loop; ``variational`` one
+return-map iterate with its exact Jacobian. The public modules
+import this package as ``K`` and use the names re-exported here.
+
+The layout's names (plain numbers and numpy arrays) load with the package; the compiled functions
+load on first use (PEP 562), so that code needing only the layout (parameter packing, the command
+line's help) does not import numba.
 """
 
-from . import integrator, interrupt
-from .guards import crossing, guards, judge
-from .impact import half_inertia, impact_map, impact_reset
-from .layout import *  # noqa: F403
-from .run import observe, simulate_kernel
-from .walker import (
-                     cable,
-                     cable_lengths,
-                     cable_tension,
-                     elastic_energy,
-                     energy,
-                     ground_reaction,
-                     half_kinematics,
-                     mechanics,
-                     mechanics_full,
-                     point,
-                     rhs,
-)
+import importlib
 
-hybrid = integrator  # the generic integrator, under the name the analyses use
+from .layout import *  # noqa: F403
+
+# Compiled names re-exported here, by the module that defines them.
+_LAZY = {
+    "crossing": "witness", "guards": "witness", "judge": "witness",
+    "half_inertia": "impact", "impact_map": "impact", "impact_reset": "impact",
+    "observe": "run", "simulate_kernel": "run",
+    "cable": "walker", "cable_lengths": "walker", "cable_tension": "walker",
+    "elastic_energy": "walker", "energy": "walker", "ground_reaction": "walker",
+    "half_kinematics": "walker", "mechanics": "walker", "mechanics_full": "walker",
+    "point": "walker", "rhs": "walker",
+}
+_MODULES = {"integrator", "interrupt", "run", "walker", "witness", "impact", "tableau",
+            "variational", "hybrid"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    elif name in _MODULES:
+        # ``hybrid`` is the generic integrator, under the name the run loop and analyses use.
+        value = importlib.import_module(f".{'integrator' if name == 'hybrid' else name}",
+                                        __name__)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY) | _MODULES)

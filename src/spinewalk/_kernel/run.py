@@ -4,7 +4,6 @@ import numpy as np
 from numba import njit
 
 from . import integrator as hybrid
-from .guards import _violated, guards, judge
 from .impact import impact_reset
 from .integrator import integrate_to_event
 from .layout import (
@@ -44,6 +43,7 @@ from .layout import (
     Packed,
 )
 from .walker import energy, ground_reaction, mechanics, rhs
+from .witness import _violated, guards, judge
 
 
 @njit(cache=True)

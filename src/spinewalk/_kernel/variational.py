@@ -30,7 +30,6 @@ import numpy as np
 from numba import njit
 
 from . import integrator as hybrid
-from .guards import guards, judge
 from .impact import half_inertia, impact_reset
 from .integrator import integrate_to_event
 from .layout import (
@@ -65,6 +64,7 @@ from .layout import (
     Packed,
 )
 from .walker import cable_lengths, mechanics_full, rhs
+from .witness import guards, judge
 
 NV = 8  # coordinates the sensitivity covers: y[0:8] (the damping quadrature y[8] feeds nothing)
 N_AUG = NY + NV * NV

@@ -1,4 +1,4 @@
-"""Guards (signed distances the integrator watches) and the judge of a run's fate."""
+"""Guards (witness functions: signed distances the integrator watches) and the judge of a run's fate."""
 
 import numpy as np
 from numba import njit
