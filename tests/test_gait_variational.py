@@ -11,7 +11,7 @@ import spinewalk as sw
 from spinewalk import _kernel as K
 from spinewalk._kernel import variational as V
 from spinewalk.analysis import gait
-from spinewalk.model.params import pack
+from spinewalk.model.packing import pack
 
 # A tension-only walker with a period-1 gait (the default shape collapses with slack cables).
 TENSION_ONLY = dict(cable="tension_only", alpha=90, kappa=0.65, k=500)

@@ -11,7 +11,7 @@ import pytest
 import spinewalk as sw
 from spinewalk import _kernel as K
 from spinewalk.model.geometry import along_slope
-from spinewalk.model.params import pack
+from spinewalk.model.packing import pack
 from spinewalk.simulate import run_kernel
 
 

@@ -13,7 +13,7 @@ from spinewalk import Outcome
 from spinewalk import _kernel as K
 from spinewalk._kernel import run as run_module
 from spinewalk.model.dynamics import ground_reactions
-from spinewalk.model.params import pack
+from spinewalk.model.packing import pack
 from spinewalk.simulate import RawRun, Trajectory
 
 

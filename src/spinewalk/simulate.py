@@ -17,7 +17,8 @@ from . import _kernel as K
 from .metrics import forward_steps, gait_period, poincare_states, walking_measures
 from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
 from .model.outcomes import LEGACY_CAUSE_MESSAGES, Cause, Outcome
-from .model.params import Config, ParameterError, Run, Spine, Walker, make_config, pack
+from .model.packing import pack
+from .model.params import Config, ParameterError, Run, Spine, Walker, make_config
 from .summary import check_summary
 
 if TYPE_CHECKING:  # xarray loads with the first time series or events table (start-up)

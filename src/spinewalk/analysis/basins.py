@@ -16,6 +16,7 @@ with two of its quantities (:data:`AXES`) set to each pair of values. Each start
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,8 +26,11 @@ import xarray as xr
 
 from ..metrics import gait_period
 from ..model.geometry import State, check_start, rest_state
+from ..model.outcomes import Outcome
 from ..model.params import Config, ParameterError, make_config
+from ..simulate import simulate
 from ..studies.executors import map_ordered
+from .section import SECTION_COORDS
 
 AXES = {
     "dtheta_r": "rear wheel's initial rate [rad/s]",
@@ -83,8 +87,6 @@ class Attractor:
     count: int = 0
 
     def to_dict(self) -> dict[str, Any]:
-        from .gait import SECTION_COORDS
-
         return {"name": self.name, "kind": self.kind, "period": self.period,
                 "gap_m": self.gap_m, "speed_mps": self.speed_mps, "count": self.count,
                 "orbit": None if self.orbit is None else
@@ -127,14 +129,12 @@ class Basin:
 
 def _run_start(config: Config, values: dict[str, float], tol: float) -> dict[str, Any]:
     """Simulate one start and describe where it went (picklable, for worker processes)."""
-    from ..simulate import simulate
-
     try:
         state = start_state(config, values)
     except ParameterError as err:
         return {"kind": INVALID, "why": str(err)}
     traj = simulate(config, state=state)
-    if traj.outcome.value != "walking":
+    if traj.outcome is not Outcome.WALKING:
         return {"kind": traj.outcome.value}
     sec = traj.poincare()
     n = gait_period(sec, config.run.max_period, tol)
@@ -167,8 +167,6 @@ def basin(config: Config | Mapping[str, Any] | None = None,
     processes (the studies' executor layer: a dead worker costs only its row). Ctrl-C stops the
     workers and raises KeyboardInterrupt.
     """
-    import time
-
     t0 = time.perf_counter()
     if isinstance(config, Config):
         config = make_config(config, **params)

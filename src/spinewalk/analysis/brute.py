@@ -10,7 +10,9 @@ from typing import Any
 import numpy as np
 
 from ..model.geometry import rest_state
+from ..model.outcomes import Outcome
 from ..model.params import Config, ParameterError, as_config
+from ..simulate import simulate
 from .branch import with_param
 from .cycles import LimitCycle
 from .section import N_SECTION, SECTION_COORDS, section_state
@@ -63,8 +65,6 @@ def brute_force(param: str, values: Sequence[float],
     shows hysteresis; the first run starts from ``start`` (a LimitCycle) or the rest shape, and a
     run that does not walk hands the rest shape on.
     """
-    from ..simulate import simulate  # xarray: loaded only for a diagram
-
     base = as_config(config, params)
     out = BruteForce(param, np.asarray(values, dtype=float), [], [], [], [])
     first = (start.fixed_point, start.gap_m) if start is not None else None
@@ -81,7 +81,7 @@ def brute_force(param: str, values: Sequence[float],
             out.speeds.append(None)
             carry = None if follow else first
             continue
-        walking = traj.outcome.value == "walking"
+        walking = traj.outcome is Outcome.WALKING
         sec = traj.poincare()[-n_last:] if walking else np.empty((0, 8))
         out.sections.append(sec)
         out.outcomes.append(traj.outcome.value)

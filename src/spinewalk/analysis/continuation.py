@@ -14,6 +14,7 @@ import numpy as np
 from .. import _kernel as K
 from ..metrics import poincare_states
 from ..model.params import Config, ParameterError, as_config
+from ..simulate import run_kernel
 from .branch import (
     BORDER_REACH,
     LOCATE_MAX_ITER,
@@ -171,7 +172,6 @@ def _cross_border(branch: Branch, pm: _ParamMap, pt: _Point, fd_step: float):
     leaves the border. Where no such cycle exists the cycle ends at the border (a border
     collision of this piecewise-smooth map) and so does the branch.
     """
-    from ..simulate import run_kernel  # xarray: loaded only when a border is met
     lo, hi = pm.rmap(float(pt.u[-1]))._stance
     sign0 = 1.0 if pt.t[-1] >= 0 else -1.0
     mu_k = float(pt.u[-1])

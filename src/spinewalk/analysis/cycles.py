@@ -27,7 +27,9 @@ from typing import Any
 import numpy as np
 
 from ..model.geometry import State
+from ..model.outcomes import Outcome
 from ..model.params import Config, ParameterError, as_config
+from ..simulate import simulate
 from .return_map import FD_STEP, JACOBIANS, MAP_TIME_S, TIGHTER, ReturnMap, map_jacobian
 from .section import (
     N_SECTION,
@@ -202,10 +204,8 @@ class LimitCycle:
 def simulated_guess(config: Config, start: State | None = None) -> tuple[np.ndarray, float]:
     """(z, gap) of the last front touchdown of a plain run (config.run.t_end, from the rest shape
     or ``start``). Raises GaitError when that run does not walk."""
-    from ..simulate import simulate  # xarray: loaded only when a guess is simulated
-
     traj = simulate(config.replace(output_rate=0.0), state=start)
-    if traj.outcome.value != "walking":
+    if traj.outcome is not Outcome.WALKING:
         raise GaitError(f"the guess does not walk: the run from the "
                         f"{'given state' if start is not None else 'rest shape (Eq. 22)'} "
                         f"{traj.outcome.value} at t = {traj.t_final:.4g} s ({traj.cause}); "

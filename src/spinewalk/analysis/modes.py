@@ -45,7 +45,8 @@ import xarray as xr
 
 from .. import _kernel as K
 from ..model.geometry import rest_state
-from ..model.params import Config, ParameterError, as_config, make_config, pack
+from ..model.packing import pack
+from ..model.params import Config, ParameterError, as_config, make_config
 from ..studies.interrupts import clean_interrupts
 from ..studies.sweep import run_sweep
 

@@ -17,8 +17,9 @@ from .._kernel import variational as V
 from .._kernel.interrupt import call_deferring_sigint, redeliver_sigint
 from ..metrics import forward_steps, poincare_states
 from ..model.geometry import State
-from ..model.outcomes import Cause
-from ..model.params import Config, ParameterError, pack
+from ..model.outcomes import Cause, Outcome
+from ..model.packing import pack
+from ..model.params import Config, ParameterError
 from .section import N_SECTION, Y_INDEX, GaitError, SectionState, section_state
 
 # Simulated time allowed per front step in a map evaluation [s]; a step takes ~0.4 s, and a wheel
@@ -43,6 +44,14 @@ JACOBIANS = ("variational", "fd")
 # The variational Jacobian's error estimate: the change when recomputed with tolerances this
 # many times tighter (DOP853 at rtol = atol = 1e-12 is still far from rounding).
 TIGHTER = 100.0
+
+
+def _cause_text(code: int) -> str:
+    """The message of a kernel cause code (the border rule's own codes have none)."""
+    try:
+        return Cause(code).message
+    except ValueError:
+        return f"cause {code}"
 
 
 @dataclass(frozen=True)
@@ -83,8 +92,6 @@ class ReturnMap:
         return section_state(z, self.gap, self.config)
 
     def _run(self, z: np.ndarray, with_jacobian: bool, tighter: float = 1.0):
-        from ..simulate import _CAUSES, _OUTCOMES
-
         z = np.asarray(z, dtype=float)
         if not np.all(np.isfinite(z)):
             raise GaitError("the return map is undefined at a non-finite state")
@@ -109,7 +116,7 @@ class ReturnMap:
         events = events[:n_events]
         end = SectionState.from_reduced(y, feet_final, self.config)
         if outcome != K.WALKING or cause not in (V.DONE, V.NO_REAR_TOUCHDOWN):
-            what = _OUTCOMES[outcome].value if outcome != K.WALKING else "did not step"
+            what = Outcome.from_code(outcome).value if outcome != K.WALKING else "did not step"
             if with_jacobian and cause == -2:
                 try:
                     self._run(z, False)
@@ -118,11 +125,11 @@ class ReturnMap:
                 else:
                     raise GaitError(
                         f"the variational equations could not be integrated here (the map "
-                        f"itself is defined; {_CAUSES[-2]} at t = {t_final:.4g} s, e.g. a "
+                        f"itself is defined; {Cause.SOLVER_FAILURE.message} at t = {t_final:.4g} s, e.g. a "
                         f"tension-only cable sliding along its slack/taut switch); "
                         f"jacobian='fd' computes the Jacobian by finite differences instead")
             raise GaitError(f"the return map is undefined here: the walker {what} "
-                            f"({_CAUSES.get(cause, cause)}) at t = {t_final:.4g} s, "
+                            f"({_cause_text(cause)}) at t = {t_final:.4g} s, "
                             f"before its front wheel's step {self.period}")
         if abs(end.gap_m - self.gap) > GAP_TOL:
             rear = len(forward_steps(events, K.REAR))

@@ -9,7 +9,8 @@ import numpy as np
 
 from .. import _kernel as K
 from .geometry import State
-from .params import Config, pack
+from .packing import pack
+from .params import Config
 
 
 def _kernel_args(state: State, config: Config) -> tuple[np.ndarray, K.Packed]:

@@ -16,6 +16,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..analysis.basins import AXES  # noqa: E402
+from ..analysis.section import SECTION_COORDS  # noqa: E402
 from .study import (  # noqa: E402
     GAIT_CLASSES,
     fig4,
@@ -87,8 +89,6 @@ def bifurcation_diagram(branches, brute=None, coordinate: str = "dtheta_f", ax=N
     """Brute-force section values (dots, paper Fig. 8 style) with continued branches over them:
     stable solid, unstable dashed, every state of a period-n cycle drawn, bifurcations marked.
     Section borders break the lines (the section coordinates jump there)."""
-    from ..analysis.gait import SECTION_COORDS
-
     fig = None
     if ax is None:
         fig, ax = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
@@ -135,8 +135,6 @@ def basin_figure(basin, path: str | Path | None = None, ax=None):
     """The basin picture: which class (attractor or outcome) each start reaches."""
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.patches import Patch
-
-    from ..analysis.basins import AXES
 
     fig = None
     if ax is None:

@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from ..model.geometry import CABLES  # noqa: E402
+from ..model.outcomes import Outcome  # noqa: E402
 from ..model.params import ParameterError  # noqa: E402
 
 CABLE_LABELS = {"top": "top $T_f$-$T_r$", "front_side": "front side $T_r$-$A_f$",
@@ -64,7 +65,7 @@ def phase_plane(traj, axes=None, seconds: float | None = None):
     """
     require_timeseries(traj)
     ds = traj.timeseries
-    walking = str(traj.outcome) == "walking"
+    walking = traj.outcome is Outcome.WALKING
     if seconds is None:
         period = traj.measures["step_period_s"]
         seconds = PHASE_STEPS * period if period else NO_PERIOD_WINDOW_S

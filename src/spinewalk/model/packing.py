@@ -1,0 +1,43 @@
+"""The kernels' packed arrays from a checked configuration and a start state (docs/model.md).
+
+``pack`` is the one place that turns the validated models into the two float arrays the compiled
+kernels take (MuJoCo's mjModel / mjData split, ``spinewalk._kernel.layout.Packed``): the read-only
+model vector and the run-state array (the stance feet, the last step times).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _kernel as K
+from .geometry import State, natural_lengths
+from .params import Config
+
+
+def pack(config: Config, state: State | None = None) -> K.Packed:
+    """The kernels' arrays (layout in ``spinewalk._kernel.layout``): the read-only model vector
+    from ``config`` and the run-state array, with the stance feet of ``state`` (zeros without one,
+    for kernels that set the feet themselves, e.g. per time-series sample)."""
+    w, s, r = config.walker, config.spine, config.run
+    p = np.zeros(K.P_SIZE)
+    p[K.P_M] = w.m
+    p[K.P_I] = w.I
+    p[K.P_R] = w.R
+    p[K.P_L] = w.L
+    p[K.P_ML] = w.m_l
+    p[K.P_LC] = w.lc
+    p[K.P_IL] = w.Il
+    p[K.P_G] = w.g
+    p[K.P_PHI] = w.phi
+    p[K.P_K] = s.k
+    p[K.P_C] = s.c
+    p[K.P_A] = s.a
+    p[K.P_ALPHA0] = w.alpha0
+    p[K.P_CABLE] = K.CABLE_TENSION_ONLY if s.cable == "tension_only" else K.CABLE_LINEAR
+    p[K.P_LN:K.P_LN + 4] = natural_lengths(config)
+    p[K.P_STALL_TIME] = r.stall_time
+    p[K.P_RATE_MAX] = r.rate_max
+    data = np.zeros(K.D_SIZE)
+    if state is not None:
+        data[K.D_FEET:K.D_FEET + 4] = state.reduced()[1]
+    return K.Packed(K.frozen(p), data)
