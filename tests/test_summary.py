@@ -70,3 +70,15 @@ def test_field_lookup_and_markdown_table():
     assert len(lines) == 2 + len(S.SUMMARY_FIELDS)
     assert lines[2].startswith("| `outcome` |")
     assert S.label(S.field("speed_mps")) == "speed_mps [m/s]" and S.label(S.field("phase_lag")) == "phase_lag"
+
+
+def test_docs_state_the_schema_as_it_is():
+    """docs/model.md's summary table is the schema's own markdown (so the docs cannot drift from
+    the fields that Trajectory.summary(), the store and the CLI use)."""
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "model.md").read_text()
+    start = text.index("<!-- summary-table:")
+    start = text.index("\n", start) + 1
+    end = text.index("<!-- /summary-table -->")
+    assert text[start:end] == S.markdown_table()
