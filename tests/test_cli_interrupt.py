@@ -127,3 +127,14 @@ def test_modes_interrupt():
     code, lines = interrupt(["modes", "--grid", "alpha=90:175:1", "--grid", "kappa=1/10:9/10:1/10",
                              "--workers", "1", "--json"])
     _check_one_line(code, lines, "nothing was saved")
+
+
+def test_sweep_on_a_dask_local_cluster_interrupt(tmp_path):
+    """On a Dask LocalCluster too (its nannies' worker processes get the terminal's SIGINT): the
+    workers print nothing (they start with SIGINT ignored and the driver stops them), the driver
+    prints its one line and exits 130; the store keeps what finished."""
+    store = tmp_path / "d.zarr"
+    code, lines = interrupt(["sweep", "--grid", "alpha=100:170:0.5", "--grid", "kappa=0.5,0.8",
+                             "--dask-local", "2", "--store", str(store), "--no-progress"],
+                            ready=lambda: store.exists())
+    _check_one_line(code, lines, str(store))

@@ -87,6 +87,23 @@ def mp_context():
     return multiprocessing.get_context("spawn")
 
 
+@contextlib.contextmanager
+def children_ignore_sigint():
+    """While inside (in the main thread), SIGINT is ignored, so that processes started meanwhile
+    ignore it for good: an ignored signal stays ignored through exec, and Python (and asyncio's
+    runner) then install no handler for it. Ctrl-C reaches the whole process group, and workers
+    that took it would print their own KeyboardInterrupt tracebacks; the driver stops them. A
+    Ctrl-C while inside is lost (the price of that): keep the block to process starts."""
+    if not main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def start_forkserver(ctx) -> None:
     """Start the forkserver (if it is one and not running yet) with SIGINT ignored.
 
@@ -100,15 +117,9 @@ def start_forkserver(ctx) -> None:
         return
     from multiprocessing import forkserver
 
-    if not main_thread():
+    # The server records the main module's path at its start.
+    with children_ignore_sigint(), without_main():
         forkserver.ensure_running()
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        with without_main():  # the server records the main module's path at its start
-            forkserver.ensure_running()
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 def kill_pool(pool: ProcessPoolExecutor) -> None:

@@ -37,7 +37,14 @@ from typing import Any
 
 from .. import __version__
 from ..model.params import ParameterError
-from ._processes import follow_driver, kill_pool, mp_context, start_forkserver, without_main
+from ._processes import (
+    children_ignore_sigint,
+    follow_driver,
+    kill_pool,
+    mp_context,
+    start_forkserver,
+    without_main,
+)
 from .interrupts import (
     clean_interrupts,
     is_interrupt,
@@ -293,11 +300,14 @@ class DaskCluster(Executor):
             self._check_workers()
         else:
             # ":0": any free port for the scheduler's HTTP server (None still binds 8787, which
-            # a second cluster on the machine then fights over).
-            with without_main():
+            # a second cluster on the machine then fights over). The nannies' worker processes
+            # start with SIGINT ignored: the driver stops them on Ctrl-C. Only critical logs:
+            # a task's error reaches the driver through its future, and a stopping cluster's
+            # workers log lost heartbeats as errors.
+            with without_main(), children_ignore_sigint():
                 self.cluster = LocalCluster(n_workers=self.n_local, threads_per_worker=1,
                                             processes=True, dashboard_address=":0",
-                                            silence_logs=logging.ERROR)
+                                            silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster)
         return self
 
