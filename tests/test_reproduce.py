@@ -141,3 +141,17 @@ def test_failure_regions_are_thirds_of_the_grid():
     verdicts = {c.topic: c.verdict for c in R.claim_failures(ds)}
     assert verdicts["failures, bottom-left of Fig. 4(b)"] == "agrees"
     assert verdicts["failures, bottom-right of Fig. 4(b)"] == "differs"
+
+
+def test_claims_do_not_depend_on_the_order_of_the_datasets_dimensions():
+    """A claim is a fact about the cells, not about how the Dataset orders its dimensions: the
+    same grid stored as (kappa, alpha) gives the same claims as (alpha, kappa). The
+    non-walking cell sits off the diagonal (alpha = 100, kappa = 60 %), so reading the outcome
+    with the axes swapped would name another cell's outcome (a walking one)."""
+    collapsed = S.OUTCOMES.index("collapsed")
+    ds = _grid([[1, 1, 2], [1, 3, 1], [1, 1, 1]], [[0, 0, collapsed], [0, 0, 0], [0, 0, 0]])
+    swapped = ds.transpose("kappa", "alpha")
+    for point, fastest in (((100.0, 0.6), True), ((110.0, 0.4), True), ((110.0, 0.4), False)):
+        assert R.claim_extremum(swapped, point, fastest) == R.claim_extremum(ds, point, fastest)
+    assert "does not walk (collapsed)" in R.claim_extremum(swapped, (100.0, 0.6), True).ours
+    assert R.claim_failures(swapped) == R.claim_failures(ds)
