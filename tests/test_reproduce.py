@@ -155,3 +155,16 @@ def test_claims_do_not_depend_on_the_order_of_the_datasets_dimensions():
         assert R.claim_extremum(swapped, point, fastest) == R.claim_extremum(ds, point, fastest)
     assert "does not walk (collapsed)" in R.claim_extremum(swapped, (100.0, 0.6), True).ours
     assert R.claim_failures(swapped) == R.claim_failures(ds)
+
+
+def test_a_walking_cell_among_failures_is_no_local_extremum():
+    """A walking cell whose every neighbour fails has no speed around it to be a maximum of: the
+    claim says so (the rank is still over all walking cells: 2 of them, this one the faster)
+    instead of failing on an empty neighbourhood."""
+    fell = S.OUTCOMES.index("fell")
+    ds = _grid([[2, 1, 1], [1, 1, 1], [1, 1, 0.5]],
+               [[0, fell, fell], [fell, fell, fell], [fell, fell, 0]])  # two opposite corners
+    claim = R.claim_extremum(ds, (100.0, 0.2), True)
+    assert "not a local extremum (none of its neighbours walks)" in claim.ours
+    assert "1st fastest of 2 walking cells" in claim.ours
+    assert claim.verdict == "partly"  # in the fastest quarter, not a local maximum

@@ -66,12 +66,16 @@ def claim_extremum(ds: xr.Dataset, point: tuple[float, float], fastest: bool) ->
     rank, n = _rank(grid, v, fastest)
     local = bool(near.size) and (v >= near.max() if fastest else v <= near.min())
     word = "fastest" if fastest else "slowest"
-    extreme = near.max() if fastest else near.min()
     shape = ("a local maximum" if fastest else "a local minimum") if local \
         else "not a local extremum"
+    if near.size:
+        extreme = near.max() if fastest else near.min()
+        around = (f"its 8 neighbours span {near.min():.4f}..{near.max():.4f} m/s"
+                  f"{'' if local else f', {extreme:.4f} beyond it'}")
+    else:  # a walking cell alone among failures: no speed around it to compare with
+        around = "none of its neighbours walks"
     ours = (f"{v:.4f} m/s at {_cell_text(ds, i, j)}: {rank}{_ordinal(rank)} {word} of {n} "
-            f"walking cells; {shape} (its 8 neighbours span {near.min():.4f}..{near.max():.4f} "
-            f"m/s{'' if local else f', {extreme:.4f} beyond it'})")
+            f"walking cells; {shape} ({around})")
     top = rank <= max(1, math.ceil(0.25 * n))
     verdict = "agrees" if local and top else ("partly" if local or top else "differs")
     return Claim(f"Fig. 4 {what}", paper, ours, verdict)
