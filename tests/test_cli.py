@@ -195,15 +195,16 @@ def test_cold_kernel_cache_is_announced(monkeypatch):
 
 
 def test_cold_cache_detection_reads_numba_cache(tmp_path):
-    """An empty NUMBA_CACHE_DIR has no compiled kernel: cold. The tests' own cache (the
-    kernels ran above, in this process's tree) is warm."""
+    """An empty NUMBA_CACHE_DIR has no compiled kernel: cold. The tests' own cache (wherever
+    this process keeps it: the source tree, or its own NUMBA_CACHE_DIR as in a fresh-clone
+    check) is warm once the kernels ran here."""
     code = "from spinewalk.cli.common import kernels_cold; print(kernels_cold())"
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     cold = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert cold.stdout.strip() == "True", cold.stderr
-    CliRunner().invoke(app, ["simulate", "--t-end", "0.5", "--json"])  # warms the tree cache
-    env.pop("NUMBA_CACHE_DIR")
-    warm = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    CliRunner().invoke(app, ["simulate", "--t-end", "0.5", "--json"])  # warms this process's cache
+    warm = subprocess.run([sys.executable, "-c", code], env=dict(os.environ), capture_output=True,
+                          text=True)
     assert warm.stdout.strip() == "False", warm.stderr
 
 
