@@ -294,3 +294,22 @@ def test_cli_continue(tmp_path):
     assert_png(plot, png_size((9, 4.5), 130))  # bifurcation_diagram's size and dpi
     result = runner.invoke(app, ["continue", "N", "--to", "10"])
     assert result.exit_code == 2 and "cannot continue" in result.output
+
+
+def test_cli_gait_jacobian_option():
+    """`gait --jacobian fd` gives the same cycle as the variational default: its spectral radius
+    agrees to the finite differences' own error (~1e-8 on the default cycle, docs/gait.md), and
+    the JSON says which method ran; an unknown method is refused with exit code 2."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from spinewalk.cli import app
+
+    runner = CliRunner()
+    var = json.loads(runner.invoke(app, ["gait", "--json"]).stdout)
+    fd = json.loads(runner.invoke(app, ["gait", "--json", "--jacobian", "fd"]).stdout)
+    assert var["spectral_radius"] == pytest.approx(fd["spectral_radius"], abs=1e-6)
+    assert var["jacobian_method"] != fd["jacobian_method"]
+    bad = runner.invoke(app, ["gait", "--jacobian", "adjoint"])
+    assert bad.exit_code == 2 and "--jacobian must be one of" in bad.stderr

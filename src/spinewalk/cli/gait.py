@@ -71,20 +71,28 @@ def gait(
     t_end: Annotated[float | None, typer.Option(
         "--t-end", help=param_help("t_end", "simulated time of the guess run [s]"))] = None,
     period: PeriodOpt = 1,
+    jacobian: Annotated[str, typer.Option(
+        "--jacobian", help="how the return map's Jacobian is computed: variational (the "
+                           "variational equations with saltation matrices, exact to the "
+                           "integration error) or fd (central finite differences, a check); "
+                           "default variational")] = "variational",
     plot: PlotOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """The limit cycle (Newton shooting on the return map at the front touchdown) with its
     Floquet multipliers, from a simulated guess; finds unstable cycles too."""
-    from ..analysis.gait import limit_cycle
+    from ..analysis.gait import JACOBIANS, limit_cycle
 
     with interruptible():
         try:
             check_output(plot, "--plot", FIGURE_SUFFIXES)
+            if jacobian not in JACOBIANS:
+                raise ParameterError(f"--jacobian must be one of {', '.join(JACOBIANS)}, got "
+                                     f"'{jacobian}'")
             params = gather_params(config, set_, alpha=alpha, kappa=kappa, t_end=t_end)
             make_config(**params)
             note_compiling()
-            cycle = limit_cycle(params, period)
+            cycle = limit_cycle(params, period, jacobian=jacobian)
         except ParameterError as err:
             fail(str(err))
         if plot is not None:
