@@ -19,7 +19,6 @@ from .layout import (
     DIVERGED,
     EV_COLS,
     EV_T,
-    FRONT,
     G_BACK_R,
     G_LIFT_F,
     G_LIFT_R,
@@ -38,12 +37,11 @@ from .layout import (
     OBS_TENSION,
     P_CABLE,
     P_R,
-    STALLED,
     WALKING,
     Packed,
 )
 from .walker import energy, ground_reaction, mechanics, rhs
-from .witness import _violated, guards, judge
+from .witness import _violated, guards, judge, judge_new_stance, judge_touchdown
 
 
 @njit(cache=True)
@@ -153,30 +151,13 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
                 events[n_events, EV_T] = t
                 n_events += 1
                 reset = True
-                if step == 1:
-                    p.data[D_LAST_STEP + h_] = t
-                    if h_ == FRONT:
-                        n_front_steps += 1
-                    # The new stance leg sits on its backward-touchdown line: rolling back at
-                    # once is a backward touchdown now (the guard cannot see a crossing from 0).
-                    if y[4 + 2 * h_] <= 0.0 and outcome == WALKING:
-                        outcome = STALLED
-                        cause = G_BACK_R + h_
-                elif outcome == WALKING:
-                    outcome = STALLED
-                    cause = gi
+                outcome, cause, n_front_steps = judge_touchdown(
+                    y, p, h_, step, gi, t, outcome, cause, n_front_steps)
         if outcome != WALKING:
             break
         if reset:
-            # A new stance can start with a negative normal force: no crossing to locate then.
-            guards(t, y, p, g)
-            g_min[G_LIFT_R] = min(g_min[G_LIFT_R], g[G_LIFT_R])
-            g_min[G_LIFT_F] = min(g_min[G_LIFT_F], g[G_LIFT_F])
-            lifted = np.zeros(N_GUARDS, dtype=np.bool_)
-            lifted[G_LIFT_R] = g[G_LIFT_R] < 0.0
-            lifted[G_LIFT_F] = g[G_LIFT_F] < 0.0
-            outcome, cause, lift_off_t, lift_off_wheel = judge(
-                lifted, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
+            outcome, cause, lift_off_t, lift_off_wheel = judge_new_stance(
+                t, y, p, g, g_min, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
             if outcome != WALKING:
                 break
         if stop_after_front_steps > 0 and n_front_steps >= stop_after_front_steps:

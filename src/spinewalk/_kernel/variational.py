@@ -59,12 +59,11 @@ from .layout import (
     P_LN,
     P_R,
     REAR,
-    STALLED,
     WALKING,
     Packed,
 )
 from .walker import cable_lengths, mechanics_full, rhs
-from .witness import guards, judge
+from .witness import guards, judge, judge_new_stance, judge_touchdown
 
 NV = 8  # coordinates the sensitivity covers: y[0:8] (the damping quadrature y[8] feeds nothing)
 N_AUG = NY + NV * NV
@@ -390,27 +389,13 @@ def flow_map(p_model, feet0, y0, with_jacobian, n_front, t_end, rtol, atol, h_ma
                     _apply(touchdown_saltation(y_minus, Y, p_minus, p, h_, step, final), Y)
                 for j in range(G_SLACK, N_GUARDS):
                     active[j] = tension_only
-                if step == 1:
-                    _mark_step(p, h_, t)
-                    if h_ == FRONT:
-                        n_front_steps += 1
-                    if Y[4 + 2 * h_] <= 0.0 and outcome == WALKING:
-                        outcome = STALLED
-                        cause = G_BACK_R + h_
-                elif outcome == WALKING:
-                    outcome = STALLED
-                    cause = gi
+                outcome, cause, n_front_steps = judge_touchdown(
+                    Y, p, h_, step, gi, t, outcome, cause, n_front_steps)
         if outcome != WALKING:
             break
         if reset:
-            guards(t, Y, p, g)
-            g_min[G_LIFT_R] = min(g_min[G_LIFT_R], g[G_LIFT_R])
-            g_min[G_LIFT_F] = min(g_min[G_LIFT_F], g[G_LIFT_F])
-            lifted = np.zeros(N_GUARDS, dtype=np.bool_)
-            lifted[G_LIFT_R] = g[G_LIFT_R] < 0.0
-            lifted[G_LIFT_F] = g[G_LIFT_F] < 0.0
-            outcome, cause, lift_off_t, lift_off_wheel = judge(
-                lifted, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
+            outcome, cause, lift_off_t, lift_off_wheel = judge_new_stance(
+                t, Y, p, g, g_min, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
             if outcome != WALKING:
                 break
         if n_front_steps >= n_front:

@@ -127,3 +127,37 @@ def judge(crossed, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_o
             outcome = STALLED
             cause = G_STALL_R + h
     return outcome, cause, lift_off_t, lift_off_wheel
+
+
+@njit(cache=True)
+def judge_touchdown(y, p, half, step, gi, t, outcome, cause, n_front_steps):
+    """The fate after ``half``'s reset (``step`` +1 forward, -1 backward; ``gi`` its guard): a
+    forward step restarts that wheel's stall clock, and a new stance leg that already rolls back
+    is a backward touchdown now (its guard cannot see a crossing from 0); a backward touchdown is
+    a stall. Returns (outcome, cause, n_front_steps)."""
+    if step == 1:
+        p.data[D_LAST_STEP + half] = t
+        if half == FRONT:
+            n_front_steps += 1
+        if y[4 + 2 * half] <= 0.0 and outcome == WALKING:
+            outcome = STALLED
+            cause = G_BACK_R + half
+    elif outcome == WALKING:
+        outcome = STALLED
+        cause = gi
+    return outcome, cause, n_front_steps
+
+
+@njit(cache=True)
+def judge_new_stance(t, y, p, g, g_min, outcome, cause, lift_off_t, lift_off_wheel,
+                     stop_on_lift_off):
+    """After resets: a new stance can start with a negative normal force, which no crossing will
+    show; judge the normal forces at the new state (``g`` is scratch, ``g_min`` updated). Returns
+    (outcome, cause, lift_off_t, lift_off_wheel) as :func:`judge`."""
+    guards(t, y, p, g)
+    g_min[G_LIFT_R] = min(g_min[G_LIFT_R], g[G_LIFT_R])
+    g_min[G_LIFT_F] = min(g_min[G_LIFT_F], g[G_LIFT_F])
+    lifted = np.zeros(g.shape[0], dtype=np.bool_)
+    lifted[G_LIFT_R] = g[G_LIFT_R] < 0.0
+    lifted[G_LIFT_F] = g[G_LIFT_F] < 0.0
+    return judge(lifted, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
