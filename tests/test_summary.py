@@ -77,7 +77,7 @@ def test_docs_state_the_schema_as_it_is():
     the fields that Trajectory.summary(), the store and the CLI use)."""
     from pathlib import Path
 
-    text = (Path(__file__).parents[1] / "docs" / "model.md").read_text()
+    text = (Path(__file__).parents[1] / "docs/model.md").read_text()
     start = text.index("<!-- summary-table:")
     start = text.index("\n", start) + 1
     end = text.index("<!-- /summary-table -->")

@@ -16,7 +16,7 @@ import numpy as np
 from . import _kernel as K
 from .metrics import forward_steps, gait_period, poincare_states, walking_measures
 from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
-from .model.outcomes import LEGACY_CAUSE_MESSAGES, Cause, Outcome
+from .model.outcomes import Cause, Outcome
 from .model.packing import pack
 from .model.params import Config, ParameterError, Run, Spine, Walker, make_config
 from .summary import check_summary
@@ -24,10 +24,6 @@ from .summary import check_summary
 if TYPE_CHECKING:  # xarray loads with the first time series or events table (start-up)
     import xarray as xr
 
-# Kept for the callers that read them by kernel code (analysis.gait, studies.sweep).
-_OUTCOMES = {code: Outcome.from_code(code) for code in (K.WALKING, K.FELL, K.COLLAPSED,
-                                                        K.STALLED, K.LIFTED_OFF, K.DIVERGED)}
-_CAUSES = LEGACY_CAUSE_MESSAGES
 
 UNITS = {"time": "s", "theta": "rad", "gamma": "rad", "dtheta": "rad/s", "dgamma": "rad/s",
          "hub_x": "m", "hub_z": "m", "foot_x": "m", "foot_z": "m", "tension": "N",

@@ -50,18 +50,18 @@ def main_thread() -> bool:
 
 
 @contextlib.contextmanager
-def sigint_noted():
-    """While inside, Ctrl-C still raises KeyboardInterrupt but is also noted, so that an interrupt
-    that code below swallows (or wraps) is still seen: ``yield``s a one-element list, True once a
-    SIGINT arrived. Only with Python's default handler, and only in the main thread."""
+def _noting_sigint(raise_it: bool, install: bool):
+    """While inside (main thread, ``install``), a SIGINT handler that notes each Ctrl-C in the
+    ``yield``ed one-element list and, with ``raise_it``, raises KeyboardInterrupt."""
     noted = [False]
-    if not main_thread() or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+    if not (install and main_thread()):
         yield noted
         return
 
     def handler(signum, frame):
         noted[0] = True
-        raise KeyboardInterrupt
+        if raise_it:
+            raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGINT, handler)
     try:
@@ -71,22 +71,21 @@ def sigint_noted():
 
 
 @contextlib.contextmanager
+def sigint_noted():
+    """While inside, Ctrl-C still raises KeyboardInterrupt but is also noted, so that an interrupt
+    that code below swallows (or wraps) is still seen: ``yield``s a one-element list, True once a
+    SIGINT arrived. Only with Python's default handler, and only in the main thread."""
+    default = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with _noting_sigint(raise_it=True, install=default) as noted:
+        yield noted
+
+
+@contextlib.contextmanager
 def sigint_deferred():
     """While inside (stopping workers, closing), Ctrl-C is noted, not raised: a second Ctrl-C
     cannot break the cleanup half-way. ``yield``s a one-element list, True if one came."""
-    noted = [False]
-    if not main_thread():
+    with _noting_sigint(raise_it=False, install=True) as noted:
         yield noted
-        return
-
-    def handler(signum, frame):
-        noted[0] = True
-
-    previous = signal.signal(signal.SIGINT, handler)
-    try:
-        yield noted
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 @contextlib.contextmanager

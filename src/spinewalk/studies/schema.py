@@ -18,22 +18,22 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ..model.outcomes import Cause
+from ..model.outcomes import Cause, Outcome
 from ..model.params import ParameterError
-from ..simulate import _OUTCOMES
 from ..summary import SUMMARY_FIELDS
 
 # ---- outcome codes ------------------------------------------------------------------------------
 
-if sorted(_OUTCOMES) != list(range(len(_OUTCOMES))):  # pragma: no cover - a kernel change
+_KERNEL_OUTCOMES = sorted(Outcome, key=lambda o: o.code)
+if [o.code for o in _KERNEL_OUTCOMES] != list(range(len(Outcome))):  # pragma: no cover
     raise ImportError("the kernel's outcome codes are no longer 0..n-1; update studies.schema")
 #: Outcome names by code: the kernel's outcomes in their code order, then "invalid" (this point's
 #: parameters are rejected, e.g. a >= kappa L when both are swept) and "error" (the run raised).
-OUTCOMES: tuple[str, ...] = tuple(_OUTCOMES[k].value for k in sorted(_OUTCOMES)) + (
+OUTCOMES: tuple[str, ...] = tuple(o.value for o in _KERNEL_OUTCOMES) + (
     "invalid", "error")
 PENDING = -1  # outcome of a point not computed yet
 WALKING = OUTCOMES.index("walking")
-INVALID, ERROR = len(_OUTCOMES), len(_OUTCOMES) + 1
+INVALID, ERROR = len(Outcome), len(Outcome) + 1
 
 # ---- cause codes --------------------------------------------------------------------------------
 
