@@ -51,7 +51,6 @@ PERIOD_TOL = 1e-5
 # Two cycles closer than this [rad, rad/s] (and with equal period and gap) are one attractor.
 ATTRACTOR_TOL = 1e-3
 GAP_TOL = 1e-6  # m
-FAILURES = ("fell", "collapsed", "stalled", "lifted_off", "diverged")
 APERIODIC = "walking, not periodic"
 INVALID = "invalid start"
 
