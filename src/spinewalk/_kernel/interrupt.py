@@ -36,6 +36,8 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from . import _startup  # noqa: F401  (before the first compiled call: see _startup)
+
 
 @intrinsic
 def _py_os_interrupt_occurred(typingctx):

@@ -4,6 +4,7 @@ energy (paper Eq. 1-15, docs/model.md)."""
 import numpy as np
 from numba import njit
 
+from . import _startup  # noqa: F401  (before the first compiled call: see _startup)
 from .layout import (
     CABLE_TENSION_ONLY,
     D_FEET,
