@@ -23,6 +23,7 @@ from .model.params import (  # noqa: E402
     load_toml,
     make_config,
 )
+from .model.presets import preset  # noqa: E402
 from .simulate import Trajectory, simulate  # noqa: E402  (the function over its module's name)
 
 # Layers beyond the walker: ``sw.gait`` is ``spinewalk.analysis.gait``, ``sw.sweep`` is
@@ -32,7 +33,7 @@ _MODULES = {"sweep": "studies.sweep", "reproduce": "studies.reproduce", "gait": 
             "animation": "plots.animation", "dynamics": "model.dynamics", "impact": "model.impact",
             "geometry": "model.geometry", "params": "model.params"}
 __all__ = ["Cause", "Config", "Outcome", "ParameterError", "Run", "Spine", "State", "Trajectory",
-           "Walker", "load_toml", "make_config", "natural_lengths", "rest_state", "simulate"]
+           "Walker", "load_toml", "make_config", "natural_lengths", "preset", "rest_state", "simulate"]
 
 
 def __getattr__(name: str):

@@ -17,6 +17,7 @@ from .common import (
     AlphaOpt,
     ConfigOpt,
     KappaOpt,
+    PresetOpt,
     SetOpt,
     TEndOpt,
     fail,
@@ -71,6 +72,7 @@ def animate(
     alpha: AlphaOpt = None,
     kappa: KappaOpt = None,
     config: ConfigOpt = None,
+    preset: PresetOpt = None,
     set_: SetOpt = None,
     t_end: TEndOpt = None,
     start: Annotated[float | None, typer.Option(
@@ -93,7 +95,7 @@ def animate(
 
     with interruptible("interrupted: nothing was saved"):
         try:
-            params = gather_params(config, set_, alpha=alpha, kappa=kappa, t_end=t_end)
+            params = gather_params(config, set_, preset, alpha=alpha, kappa=kappa, t_end=t_end)
             check_request(out, params, start, stop, duration, fps)
             note_compiling()
             traj = run_simulation(**params)

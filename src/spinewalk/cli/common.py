@@ -24,6 +24,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from ..model.params import FIELDS, SECTIONS, ParameterError, load_toml, parse_assignment
+from ..model.presets import get_preset
 
 err_console = Console(stderr=True, emoji=False, highlight=False)  # ":100:" in a grid is no emoji
 
@@ -52,6 +53,10 @@ def param_help(name: str, what: str) -> str:
 ConfigOpt = Annotated[Path | None, typer.Option(
     "--config", help="TOML file of parameters (docs/model.md names, flat or in [walker], "
                      "[spine], [run] tables); default: none, the model's defaults")]
+PresetOpt = Annotated[str | None, typer.Option(
+    "--preset", help="start from a named set of parameters (spinewalk presets lists them); "
+                     "--config, --set and the flags win over it; default: model, docs/model.md's "
+                     "defaults", show_default=False)]
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", help="NAME=VALUE, repeatable, e.g. --set k=200 --set cable=tension_only "
                   "(spinewalk params lists every NAME with its unit and default)")]
@@ -177,9 +182,12 @@ def note_compiling() -> None:
 # ---- parameters ---------------------------------------------------------------------------------
 
 
-def gather_params(config: Path | None, sets: list[str] | None, **named: Any) -> dict[str, Any]:
-    """Parameters from --config, then --set, then the named flags (later wins)."""
+def gather_params(config: Path | None, sets: list[str] | None, preset: str | None = None,
+                  **named: Any) -> dict[str, Any]:
+    """Parameters from --preset, then --config, then --set, then the named flags (later wins)."""
     params: dict[str, Any] = {}
+    if preset is not None:
+        params.update(get_preset(preset).params)
     if config is not None:
         check_input(config, "--config")
         params.update(load_toml(config))

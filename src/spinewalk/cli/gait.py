@@ -19,6 +19,7 @@ from .common import (
     KappaOpt,
     PeriodOpt,
     PlotOpt,
+    PresetOpt,
     SetOpt,
     TEndOpt,
     assignments,
@@ -67,6 +68,7 @@ def gait(
     alpha: AlphaOpt = None,
     kappa: KappaOpt = None,
     config: ConfigOpt = None,
+    preset: PresetOpt = None,
     set_: SetOpt = None,
     t_end: Annotated[float | None, typer.Option(
         "--t-end", help=param_help("t_end", "simulated time of the guess run [s]"))] = None,
@@ -89,7 +91,7 @@ def gait(
             if jacobian not in JACOBIANS:
                 raise ParameterError(f"--jacobian must be one of {', '.join(JACOBIANS)}, got "
                                      f"'{jacobian}'")
-            params = gather_params(config, set_, alpha=alpha, kappa=kappa, t_end=t_end)
+            params = gather_params(config, set_, preset, alpha=alpha, kappa=kappa, t_end=t_end)
             make_config(**params)
             note_compiling()
             cycle = limit_cycle(params, period, jacobian=jacobian)
@@ -146,6 +148,7 @@ def continue_(
     alpha: AlphaOpt = None,
     kappa: KappaOpt = None,
     config: ConfigOpt = None,
+    preset: PresetOpt = None,
     set_: SetOpt = None,
     period: PeriodOpt = 1,
     max_points: Annotated[int, typer.Option("--max-points", min=2,
@@ -174,7 +177,7 @@ def continue_(
             check_output(plot, "--plot", FIGURE_SUFFIXES)
             if coordinate not in SECTION_COORDS:
                 raise ParameterError(f"--coordinate must be one of {', '.join(SECTION_COORDS)}")
-            params = gather_params(config, set_, alpha=alpha, kappa=kappa)
+            params = gather_params(config, set_, preset, alpha=alpha, kappa=kappa)
             check_continuation(params, param, to, ds, ds_max)
             note_compiling()
             branch = continuation(params, param, to, period=period, max_points=max_points, ds=ds,
@@ -251,6 +254,7 @@ def basin(
     alpha: AlphaOpt = None,
     kappa: KappaOpt = None,
     config: ConfigOpt = None,
+    preset: PresetOpt = None,
     set_: SetOpt = None,
     t_end: TEndOpt = None,
     workers: Annotated[int | None, typer.Option(
@@ -266,7 +270,7 @@ def basin(
         try:
             check_output(plot, "--plot", FIGURE_SUFFIXES)
             check_workers("--workers", workers)
-            params = gather_params(config, set_, alpha=alpha, kappa=kappa, t_end=t_end)
+            params = gather_params(config, set_, preset, alpha=alpha, kappa=kappa, t_end=t_end)
             make_config(**params)
             axes = [basin_axis("--x", x), basin_axis("--y", y)]
             note_compiling()
@@ -312,6 +316,7 @@ def modes(
     alpha: AlphaOpt = None,
     kappa: KappaOpt = None,
     config: ConfigOpt = None,
+    preset: PresetOpt = None,
     set_: SetOpt = None,
     dofs: Annotated[str, typer.Option("--dofs", help="all: wheels and rods (4 modes); spine: "
                                       "rods only, wheels held (2)")] = "all",
@@ -333,7 +338,7 @@ def modes(
         try:
             check_output(plot, "--plot", FIGURE_SUFFIXES)
             check_workers("--workers", workers)
-            params = gather_params(config, set_, alpha=alpha, kappa=kappa)
+            params = gather_params(config, set_, preset, alpha=alpha, kappa=kappa)
             make_config(**params)
             if grid:
                 axes = _check_resonance_grid(grid, params)

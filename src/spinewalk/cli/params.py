@@ -12,7 +12,8 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
-from ..model.params import FIELDS, SECTIONS, _allowed
+from ..model.params import FIELDS, SECTIONS, ParameterError, _allowed
+from ..model.presets import PRESETS, get_preset
 from .common import JsonOpt, fail, print_json
 
 _UNIT = re.compile(r"\s*\[([^\]]+)\]")  # the first "[unit]" of a description
@@ -85,5 +86,32 @@ def params(
     Console().print(table)
 
 
+def presets(
+    names: Annotated[list[str] | None, typer.Argument(
+        help="only these presets (default: all)", show_default=False)] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """The presets of --preset NAME: what each is for, where its values come from and every
+    parameter it sets (all others keep docs/model.md's defaults)."""
+    try:
+        chosen = [get_preset(n) for n in names or PRESETS]
+    except ParameterError as err:
+        fail(str(err))
+    rows = [{"name": p.name, "summary": p.summary, "source": p.source, "params": dict(p.params)}
+            for p in chosen]
+    if as_json:
+        print_json(rows)
+        return
+    table = Table(title="spinewalk presets (--preset NAME; --config, --set and flags win over it)",
+                  header_style="bold")
+    for col in ("name", "what it is", "sets", "source"):
+        table.add_column(col, overflow="fold", ratio=None if col == "name" else 1)
+    for r in rows:
+        sets = "\n".join(f"{k} = {v}" for k, v in r["params"].items()) or "nothing (all defaults)"
+        table.add_row(*(Text(v) for v in (r["name"], r["summary"], sets, r["source"])))
+    Console().print(table)
+
+
 def register(app: typer.Typer) -> None:
     app.command()(params)
+    app.command()(presets)

@@ -16,6 +16,7 @@ from .common import (
     ConfigOpt,
     JsonOpt,
     KappaOpt,
+    PresetOpt,
     SetOpt,
     TEndOpt,
     assignments,
@@ -51,6 +52,7 @@ def simulate(
     alpha: AlphaOpt = None,
     kappa: KappaOpt = None,
     config: ConfigOpt = None,
+    preset: PresetOpt = None,
     set_: SetOpt = None,
     t_end: TEndOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="save the time series and events "
@@ -68,7 +70,7 @@ def simulate(
         try:
             check_output(out, "--out", DATA_SUFFIXES)
             check_output(plot, "--plot", FIGURE_SUFFIXES)
-            params = gather_params(config, set_, alpha=alpha, kappa=kappa, t_end=t_end)
+            params = gather_params(config, set_, preset, alpha=alpha, kappa=kappa, t_end=t_end)
             make_config(**params)
             check_run_plot(plot, params)
             note_compiling()

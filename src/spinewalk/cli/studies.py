@@ -15,6 +15,7 @@ from .common import (
     DATA_SUFFIXES,
     ConfigOpt,
     JsonOpt,
+    PresetOpt,
     SetOpt,
     check_input,
     check_output,
@@ -100,6 +101,7 @@ def sweep(
         "--grid-file", help="TOML file with a [grid] table of axes (lists, 'start:stop:step' "
                             "or {start, stop, step}) and any parameters beside it")] = None,
     config: ConfigOpt = None,
+    preset: PresetOpt = None,
     set_: SetOpt = None,
     store: StoreOpt = None,
     workers: WorkersOpt = None,
@@ -129,7 +131,7 @@ def sweep(
             base: dict[str, Any] = {}
             if grid_file is not None:
                 axes, base = load_sweep_toml(grid_file)
-            base.update(gather_params(config, set_))
+            base.update(gather_params(config, set_, preset))
             seen: set[str] = set()
             for text in grid or []:
                 name, values = parse_grid_spec(text)

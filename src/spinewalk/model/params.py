@@ -156,11 +156,11 @@ class Config(_Checked):
         return make_config(self, **overrides)
 
 
-def unknown_name(name: str, known: Sequence[str], where: str = "") -> str:
+def unknown_name(name: str, known: Sequence[str], where: str = "", what: str = "parameter") -> str:
     """"unknown parameter 'kapa' for Spine; did you mean 'kappa'?" (or the list of known names)."""
     close = difflib.get_close_matches(name, known, n=1)
     hint = f"did you mean '{close[0]}'?" if close else f"known: {', '.join(known)}"
-    return f"unknown parameter '{name}'{' for ' + where if where else ''}; {hint}"
+    return f"unknown {what} '{name}'{' for ' + where if where else ''}; {hint}"
 
 
 def _explain(err: ValidationError, model: type[BaseModel] | None = None) -> str:
