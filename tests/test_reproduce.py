@@ -168,3 +168,16 @@ def test_a_walking_cell_among_failures_is_no_local_extremum():
     assert "not a local extremum (none of its neighbours walks)" in claim.ours
     assert "1st fastest of 2 walking cells" in claim.ours
     assert claim.verdict == "partly"  # in the fastest quarter, not a local maximum
+
+
+@pytest.mark.slow
+def test_other_parameters_reach_the_sweeps_and_the_stores_refuse_them(quick):
+    """--set reaches the Fig. 4 sweep: resuming the default run's stores with N = 7 is refused by
+    the store's fingerprint (exit 2, nothing recomputed), and the report names the default run."""
+    res = CliRunner().invoke(app, ["reproduce", "--quick", "--out", str(quick), "--force",
+                                   "--no-progress", "--set", "N=7"])
+    assert res.exit_code == 2
+    assert "made by a different sweep" in res.stderr
+    assert "`spinewalk reproduce --quick`" in (quick / "report.md").read_text()
+    assert R._command(True, {"N": 7, "cable": "tension_only"}) == \
+        "spinewalk reproduce --quick --set N=7 --set cable=tension_only"

@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from ..model.params import ParameterError
+from ..model.params import ParameterError, make_config
 from .common import (
     DATA_SUFFIXES,
     ConfigOpt,
@@ -205,10 +205,13 @@ def reproduce(
     force: Annotated[bool, typer.Option(
         "--force", help="write into a non-empty --out directory, overwriting its figures and "
                         "report and resuming its sweep stores")] = False,
+    preset: PresetOpt = None,
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
 ) -> None:
-    """Regenerate the paper's Fig. 4-8 with this model and docs/model.md's defaults, an animation
-    at the best point, and report.md setting each claim of the paper against what the model
-    shows."""
+    """Regenerate the paper's Fig. 4-8 with this model (docs/model.md's defaults, or a preset's
+    reading of what the paper leaves open), an animation at the best point, and report.md
+    setting each claim of the paper against what the model shows."""
     from ..studies.reproduce import reproduce as run_reproduction
 
     def interrupted() -> str:
@@ -224,8 +227,14 @@ def reproduce(
             if not force and out.is_dir() and any(out.iterdir()):
                 raise ParameterError(f"--out {out} is not empty; give --force to overwrite its "
                                      f"files (and resume its sweeps), or another directory")
+            params = gather_params(config, set_, preset)
+            make_config(**params)  # bad parameters: exit 2 before any work
+            words = ["spinewalk reproduce", "--quick" if quick else "",
+                     f"--preset {preset}" if preset else "", f"--config {config}" if config else "",
+                     *(f"--set {a}" for a in set_ or [])]
             note_compiling()
-            result = run_reproduction(out, quick=quick, workers=workers, progress=not no_progress)
+            result = run_reproduction(out, quick=quick, workers=workers, progress=not no_progress,
+                                      params=params, command=" ".join(filter(None, words)))
         except ParameterError as err:
             fail(str(err))
     console = Console()

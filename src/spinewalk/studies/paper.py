@@ -69,6 +69,9 @@ class Reproduction:
     valley: dict[str, Any]
     claims: list[Claim]
     timings: dict[str, float] = field(default_factory=dict)
+    params: dict[str, Any] = field(default_factory=dict)  # the parameters not swept (overrides)
+    command: str = "spinewalk reproduce"  # how it was made, for report.md
+    agreement: dict[str, float] = field(default_factory=dict)  # studies.agreement's features
 
 
 def pct(kappa: float) -> str:

@@ -7,10 +7,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from .. import __version__
-from ..model.params import SECTIONS, Config
+from ..model.params import SECTIONS, make_config
 from ..simulate import Trajectory
+from .agreement import FEATURES, agreement_score
 from .claims import VERDICT_RULES
 from .paper import FIG8_K, PAPER_BEST, Plan, Reproduction, pct
 from .sweep import outcome_counts
@@ -20,9 +22,8 @@ def _md(text: str) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-def _parameter_table() -> list[str]:
-    c = Config()
-    flat = c.flat()
+def _parameter_table(params: dict[str, Any]) -> list[str]:
+    flat = make_config(**params).flat()
     rows = ["| parameter | value | meaning |", "| --- | --- | --- |"]
     for _section, model in SECTIONS.items():
         for name, info in model.model_fields.items():
@@ -43,6 +44,22 @@ def _trace_line(name: str, traj: Trajectory) -> str:
             f"{s['energy_residual_rel']:.1e}")
 
 
+def _agreement_lines(features: dict[str, float]) -> list[str]:
+    """The graded Fig. 4 agreement (studies/agreement.py): one row per feature and the score."""
+    if not features:
+        return []
+    return ["**Graded agreement with Fig. 4** (`spinewalk/studies/agreement.py`, what a "
+            "calibration climbs; each feature 0..1): "
+            + ", ".join(f"{name.replace('_', ' ')} {value:.2f}" for name, value in features.items())
+            + f"; score **{agreement_score(features):.2f} / {len(FEATURES)}**.", ""]
+
+
+def _reading(params: dict[str, Any]) -> str:
+    """The parameters that differ from docs/model.md's defaults, in words."""
+    return ("docs/model.md's defaults except " + ", ".join(f"{k} = {v}" for k, v in params.items())
+            + " (the rest: Table I of the paper and docs/model.md's choices for what it omits)")
+
+
 def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Path],
                  traces: dict[str, Trajectory]) -> Path:
     f4, f8 = rep.fig4, rep.fig8
@@ -51,12 +68,14 @@ def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Pat
     lines = [
         "# The paper's results, reproduced with spinewalk",
         "",
-        f"Made by `spinewalk reproduce{' --quick' if plan.quick else ''}` (spinewalk "
-        f"{__version__}) with docs/model.md's defaults: Table I of the paper plus docs/model.md's "
-        "choices for what it omits (N = 8 legs, m_l = 0.5 kg, a uniform rod, a = 0, natural "
-        "lengths = the rest shape, linear cables). Those choices change the results: the "
-        "paper's figures cannot be matched number for number, and this report says where our "
-        "model agrees with the paper's claims and where it does not.",
+        f"Made by `{rep.command}` (spinewalk {__version__}) with "
+        + (_reading(rep.params) if rep.params else
+           "docs/model.md's defaults: Table I of the paper plus docs/model.md's choices for what "
+           "it omits (N = 8 legs, m_l = 0.5 kg, a uniform rod, a = 0, natural lengths = the rest "
+           "shape, linear cables)")
+        + ". Those choices change the results: the paper's figures cannot be matched number for "
+        "number, and this report says where our model agrees with the paper's claims and where "
+        "it does not.",
         "",
     ]
     if plan.quick:
@@ -70,6 +89,7 @@ def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Pat
         "",
         VERDICT_RULES,
         "",
+        *_agreement_lines(rep.agreement),
         "## Fig. 4: walking speed over the spine's shape", "",
         f"alpha = {plan.alpha[0]:g}..{plan.alpha[-1]:g} deg ({len(plan.alpha)} values), "
         f"kappa = d/L = {', '.join(f'{k:.4g}' for k in plan.kappa)} ({len(plan.kappa)} values), "
@@ -101,8 +121,8 @@ def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Pat
         "",
         "## Fig. 8: the leg/spine mass ratio", "",
         f"At the paper's best shape (alpha = {PAPER_BEST[0]:g} deg, kappa = "
-        f"{pct(PAPER_BEST[1])}), leg (hub) mass m = {Config().walker.m:g} kg fixed, rod mass "
-        f"m_l = m / ratio with the rod's inertia following its mass (I_l = m_l L^2 / 12), "
+        f"{pct(PAPER_BEST[1])}), leg (hub) mass m = {make_config(**rep.params).walker.m:g} kg "
+        f"fixed, rod mass m_l = m / ratio with the rod's inertia following its mass (I_l = m_l L^2 / 12), "
         f"ratio m / m_l = {', '.join(f'{r:g}' for r in plan.ratios)}, k = "
         f"{', '.join(f'{k:g}' for k in FIG8_K)} N/m ({f8['outcome'].size} runs).",
         "",
@@ -116,7 +136,7 @@ def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Pat
         "at alpha = 150 deg, kappa = 80 %). Sweeps keep no time series (output_rate = 0); the "
         "traces of Fig. 5-7 and the animation are sampled at the default output rate.",
         "",
-        *_parameter_table(),
+        *_parameter_table(rep.params),
         "",
         "## Data and timings", "",
         "The sweeps are Zarr stores in this directory (`spinewalk sweep --store PATH --export "

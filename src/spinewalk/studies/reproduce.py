@@ -25,13 +25,15 @@ Every name of those modules is importable from here.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import xarray as xr
 
-from ..model.params import Config, ParameterError
+from ..model.params import ParameterError, make_config
 from ..simulate import Trajectory, simulate
+from .agreement import fig4_agreement
 from .claims import (
     VERDICT_RULES,
     claim_extremum,
@@ -71,30 +73,32 @@ __all__ = ["FIG8_K", "OUTCOMES", "PAPER_BEST", "PAPER_PEAKS", "PAPER_VALLEY", "T
 # ---- the studies --------------------------------------------------------------------------------
 
 
-def shape_sweep(plan: Plan, out: Path, workers: int | None, progress: bool) -> xr.Dataset:
-    """Fig. 4's data: every summary over alpha x kappa."""
+def shape_sweep(plan: Plan, out: Path, workers: int | None, progress: bool,
+                params: Mapping[str, Any] | None = None) -> xr.Dataset:
+    """Fig. 4's data: every summary over alpha x kappa (``params``: the other parameters)."""
     store = out / ("fig4-quick.zarr" if plan.quick else "fig4.zarr")
-    return run_sweep({"alpha": plan.alpha, "kappa": plan.kappa}, store=store, workers=workers,
-                     progress=progress).load()
+    return run_sweep({"alpha": plan.alpha, "kappa": plan.kappa}, dict(params or {}), store=store,
+                     workers=workers, progress=progress).load()
 
 
-def mass_ratio_sweep(plan: Plan, out: Path, workers: int | None, progress: bool) -> xr.Dataset:
-    """Fig. 8's data: k x m_l at the paper's best shape, with m_l = m / ratio (I_l follows m_l:
-    it is left unset, so the rod stays uniform, I_l = m_l L^2 / 12)."""
-    m = Config().walker.m
+def mass_ratio_sweep(plan: Plan, out: Path, workers: int | None, progress: bool,
+                     params: Mapping[str, Any] | None = None) -> xr.Dataset:
+    """Fig. 8's data: k x m_l at the paper's best shape, with m_l = m / ratio (I_l follows m_l
+    unless ``params`` sets it: left unset, the rod stays uniform, I_l = m_l L^2 / 12)."""
+    m = make_config(**dict(params or {})).walker.m
     m_l = [m / r for r in plan.ratios]
     store = out / ("fig8-quick.zarr" if plan.quick else "fig8.zarr")
     ds = run_sweep({"k": list(FIG8_K), "m_l": m_l},
-                   {"alpha": PAPER_BEST[0], "kappa": PAPER_BEST[1]}, store=store,
-                   workers=workers, progress=progress).load()
+                   {**dict(params or {}), "alpha": PAPER_BEST[0], "kappa": PAPER_BEST[1]},
+                   store=store, workers=workers, progress=progress).load()
     ratio = xr.DataArray(m / ds["m_l"].values, dims="m_l",
                          attrs={"description": "leg/spine mass ratio m / m_l"})
     return ds.assign_coords(ratio=ratio)
 
 
-def trace(point: dict[str, Any]) -> Trajectory:
-    """A 40 s run with its time series at a point of the Fig. 4 sweep."""
-    return simulate(alpha=point["alpha"], kappa=point["kappa"])
+def trace(point: dict[str, Any], params: Mapping[str, Any] | None = None) -> Trajectory:
+    """A run with its time series at a point of the Fig. 4 sweep (``params``: the others)."""
+    return simulate(**{**dict(params or {}), "alpha": point["alpha"], "kappa": point["kappa"]})
 
 
 # ---- figures (matplotlib loads here, on first use) -----------------------------------------------
@@ -161,16 +165,29 @@ def draw_figures(out: Path, fig4: xr.Dataset, fig8: xr.Dataset, best_traj: Traje
     return files
 
 
+def _command(quick: bool, params: Mapping[str, Any]) -> str:
+    """The command line that makes this reproduction (for report.md)."""
+    sets = " ".join(f"--set {k}={v}" for k, v in params.items())
+    return " ".join(filter(None, ["spinewalk reproduce", "--quick" if quick else "", sets]))
+
+
 # ---- the entry point ----------------------------------------------------------------------------
 
 
 def reproduce(out: str | Path = "reproduction", *, quick: bool = False,
-              workers: int | None = None, progress: bool = False) -> Reproduction:
+              workers: int | None = None, progress: bool = False,
+              params: Mapping[str, Any] | None = None, command: str | None = None
+              ) -> Reproduction:
     """Regenerate the paper's Fig. 4-8, a GIF and report.md in ``out`` (see the module doc).
 
     ``quick``: a coarse version (about 40 shapes, 20 mass ratios, a short GIF) in well under a
-    minute. Raises ParameterError if ``out`` holds sweeps of another spinewalk version.
+    minute. ``params``: the parameters that are not swept (docs/model.md names; default: the
+    model's defaults), e.g. a preset's, ``dict(spinewalk.preset("NAME").flat())``; ``command``:
+    how the report says it was made. Raises ParameterError for bad parameters, or if ``out``
+    holds sweeps of another spinewalk version or other parameters.
     """
+    params = dict(params or {})
+    make_config(**params)  # bad parameters are refused before anything is written
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {out} is a file; give a directory")
@@ -185,20 +202,22 @@ def reproduce(out: str | Path = "reproduction", *, quick: bool = False,
         timings[name] = now - t0
         t0 = now
 
-    fig4 = shape_sweep(plan, out, workers, progress)
+    fig4 = shape_sweep(plan, out, workers, progress, params)
     lap(f"Fig. 4 sweep ({fig4['outcome'].size} runs)")
     best = best_point(fig4, "speed_mps", "max")
     valley = best_point(fig4, "speed_mps", "min")
     if best is None:
         raise ParameterError("no cell of the Fig. 4 sweep walks; nothing to trace")
-    traces = {"fastest": trace(best), "slowest": trace(valley),
-              "paper best": trace(dict(zip(("alpha", "kappa"), PAPER_BEST))),
-              "paper valley": trace(dict(zip(("alpha", "kappa"), PAPER_VALLEY)))}
+    traces = {"fastest": trace(best, params), "slowest": trace(valley, params),
+              "paper best": trace(dict(zip(("alpha", "kappa"), PAPER_BEST)), params),
+              "paper valley": trace(dict(zip(("alpha", "kappa"), PAPER_VALLEY)), params)}
     lap("traces at our fastest and slowest cells and the paper's points")
-    fig8 = mass_ratio_sweep(plan, out, workers, progress)
+    fig8 = mass_ratio_sweep(plan, out, workers, progress, params)
     lap(f"Fig. 8 sweep ({fig8['outcome'].size} runs)")
-    rep = Reproduction(out, out / "report.md", [], fig4, fig8, best, valley, [], timings)
+    rep = Reproduction(out, out / "report.md", [], fig4, fig8, best, valley, [], timings,
+                       params, command or _command(quick, params))
     rep.claims = evaluate_claims(fig4, fig8, best, valley, traces)
+    rep.agreement = fig4_agreement(fig4)
     files = draw_figures(out, fig4, fig8, traces["fastest"], traces["slowest"], best, valley,
                          plan)
     lap("figures and animation")
