@@ -11,6 +11,9 @@ from spinewalk.analysis import basins, gait
 
 
 def test_start_state_axes():
+    """Each basin axis sets its own coordinate of the paper's start (Eq. 22) and nothing else;
+    ``spread`` opens the X by s/2 on each rod. An unknown axis, and a leg outside the stance range
+    phi +- pi/N (docs/model.md, Start state), are refused."""
     config = sw.make_config()
     rest = sw.rest_state(config)
     s = basins.start_state(config, {"dtheta_r": 1.5, "spread": 10.0})
@@ -24,6 +27,9 @@ def test_start_state_axes():
 
 
 def test_default_walker_has_one_attractor_over_initial_rates():
+    """Every start with wheel rates in [1, 4]^2 rad/s reaches the one cycle Newton finds (docs/gait.md,
+    Basins): the same conserved foot gap (1e-9, rounding), orbit to 1e-4 (a class settles at PERIOD_TOL
+    1e-5, within 1e-5 / (1 - 0.62) of the fixed point) and speed to 1e-6 (30 s is ~70 steps)."""
     b = basins.basin(x=("dtheta_r", [1.0, 2.5, 4.0]), y=("dtheta_f", [1.0, 2.5, 4.0]), t_end=30)
     assert len(b.classes) == 1 and b.classes[0].kind == "cycle"
     assert b.fractions() == {b.classes[0].name: 1.0}
@@ -35,6 +41,8 @@ def test_default_walker_has_one_attractor_over_initial_rates():
 
 
 def test_failures_are_classes():
+    """A failing start is a class named by its outcome, next to the cycle: the X turned 30 deg off its
+    rest shape (spread = -30) collapses, while the paper's start (spread 0) walks."""
     b = basins.basin(x=("spread", [-30.0, 0.0]), y=("dtheta_f", [2.0]), t_end=20)
     kinds = [b.classes[k].kind for k in b.labels[0]]
     assert kinds == ["collapsed", "cycle"]
@@ -55,6 +63,7 @@ def test_two_coexisting_gaits():
 
 
 def test_bad_axes():
+    """The two axes must differ and be known (basins.AXES); otherwise one ParameterError."""
     with pytest.raises(sw.ParameterError, match="differ"):
         basins.basin(x=("dtheta_r", [1.0]), y=("dtheta_r", [2.0]))
     with pytest.raises(sw.ParameterError, match="unknown basin axis"):
@@ -62,6 +71,9 @@ def test_bad_axes():
 
 
 def test_cli_basin(tmp_path):
+    """``spinewalk basin`` gives the 2 x 2 labels with the collapsed and cycle classes (as in
+    test_failures_are_classes), a PNG of basin_figure's 7 x 5 in at 130 dpi, and exit code 2 for an axis
+    without values."""
     from typer.testing import CliRunner
 
     from spinewalk.cli import app

@@ -19,6 +19,9 @@ from spinewalk.simulate import UNITS
 
 
 def test_json_is_one_object_with_the_summary():
+    """``simulate --json`` writes exactly one JSON line, the run's summary: alpha = 140 walks the 6 s
+    asked without lift-off. speed > 0.5 m/s is a sanity bound only (the default walks at 0.91 m/s,
+    docs/gait.md), not a derived value."""
     result = CliRunner().invoke(app, ["simulate", "--t-end", "6", "--json", "--alpha", "140"])
     assert result.exit_code == 0, result.output
     lines = [line for line in result.stdout.splitlines() if line.strip()]
@@ -108,6 +111,8 @@ def _click_commands():
     ("sweep", ["[grid]", "[walker]"]),  # escaped by hand before: a guard that they stay
 ])
 def test_help_shows_units_and_defaults(command, texts):
+    """Each command's help shows its units in brackets and its defaults (rich used to read "[deg]" as a
+    markup tag and drop it)."""
     result = CliRunner().invoke(app, [command, "--help"])
     assert result.exit_code == 0
     flowing = " ".join(result.stdout.split())  # help is wrapped to the terminal
@@ -116,6 +121,8 @@ def test_help_shows_units_and_defaults(command, texts):
 
 
 def test_version_alone_and_root_short_help():
+    """``--version`` prints only "spinewalk <version>"; the root ``-h`` lists every command, each with
+    its whole one-line summary (click cuts a summary at its first ". ")."""
     from spinewalk import __version__
 
     result = CliRunner().invoke(app, ["--version"])
@@ -172,6 +179,8 @@ def test_table_title_names_the_changed_parameters_whole():
 
 
 def test_sweep_without_store_or_export_says_nothing_is_saved(tmp_path):
+    """A sweep with neither --store nor --export warns once, on stderr, that nothing will be saved;
+    with --export it does not."""
     args = ["sweep", "--grid", "t_end=0.5,1", "--workers", "1", "--no-progress", "--json"]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output

@@ -45,6 +45,8 @@ def test_map_ordered_returns_every_result_in_order(options):
 
 
 def test_an_error_in_a_task_is_raised_in_the_caller():
+    """An exception inside a task (divmod by zero) reaches the caller as itself, from worker processes
+    and in-process alike; it is not turned into a result."""
     with pytest.raises(ZeroDivisionError):
         E.map_ordered(divmod, [(1, 1), (1, 0)], workers=2)
     with pytest.raises(ZeroDivisionError):
@@ -98,6 +100,8 @@ def _swallows_sigint(x):
 
 
 def test_an_interrupt_swallowed_by_the_task_still_stops_the_in_process_executor():
+    """A task that swallows its SIGINT (as compiled code may) still stops the in-process executor with
+    KeyboardInterrupt, no result is stored, and the default SIGINT handler is put back."""
     stored = []
     with pytest.raises(KeyboardInterrupt):
         with E.InProcess() as ex:

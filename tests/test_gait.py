@@ -25,6 +25,9 @@ def pd_branch():
 
 
 def test_section_state_round_trip():
+    """section_of inverts section_state: the seven coordinates to 1e-15 and the gap to 1e-12 (rounding
+    on O(1) m foot positions); the state is a valid stance start, and the rest state (theta_f = 0, not
+    phi - pi/N) is refused as off the section."""
     config = sw.make_config()
     z = np.array([0.3, 1.4, -1.2, 2.0, 0.1, 2.2, -0.9])
     state = gait.section_state(z, 2.7, config)
@@ -37,6 +40,9 @@ def test_section_state_round_trip():
 
 
 def test_default_cycle_matches_simulation(default_cycle):
+    """Newton's fixed point and gap are where the 40 s default run settles (1e-8: NEWTON_TOL 1e-9 plus
+    integration error). Speed, step period and spectral radius are regression pins from the code's own
+    output at commit 1f38fb6; speed and period are reproduced by the independent bench/scipy_reference.py."""
     c = default_cycle
     traj = sw.simulate()
     last = traj.poincare()[-1]
@@ -58,6 +64,9 @@ def test_default_cycle_matches_simulation(default_cycle):
 
 
 def test_fixed_point_is_a_fixed_point_of_plain_simulation(default_cycle):
+    """Plain ``simulate`` from the cycle's state comes back to the fixed point at every front touchdown
+    for 5 s, to 1e-8: the map's residual is <= NEWTON_TOL 1e-9, and the stable cycle (spectral radius
+    0.62) keeps the drift below 1e-9 / (1 - 0.62)."""
     c = default_cycle
     traj = sw.simulate(c.config.replace(t_end=5.0, output_rate=0), state=c.state)
     sec = traj.poincare()
@@ -82,6 +91,9 @@ def rimless_closed_form(config):
 
 
 def test_rimless_wheel_limit_matches_closed_form():
+    """l_c = k = c = 0, wheels out of phase: the closed-form rimless wheel (docs/model.md, Known answers).
+    Rate and step period to 1e-6, the agreement docs/model.md's Validation states; the rods stay at
+    rest; two multipliers eps^2 to 1e-9 (the variational Jacobian's integration error ~1e-10)."""
     config = sw.make_config(l_c=0.0, k=0.0, c=0.0)
     eps, w_plus, rate, period = rimless_closed_form(config)
     # Start the wheels out of phase, so that they never land together.
@@ -105,6 +117,9 @@ def test_rimless_wheel_limit_matches_closed_form():
 
 
 def test_newton_converges_quadratically(default_cycle):
+    """From a 1e-2 perturbation Newton converges quadratically (r_{k+1} <= 10 r_k^2, observed order
+    1.7-3) back to the same fixed point (1e-8, ~10 NEWTON_TOL): the Jacobian it uses is the map's true
+    derivative, as only an exact derivative gives order 2."""
     c = default_cycle
     z0 = c.fixed_point + 1e-2 * np.array([-1, -1, 1, 1, -1, 1, 1.0])
     c2 = gait.limit_cycle(guess=(z0, c.gap_m))
@@ -125,6 +140,9 @@ def test_newton_converges_quadratically(default_cycle):
 
 
 def test_multipliers_predict_decay_of_a_perturbation(default_cycle):
+    """Plain runs from the fixed point + a 1e-6 perturbation follow J^k e0 for 12 steps to 1e-9 (the
+    linearisation error is O(|e0|^2), the integrator's ~1e-10); a 1e-3 perturbation shrinks per step at
+    the spectral radius, to 10 % (the complex dominant pair and smaller multipliers make it wobble)."""
     c = default_cycle
     rng = np.random.default_rng(4)
     e0 = rng.standard_normal(7)
@@ -143,12 +161,16 @@ def test_multipliers_predict_decay_of_a_perturbation(default_cycle):
 
 
 def test_guess_that_does_not_walk_is_an_error():
+    """With k = 50 N/m the guess run does not walk: limit_cycle raises a GaitError, which is a
+    ParameterError (so the command line exits 2), instead of a cycle."""
     with pytest.raises(gait.GaitError, match="does not walk"):
         gait.limit_cycle(k=50)
     assert issubclass(gait.GaitError, sw.ParameterError)
 
 
 def test_newton_failure_is_an_error(default_cycle):
+    """One Newton iteration cannot bring a 1e-2 perturbation to NEWTON_TOL 1e-9 (it takes >= 4,
+    test_newton_converges_quadratically): a GaitError "did not converge", not a wrong cycle."""
     c = default_cycle
     z0 = c.fixed_point + 1e-2 * np.array([-1, -1, 1, 1, -1, 1, 1.0])
     with pytest.raises(gait.GaitError, match="did not converge"):
@@ -156,13 +178,19 @@ def test_newton_failure_is_an_error(default_cycle):
 
 
 def test_unequal_steps_are_reported(default_cycle):
+    """A map evaluation that does not reach the front wheel's next step is a GaitError, never a number.
+    With the feet 0.3 m too far apart the front wheel rolls back (stalled at 6 ms); the unequal-steps
+    error of the name ("the rear wheel took n steps") is not what this case reaches."""
     c = default_cycle
-    rmap = gait.ReturnMap(c.config, c.gap_m + 0.3)  # feet too far apart: the X collapses
+    rmap = gait.ReturnMap(c.config, c.gap_m + 0.3)  # feet 0.3 m too far apart: the front rolls back
     with pytest.raises(gait.GaitError):
         rmap(c.fixed_point)
 
 
 def test_finds_unstable_cycle_that_simulation_does_not_show():
+    """At k = 1000 N/m, phi = 0.05 Newton finds the period-1 cycle with a real multiplier below -1
+    (docs/gait.md: -1.806; -1.5 is a loose bound), which plain simulation cannot settle on: its run is
+    not period 1."""
     c = gait.limit_cycle(k=1000, phi=0.05)
     assert not c.stable
     assert c.multipliers[0].real < -1.5 and c.multipliers[0].imag == 0
@@ -171,6 +199,9 @@ def test_finds_unstable_cycle_that_simulation_does_not_show():
 
 @pytest.mark.slow
 def test_continuation_through_a_fold():
+    """The phi branch from 0.06 turns at one fold: a multiplier +1 to 1e-5 (where det(J - I) = 0 is
+    located, within the Jacobian's error), no point below it, stable before and unstable after. The
+    fold value 0.0505638 is a regression pin from the code's own output at commit 1f38fb6."""
     b = gait.continuation(gait.limit_cycle(k=1000, phi=0.06), "phi", 0.048, max_points=50)
     folds = [x for x in b.bifurcations if x.kind == "fold"]
     assert len(folds) == 1
@@ -185,6 +216,9 @@ def test_continuation_through_a_fold():
 
 
 def test_neimark_sacker_detected():
+    """Continued in c from 0.9 down, the default walker loses stability to a complex pair crossing the
+    unit circle (|mu| = 1 to 1e-5, Im mu > 0.1). The bracket 0.84 < c < 0.86 around docs/gait.md's
+    0.852628 is the code's own output, not an independent fact."""
     b = gait.continuation(gait.limit_cycle(c=0.9, t_end=80), "c", 0.8, max_points=60)
     ns = [x for x in b.bifurcations if x.kind == "neimark_sacker"]
     assert len(ns) == 1
@@ -195,6 +229,9 @@ def test_neimark_sacker_detected():
 
 @pytest.mark.slow
 def test_period_doubling_is_where_brute_force_splits(pd_branch):
+    """Independent check: plain runs (brute force) split into period 2 where continuation puts the PD,
+    and A^2 ~ (phi - phi_pd) (the flip's normal form) extrapolates to it within 3e-5, a third of the
+    brute-force spacing (docs/gait.md: 0.048076 against 0.048084)."""
     pds = [x for x in pd_branch.bifurcations if x.kind == "period_doubling"]
     assert len(pds) == 1
     pd = pds[0]
@@ -215,6 +252,9 @@ def test_period_doubling_is_where_brute_force_splits(pd_branch):
 
 @pytest.mark.slow
 def test_switch_to_the_doubled_branch(pd_branch):
+    """The doubled branch starts at the PD point (1e-4: a step ds = 0.01 along the eigenvector moves
+    the parameter of P^2's pitchfork by O(ds^2)) where period 1 is unstable; its stable period-2 cycle
+    at phi = 0.0486 is what plain simulation repeats, to 1e-7 (NEWTON_TOL plus 5 s of integration)."""
     pd = next(x for x in pd_branch.bifurcations if x.kind == "period_doubling")
     b2 = gait.switch_at_period_doubling(pd_branch, pd, bounds=(0.046, 0.0486), max_points=20)
     assert b2.period == 2 and len(b2) >= 3
@@ -233,6 +273,8 @@ def test_switch_to_the_doubled_branch(pd_branch):
 
 
 def test_continuation_parameter_errors():
+    """N (an integer) cannot be continued; a decoupled walker (k = c = 0) has a family of cycles
+    (neutral multipliers), not the isolated cycle continuation needs."""
     with pytest.raises(sw.ParameterError, match="cannot continue"):
         gait.continuation(None, "N", 10)
     with pytest.raises(gait.GaitError, match="isolated"):
@@ -240,12 +282,17 @@ def test_continuation_parameter_errors():
 
 
 def test_mass_ratio_parameter():
+    """mass_ratio is m / m_l (docs/gait.md, Continuation): 1 at the defaults, and 2 means
+    m_l = 0.25 kg with m kept at 0.5 kg."""
     config = sw.make_config()
     assert gait.param_value(config, "mass_ratio") == pytest.approx(1.0)
     assert gait.with_param(config, "mass_ratio", 2.0).walker.m_l == pytest.approx(0.25)
 
 
 def test_cli_gait_json_and_errors(tmp_path):
+    """``gait --json`` gives the default cycle (speed: regression pin from the code's own output at commit
+    1f38fb6, reproduced by bench/scipy_reference.py) and the multipliers' PNG; ``--period 2`` finds the
+    period-1 cycle with its step period (1e-9, ~NEWTON_TOL); k = 50 exits 2."""
     import json
 
     from typer.testing import CliRunner
@@ -275,6 +322,9 @@ def test_cli_gait_json_and_errors(tmp_path):
 
 
 def test_cli_continue(tmp_path):
+    """``continue phi`` at k = 1000 over 0.0482..0.0478 finds one bifurcation, the period doubling
+    (docs/gait.md: at 0.0480837, inside the range), runs its 3 brute-force values and writes
+    bifurcation_diagram's 9 x 4.5 in PNG; an integer parameter exits 2."""
     import json
 
     from typer.testing import CliRunner

@@ -148,6 +148,9 @@ def test_symmetric_rimless_wheels_touching_down_together():
 
 
 def test_cli_symmetric_rimless_wheels():
+    """``spinewalk gait`` on the symmetric plain rimless wheels gives the closed form (docs/model.md,
+    Known answers): step period to 1e-8 and both non-neutral multipliers eps^2 to 1e-9 (measured 2.4e-12
+    and 3.3e-11, docs/gait.md)."""
     import json
 
     from typer.testing import CliRunner
@@ -240,6 +243,7 @@ def test_section_state_dataclass(default_cycle):
 
 
 def test_unknown_jacobian_method_is_an_error():
+    """A Jacobian method other than "variational" or "fd" is a ParameterError that names it."""
     with pytest.raises(sw.ParameterError, match="unknown Jacobian method"):
         gait.limit_cycle(jacobian="exact")
 

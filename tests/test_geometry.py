@@ -12,6 +12,8 @@ from spinewalk.model import dynamics, geometry
 @pytest.mark.parametrize("alpha, kappa, a", [(150, 0.8, 0.0), (120, 0.6, 0.0), (95, 0.3, 0.2),
                                              (170, 0.9, 1.0)])
 def test_rest_shape_cable_lengths(alpha, kappa, a):
+    """The cable lengths measured on the Eq. 22 start, and natural_lengths, are docs/model.md's triangle
+    formulas (Spine geometry), for four shapes including a > 0: to 1e-13, rounding."""
     cfg = sw.make_config(alpha=alpha, kappa=kappa, a=a)
     L, d, al = cfg.walker.L, cfg.d, math.radians(alpha)
     expected = [2 * (L - d) * math.sin(al / 2),

@@ -28,6 +28,9 @@ def cable_stiffness(config):
 
 
 def test_stiffness_matches_the_cable_formula():
+    """K = -dQ/dq equals the independent k sum_i grad D_i grad D_i^T (no tension at rest: no geometric
+    stiffness) to 1e-6 relative (both central differences, step 1e-6), is symmetric, and C = (c / k) K
+    (Eq. 14: the damper acts on the same stretch as the spring)."""
     config = sw.make_config()
     m = modes.spine_modes(config)
     K = cable_stiffness(config)
@@ -39,6 +42,9 @@ def test_stiffness_matches_the_cable_formula():
 
 
 def test_default_modes():
+    """A rolling mode (both wheels together, no cable stretch) at 0 Hz, damping ratio (c / k) omega / 2,
+    mass-orthonormal shapes (eigh's normalisation, 1e-10). The three elastic frequencies are regression
+    pins from the code's own output at commit 1f38fb6, not independent facts."""
     m = modes.spine_modes()
     f = m.frequencies_hz
     assert f[0] == 0.0 and m.labels[0].startswith("rolling")
@@ -55,6 +61,9 @@ def test_default_modes():
 
 
 def test_spine_only_modes_are_sway_and_scissor():
+    """Wheels held: the rest shape's mirror symmetry about the slope normal makes the modes symmetric
+    (sway, [1, 1]) and antisymmetric (scissor, [-1, 1]), to 1e-8. The frequencies are regression pins
+    from the code's own output at commit 1f38fb6."""
     m = modes.spine_modes(dofs="spine")
     assert m.dofs == ("gamma_r", "gamma_f")
     np.testing.assert_allclose(m.shape(0), [1, 1], atol=1e-8)
@@ -65,12 +74,16 @@ def test_spine_only_modes_are_sway_and_scissor():
 
 
 def test_frequencies_scale_with_root_stiffness():
+    """Without gravity K is proportional to k and M does not depend on it, so each elastic frequency goes
+    as sqrt(k): 4 k doubles it, to 1e-7 (rounding of the central-difference K)."""
     f1 = modes.spine_modes(k=500).frequencies_hz
     f4 = modes.spine_modes(k=2000).frequencies_hz
     np.testing.assert_allclose(f4[1:], 2 * f1[1:], rtol=1e-7)
 
 
 def test_gravity_is_a_small_destabilising_correction():
+    """Gravity's stiffness makes the rolling mode an inverted pendulum (omega^2 < 0, no frequency) and
+    moves the elastic frequencies by under 2 % (docs/gait.md measures under 1 %)."""
     m0 = modes.spine_modes()
     mg = modes.spine_modes(gravity=True)
     assert np.isnan(mg.frequencies_hz[0]) and mg.omega2[0] < 0  # the inverted pendulums
@@ -78,11 +91,15 @@ def test_gravity_is_a_small_destabilising_correction():
 
 
 def test_bad_dofs():
+    """dofs other than "all" or "spine" is a ParameterError."""
     with pytest.raises(sw.ParameterError, match="dofs"):
         modes.spine_modes(dofs="wheels")
 
 
 def test_resonance_study_small_grid():
+    """The study's gaits are run_sweep's: the default point's speed (regression pin from the code's own
+    output at commit 1f38fb6, reproduced by bench/scipy_reference.py), its ratio f_mode x step period
+    (1e-8, the definition); the report covers the 4 walking points and 5 modes."""
     study = modes.resonance_study([140.0, 150.0], [0.7, 0.8], workers=1)
     assert study.attrs["gait_source"] == "spinewalk.studies.sweep.run_sweep"
     assert study["ratio"].shape == (2, 2, 3)
@@ -99,6 +116,9 @@ def test_resonance_study_small_grid():
 
 
 def test_cli_modes_json():
+    """``modes --json``: step frequency = 1 / the default step period 0.42111065208 s (a regression pin
+    from the code's own output), ratio = f_mode / f_step by definition; bad dofs exit 2; the grid form
+    reports its 2 walking points."""
     import json
 
     from typer.testing import CliRunner
@@ -121,6 +141,8 @@ def test_cli_modes_json():
 
 
 def test_modes_figures(tmp_path):
+    """modes_figure titles the lowest elastic mode "1.28 x step" (3.0422 / 2.3747 Hz, docs/gait.md's
+    table); resonance_figure has three panels and a colour bar, written at 13 x 4 in, 130 dpi."""
     from spinewalk.plots import figures
 
     m = modes.spine_modes()

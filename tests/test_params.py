@@ -11,6 +11,8 @@ from spinewalk.model.params import load_toml, parse_assignment
 
 
 def test_defaults_are_model_md():
+    """The defaults are docs/model.md's Parameters tables; l_c = L/2 and I_l = m_l L^2/12 (a uniform
+    rod) follow L and m_l unless set."""
     cfg = sw.make_config()
     w, s, r = cfg.walker, cfg.spine, cfg.run
     assert (w.m, w.I, w.R, w.L, w.g, w.phi, w.N, w.m_l) == (0.5, 0.0625, 0.5, 1.5, 9.81, 0.1, 8,
@@ -37,6 +39,8 @@ BAD = [
 
 @pytest.mark.parametrize("params, needle", BAD)
 def test_bad_parameters_raise_one_clear_error(params, needle):
+    """Each out-of-range, non-finite, unknown or shape-breaking value (docs/model.md, Parameters) is one
+    ParameterError, a ValueError, naming the field."""
     with pytest.raises(sw.ParameterError) as info:
         sw.simulate(**params)
     assert needle in str(info.value)
@@ -44,11 +48,14 @@ def test_bad_parameters_raise_one_clear_error(params, needle):
 
 
 def test_range_is_named_in_the_message():
+    """The message gives the allowed range in interval notation, e.g. alpha's (0, 180)."""
     with pytest.raises(sw.ParameterError, match=r"allowed: \(0, 180\)"):
         sw.make_config(alpha=200)
 
 
 def test_toml_flat_and_sectioned(tmp_path):
+    """TOML flat or in [walker]/[spine]/[run] tables gives the same flat parameters; an unknown key,
+    a key in the wrong table and broken TOML are each refused, saying which."""
     flat = tmp_path / "flat.toml"
     flat.write_text('alpha = 140\nk = 200.0\ncable = "tension_only"\n')
     assert load_toml(flat) == {"alpha": 140, "k": 200.0, "cable": "tension_only"}
@@ -70,6 +77,8 @@ def test_toml_flat_and_sectioned(tmp_path):
 
 
 def test_set_assignments():
+    """--set NAME=VALUE parses numbers, texts and booleans by the field's type; a missing name, value
+    or "=", and an unknown name, are refused."""
     assert parse_assignment("k=200") == ("k", 200)
     assert parse_assignment("phi=0.05") == ("phi", 0.05)
     assert parse_assignment("cable=tension_only") == ("cable", "tension_only")
@@ -89,6 +98,8 @@ CLI_BAD = [
 
 @pytest.mark.parametrize("args", CLI_BAD)
 def test_cli_bad_input_exits_2_with_one_message(args):
+    """Every bad command-line input (range, type, unknown name, shape, missing file, suffix) exits 2
+    with an error message and no traceback."""
     result = CliRunner().invoke(app, ["simulate", *args])
     assert result.exit_code == 2
     assert "Traceback" not in result.output
@@ -96,6 +107,7 @@ def test_cli_bad_input_exits_2_with_one_message(args):
 
 
 def test_cli_unknown_key_in_toml(tmp_path):
+    """An unknown key in a --config file exits 2 and names the key."""
     cfg = tmp_path / "run.toml"
     cfg.write_text("alpha = 140\nwheels = 2\n")
     result = CliRunner().invoke(app, ["simulate", "--config", str(cfg)])

@@ -46,6 +46,8 @@ def test_animate_writes_the_window_at_the_pace(tmp_path):
     (["w.gif", "--set", "k=-1"], "k"),
 ])
 def test_animate_refuses_bad_requests_before_simulating(tmp_path, no_work, args, message):
+    """Each bad ``animate`` request (suffix, no time series, fps, window, a pace needing a finer series,
+    a bad parameter) exits 2 naming the problem, before any simulation, and writes nothing."""
     args = [str(tmp_path / args[0]), *args[1:]]
     result = CliRunner().invoke(app, ["animate", *args])
     assert result.exit_code == 2, result.output
@@ -79,6 +81,8 @@ def test_sweep_plot_writes_the_map(tmp_path):
 
 
 def test_simulate_plot_without_time_series_is_refused(tmp_path, no_work):
+    """``simulate --plot`` with output_rate = 0 (no time series to draw) exits 2 before simulating
+    and writes no file."""
     png = tmp_path / "run.png"
     result = CliRunner().invoke(app, ["simulate", "--set", "output_rate=0", "--plot", str(png)])
     assert result.exit_code == 2, result.output

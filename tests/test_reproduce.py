@@ -81,6 +81,9 @@ def test_report_tables_hold_one_row_per_claim_and_per_parameter(quick):
 
 @pytest.mark.slow
 def test_report_numbers_are_the_stores(quick):
+    """The report's numbers are its stores': the quick Fig. 4 store is complete on the plan's alpha grid
+    and the fastest cell quoted is its best point; the Fig. 8 store holds FIG8_K, m_l = 0.5 / ratio and
+    the paper's best shape (alpha 150, kappa 0.8)."""
     fig4 = S.open_sweep(quick / "fig4-quick.zarr").load()
     assert S.pending_points(fig4) == 0
     plan = R.Plan.make(True)
@@ -97,6 +100,7 @@ def test_report_numbers_are_the_stores(quick):
 
 @pytest.mark.slow
 def test_a_second_run_resumes_the_stores(quick):
+    """Run again on the same store, the Fig. 4 sweep computes no point: all are resumed."""
     ds = S.run_sweep({"alpha": R.Plan.make(True).alpha, "kappa": R.Plan.make(True).kappa},
                      store=quick / "fig4-quick.zarr", workers=1)
     assert ds.attrs["points_computed_now"] == 0
@@ -115,6 +119,8 @@ def _grid(speeds, outcome=None):
 
 
 def test_peak_and_valley_verdicts_follow_the_numbers():
+    """On hand-made 3 x 3 grids the verdict follows its rule: agrees for a local extremum in the fastest
+    (slowest) quarter, partly for one of the two, differs for neither or for a cell that does not walk."""
     peak = _grid([[1, 1, 1], [1, 2, 1], [1, 1, 1]])
     assert R.claim_extremum(peak, (110.0, 0.4), True).verdict == "agrees"
     assert R.claim_extremum(peak, (110.0, 0.4), False).verdict == "differs"
@@ -132,6 +138,9 @@ def test_peak_and_valley_verdicts_follow_the_numbers():
 
 
 def test_failure_regions_are_thirds_of_the_grid():
+    """regions cuts the grid in thirds (alpha bottom..upper, kappa left..right, the paper's top view); a
+    cell that fell in the bottom-left third agrees with the paper's claim there, and the bottom-right
+    claim (stalled) differs when nothing stalls."""
     ds = _grid(np.ones((3, 3)))
     reg = R.regions(ds)
     assert reg["upper-middle"] == (slice(2, 3), slice(1, 2))

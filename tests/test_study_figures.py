@@ -50,6 +50,8 @@ def test_speed_map_draws_walking_speeds_and_blanks_the_rest(shape_ds):
 
 
 def test_speed_surface_faces_are_the_data(shape_ds):
+    """Each face of the speed surface has the value matplotlib colours it by, the mean of its finite
+    corners: a failing corner (NaN) is left out, never drawn at a made-up speed."""
     fig = study.speed_surface(shape_ds)
     faces = fig.axes[0].collections[0].get_array()
     z = study.walking_values(shape_ds).values
@@ -142,6 +144,8 @@ def test_sweep_map_where_nothing_walks(shape_ds):
 
 
 def test_runs_of_breaks_at_class_changes_and_failures():
+    """runs_of splits a sequence into runs of one gait class and drops "not walking", so no line
+    joins across a class change or a failure."""
     classes = np.array(["period-1", "period-1", "not walking", "period-1", "period-2",
                         "multi-period", "multi-period"])
     assert study.runs_of(classes) == [slice(0, 2), slice(3, 4), slice(4, 5), slice(5, 7)]
@@ -207,6 +211,8 @@ def traj():
 
 
 def test_walker_geometry_is_the_models_state(traj):
+    """The animation's geometry is model.geometry's for the sampled state (hubs, cable ends, rod top)
+    and matches the kernel's time series (hub x, leg 0 ending on the stance foot) to 1e-12 m, rounding."""
     i = 37
     geo = animation.walker_geometry(traj, i)
     ts = traj.timeseries
@@ -225,6 +231,8 @@ def test_walker_geometry_is_the_models_state(traj):
 
 
 def test_draw_walker_draws_the_geometry(traj):
+    """Redrawn for frame 60, the artists lie at walker_geometry's points, each cable coloured by its
+    tension on tension_norm's coolwarm scale."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots()
@@ -241,6 +249,8 @@ def test_draw_walker_draws_the_geometry(traj):
 
 
 def test_animate_writes_one_frame_per_sample(tmp_path, traj):
+    """A 0.6 s GIF at 10 fps holds frame_indices' 0.6 x 10 + 1 = 7 frames; a run without a time
+    series (output_rate = 0) is refused."""
     path = animation.animate(traj, tmp_path / "w.gif", seconds=0.6, fps=10, dpi=40)
     frames = animation.frame_indices(traj, 0.6, 10)
     with Image.open(path) as im:

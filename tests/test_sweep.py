@@ -64,6 +64,8 @@ def blocks_done(store: Path) -> int:
 
 
 def test_ranges_include_stop_and_count_exactly():
+    """start:stop:step includes stop and counts exactly (fractions; no float drift drops the last
+    value), descending too; lists and single values parse by the field's type."""
     assert S.parse_values("alpha", "90:175:5") == list(range(90, 180, 5))
     kappa = S.parse_values("kappa", "1/15:14/15:1/15")
     assert kappa == [i / 15 for i in range(1, 15)]  # the paper's d = 0.1..1.4 m over L = 1.5 m
@@ -82,6 +84,7 @@ def test_ranges_include_stop_and_count_exactly():
     ("beta=1,2", "unknown parameter 'beta'"), ("alpha=1:2:3:4", "start:stop:step"),
 ])
 def test_bad_grid_specs_say_what_is_wrong(spec, words):
+    """Each malformed --grid spec is one ParameterError saying what is wrong with it."""
     with pytest.raises(ParameterError, match=words):
         S.parse_grid_spec(spec)
 
@@ -97,12 +100,15 @@ def test_bad_grid_specs_say_what_is_wrong(spec, words):
     ({"cable": ["linear", "rope"]}, "grid 'cable'"),
 ])
 def test_bad_grids_are_refused_before_any_work(grid, words):
+    """A grid value out of range, repeated, missing, not a sequence, or breaking the shape with the
+    base (a = 0.5 m >= d = kappa L = 0.15 m) is refused before any run."""
     base = {"a": 0.5} if "kappa" in grid else None
     with pytest.raises(ParameterError, match=words):
         S.run_sweep(grid, base, workers=1)
 
 
 def test_unknown_base_parameter_and_executor_conflicts():
+    """An unknown base parameter, two executors at once, workers = 0 and chunk_size = 0 are refused."""
     with pytest.raises(ParameterError, match="unknown parameter 'stiffness'"):
         S.run_sweep({"alpha": [150]}, {"stiffness": 3}, workers=1)
     with pytest.raises(ParameterError, match="choose one executor"):
@@ -114,6 +120,8 @@ def test_unknown_base_parameter_and_executor_conflicts():
 
 
 def test_grid_toml(tmp_path):
+    """A sweep TOML's [grid] takes range strings, start/stop/step tables and lists, the rest is the
+    base; a scalar axis, no [grid] and a key in the wrong table are refused."""
     path = tmp_path / "grid.toml"
     path.write_text(textwrap.dedent("""
         k = 200
@@ -142,6 +150,8 @@ def test_grid_toml(tmp_path):
 
 
 def test_every_point_is_its_own_simulate(reference):
+    """Each cell equals, exactly, the summary of its own ``simulate`` call (runs are deterministic):
+    outcome, cause, gait period and every measure; the grid has walking and collapsed points."""
     ds = reference
     assert ds["outcome"].dims == ("alpha", "kappa") and ds["outcome"].shape == (4, 3)
     assert ds["alpha"].values.tolist() == GRID["alpha"]
@@ -189,6 +199,8 @@ def test_outcomes_and_causes_are_stored_as_the_kernels_codes(reference):
 
 def test_invalid_combinations_are_recorded_not_raised():
     # a = 0.5 m is valid with kappa = 0.8 (d = 1.2 m) but not with kappa = 0.2 (d = 0.3 m).
+    """A point with an invalid combination (a = 0.5 m with kappa = 0.2: d = 0.3 m) is recorded as
+    invalid with NaN measures, and the rest of the grid runs."""
     ds = S.run_sweep({"a": [0.0, 0.5], "kappa": [0.2, 0.8]}, SHORT, workers=1)
     out = S.labels(ds["outcome"])
     assert out.sel(a=0.5, kappa=0.2).item() == "invalid"
@@ -198,6 +210,8 @@ def test_invalid_combinations_are_recorded_not_raised():
 
 
 def test_base_parameters_and_string_axes():
+    """A text axis (cable) sweeps as text, base parameters apply at every point (t_end_s as simulate
+    gives it), and the stored base leaves out the swept k."""
     ds = S.run_sweep({"cable": ["linear", "tension_only"], "k": [200.0, 500.0]},
                      {"t_end": 3.0, "alpha": 140}, workers=1)
     assert ds["cable"].values.tolist() == ["linear", "tension_only"]
@@ -208,6 +222,7 @@ def test_base_parameters_and_string_axes():
 
 
 def test_blocks_tile_the_grid_once():
+    """The blocks of a 7 x 5 x 3 grid (at most 8 points each) cover every point exactly once."""
     layout = S.Layout((7, 5, 3), S.block_shape((7, 5, 3), 8))
     assert layout.chunks == (1, 2, 3)
     seen = np.zeros((7, 5, 3), int)
@@ -220,6 +235,8 @@ def test_blocks_tile_the_grid_once():
 
 
 def test_store_equals_memory_and_resume_computes_nothing(tmp_path, reference):
+    """A Zarr store written by 2 workers in blocks of 2 is identical to the in-memory sweep, also as
+    plain xarray reads it; running or resuming it again computes nothing."""
     store = tmp_path / "s.zarr"
     ds = S.run_sweep(GRID, store=store, workers=2, chunk_size=2)
     assert ds.attrs["points_computed_now"] == 12 and ds.attrs["executor"] == "local processes"
@@ -237,6 +254,8 @@ def _snapshot(path: Path) -> dict[str, tuple[int, int]]:
 
 
 def test_a_store_of_another_sweep_is_refused_untouched(tmp_path):
+    """A store of another grid, base or axes, a directory or file that is no store, and a foreign Zarr
+    group are refused, naming the difference, and left as they were (mtimes and sizes)."""
     store = tmp_path / "s.zarr"
     S.run_sweep({"alpha": [140.0, 150.0]}, SHORT, store=store, workers=1)
     before = _snapshot(store)
@@ -310,6 +329,7 @@ def test_a_format_1_store_is_refused_with_how_to_recompute(tmp_path):
 
 
 def test_a_store_in_use_is_refused(tmp_path):
+    """A store held by another sweep's session (its lock) is refused."""
     store = tmp_path / "s.zarr"
     S.run_sweep({"alpha": [150.0]}, SHORT, store=store, workers=1)
     sweep = S.make_sweep({"alpha": [150.0]}, SHORT)
@@ -390,6 +410,8 @@ def _kill_a_busy_worker(store: Path, workers, killed: list) -> threading.Thread:
 
 
 def test_a_killed_worker_costs_only_its_chunk(tmp_path, kill_reference):
+    """SIGKILL of a busy worker restarts it and retries only its block: all 24 points are computed
+    exactly once and equal the in-process reference."""
     store = tmp_path / "s.zarr"
     killed = []
     thread = _kill_a_busy_worker(store, _worker_processes, killed)
@@ -410,6 +432,8 @@ run_sweep({grid!r}, store=sys.argv[1], workers=2, chunk_size=1)
 
 @pytest.mark.slow
 def test_a_killed_sweep_resumes_to_the_same_result(tmp_path, kill_reference):
+    """A SIGKILLed sweep leaves no processes and a readable store whose finished points already equal
+    the reference; resuming computes only the pending ones and gives the reference exactly."""
     store = tmp_path / "s.zarr"
     proc = subprocess.Popen([sys.executable, "-c", SCRIPT.format(grid=KILL_GRID), str(store)])
     try:
@@ -441,6 +465,8 @@ def test_a_killed_sweep_resumes_to_the_same_result(tmp_path, kill_reference):
 
 @pytest.mark.slow
 def test_dask_local_cluster_equals_local_processes(reference):
+    """The grid on a local Dask cluster and on local processes, with other block sizes, is identical to
+    the in-process reference: the executor does not change a result."""
     pytest.importorskip("distributed")
     ds = S.run_sweep(GRID, dask_local=2, chunk_size=2)
     assert ds.attrs["executor"] == "dask"
@@ -451,6 +477,8 @@ def test_dask_local_cluster_equals_local_processes(reference):
 
 @pytest.mark.slow
 def test_an_existing_dask_cluster_by_its_address(tmp_path, reference):
+    """A running Dask cluster given by its scheduler address (in Python and by --scheduler) computes
+    the reference sweep and reports the dask executor."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=":0") as cluster:
@@ -464,6 +492,8 @@ def test_an_existing_dask_cluster_by_its_address(tmp_path, reference):
 
 @pytest.mark.slow
 def test_a_killed_dask_worker_costs_only_its_chunk(tmp_path, kill_reference):
+    """SIGKILL of a busy Dask worker costs only its block: 24 points computed once, equal to the
+    reference."""
     pytest.importorskip("distributed")
     store = tmp_path / "s.zarr"
     killed = []
@@ -476,6 +506,8 @@ def test_a_killed_dask_worker_costs_only_its_chunk(tmp_path, kill_reference):
 
 
 def test_unreachable_scheduler_is_a_clear_error(monkeypatch):
+    """A scheduler that does not answer within the (1 s) timeout is a ParameterError saying so, not
+    a hang."""
     pytest.importorskip("distributed")
     monkeypatch.setattr(E, "CONNECT_TIMEOUT", "1s")
     with pytest.raises(ParameterError, match="cannot reach the Dask scheduler"):
@@ -483,6 +515,8 @@ def test_unreachable_scheduler_is_a_clear_error(monkeypatch):
 
 
 def test_export_netcdf_and_csv(tmp_path, reference):
+    """netCDF export holds the summary arrays and outcome labels exactly; CSV one row per point (12),
+    axes first, outcomes as text, floats exactly; other suffixes are refused."""
     nc, csv = tmp_path / "s.nc", tmp_path / "s.csv"
     S.export(reference, nc)
     back = xr.open_dataset(nc).load()
@@ -505,6 +539,8 @@ def test_export_netcdf_and_csv(tmp_path, reference):
 
 
 def test_cli_sweep_resume_and_export(tmp_path):
+    """``sweep --store`` computes 4 points, resumes with 0 and exports its 2 x 2 grid to CSV with the
+    stored speeds (rel 1e-9: allows for the CSV's decimal text); another base on the store exits 2."""
     store, csv = tmp_path / "s.zarr", tmp_path / "s.csv"
     args = ["sweep", "--grid", "alpha=140,150", "--grid", "kappa=0.6:0.8:0.2", "--set",
             "t_end=4", "--store", str(store), "--workers", "1", "--json"]
@@ -538,12 +574,14 @@ def test_cli_sweep_resume_and_export(tmp_path):
     ([], "nothing to sweep"),
 ])
 def test_cli_sweep_errors_exit_2(args, words):
+    """Bad sweep command lines exit 2 with the problem in words."""
     res = runner.invoke(app, ["sweep", *args])
     assert res.exit_code == 2
     assert words in " ".join(res.output.split())
 
 
 def test_cli_grid_file(tmp_path):
+    """--grid-file reads the TOML grid: its one axis of 2 values is the sweep's dims."""
     path = tmp_path / "g.toml"
     path.write_text('[grid]\nalpha = [140, 150]\n[run]\nt_end = 3\n')
     res = runner.invoke(app, ["sweep", "--grid-file", str(path), "--workers", "1", "--json"])
