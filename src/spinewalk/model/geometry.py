@@ -64,6 +64,81 @@ class State:
 
 
 def natural_lengths(config: Config) -> np.ndarray:
+    """The cables' natural lengths, in cable order (top, front side, bottom, rear side): their
+    lengths in the rest shape (``natural_length = "rest_shape"``, the default), or the lengths
+    that hold the rods in static balance at the start, with ``prestress`` on top
+    (``"balance"``; :func:`balance_tensions`, docs/model.md, Spine)."""
+    shape = rest_shape_lengths(config)
+    if config.spine.natural_length == "rest_shape":
+        return shape
+    k = config.spine.k
+    if k <= 0:
+        raise ParameterError("natural_length = balance needs stretchy cables (k > 0): with k = 0 "
+                             "no natural length gives the balancing tensions")
+    lengths = shape - balance_tensions(config) / k
+    if np.any(lengths <= 0):
+        j = int(np.argmin(lengths))
+        raise ParameterError(f"natural_length = balance: the {CABLES[j]} cable would need a "
+                             f"natural length of {lengths[j]:.4g} m (<= 0); use a stiffer cable "
+                             f"(k) or less prestress")
+    return lengths
+
+
+def _unit_cable_loads(config: Config) -> tuple[np.ndarray, np.ndarray]:
+    """At the start state (Eq. 22): what a unit tension in each cable does to the rods.
+
+    Returns (torque, force): ``torque[i, j]``, the moment about rod i's hub (rear 0, front 1;
+    positive as gamma grows) of cable j's pull on rod i, and ``force[i, :, j]``, the net force
+    (x, z) of that pull on rod i."""
+    state = rest_state(config)
+    ends = cable_endpoints(state, config)  # (cable, P/Q, xz)
+    hub = hubs(state, config)
+    # Which rod each end lies on: top T_f->T_r, front side T_r->A_f, bottom A_f->A_r,
+    # rear side A_r->T_f.
+    rod_of = ((1, 0), (0, 1), (1, 0), (0, 1))
+    torque = np.zeros((2, 4))
+    force = np.zeros((2, 2, 4))
+    for j in range(4):
+        p, q = ends[j]
+        u = (q - p) / np.linalg.norm(q - p)  # a tension pulls P along +u and Q along -u
+        for end, pull in ((0, u), (1, -u)):
+            i = rod_of[j][end]
+            r = ends[j][end] - hub[i]
+            # gamma is measured from the vertical toward +x: a moment that grows gamma is
+            # clockwise in (x, z), i.e. r_z F_x - r_x F_z.
+            torque[i, j] += r[1] * pull[0] - r[0] * pull[1]
+            force[i, :, j] += pull
+    return torque, force
+
+
+def self_stress(config: Config) -> np.ndarray:
+    """The spine's self-stress at the start: cable tensions, scaled to a largest of 1, that put
+    neither a moment nor a net force on either rod (the rods carry it as compression)."""
+    torque, force = _unit_cable_loads(config)
+    loads = np.vstack([torque, force.reshape(4, 4)])  # 6 x 4
+    _, sv, vt = np.linalg.svd(loads)
+    mode = vt[-1]
+    return mode / mode[np.argmax(np.abs(mode))]
+
+
+def balance_tensions(config: Config) -> np.ndarray:
+    """Cable tensions that hold both rods still at the start (Eq. 22) against gravity, plus
+    ``prestress`` times the :func:`self_stress` (docs/model.md, Spine).
+
+    The rods' two moment balances about their hubs, ``m_l g l_c sin(gamma_i) + sum_j
+    torque_ij T_j = 0``, leave two of the four tensions free. One free direction is the
+    self-stress, which changes no force on any body; the balancing part is the smallest such
+    tension vector (least norm, so orthogonal to the self-stress), and ``prestress`` [N] sets how
+    much self-stress is added: the tension of its most tensioned cable."""
+    torque, _ = _unit_cable_loads(config)
+    w = config.walker
+    gamma = rest_state(config).q[[3, 7]]
+    gravity = w.m_l * w.g * w.lc * np.sin(gamma)
+    tension, *_ = np.linalg.lstsq(torque, -gravity, rcond=None)
+    return tension + config.spine.prestress * self_stress(config)
+
+
+def rest_shape_lengths(config: Config) -> np.ndarray:
     """Cable lengths in the rest shape (docs/model.md, Spine), in cable order: top, front side,
     bottom, rear side."""
     L = config.walker.L
