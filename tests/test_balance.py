@@ -45,7 +45,7 @@ def test_balance_tensions_hold_the_rods_against_gravity(params):
     their hubs: to 1e-10 N m against moments of order m_l g l_c ~ 4 N m."""
     config = sw.make_config(natural_length="balance", **params)
     tension = D.cable_tensions(_at_rest(config), config)
-    assert np.allclose(tension, G.balance_tensions(config), rtol=0, atol=1e-9)
+    assert np.allclose(tension, G.start_tensions(config), rtol=0, atol=1e-9)
     assert np.max(np.abs(_rod_moments(config, tension))) < 1e-10
     # The rest shape's natural lengths leave gravity unbalanced: zero tension at the start.
     plain = sw.make_config(**params)
@@ -78,12 +78,24 @@ def test_balance_runs_close_their_energy_balance():
     assert abs(traj.summary()["energy_residual_rel"]) < 1e-8
 
 
-def test_bad_balance_readings_are_refused():
-    """Prestress without the balance reading, balance without stiffness, and a prestress that
-    would need a negative natural length are each one ParameterError naming the problem."""
-    with pytest.raises(sw.ParameterError, match="prestress applies only"):
-        sw.make_config(prestress=5.0)
+def test_prestress_of_the_rest_shape_is_a_pure_self_stress():
+    """Prestress without the balance reading: the start tensions are exactly P times the
+    self-stress, so the motion is the unstressed rest shape's (accelerations to 1e-9)."""
+    plain = sw.make_config()
+    stressed = sw.make_config(prestress=30.0)
+    state = sw.rest_state(plain)
+    assert np.allclose(D.cable_tensions(_at_rest(stressed), stressed), 30.0 * G.self_stress(plain),
+                       rtol=0, atol=1e-8)
+    a0, a1 = D.accelerations(state, plain), D.accelerations(state, stressed)
+    assert np.allclose(a0, a1, rtol=0, atol=1e-9 * np.max(np.abs(a0)))
+
+
+def test_bad_readings_are_refused():
+    """Balance or prestress without stiffness, and a prestress that would need a negative natural
+    length, are each one ParameterError naming the problem."""
     with pytest.raises(sw.ParameterError, match="k > 0"):
         sw.simulate(natural_length="balance", k=0.0, t_end=0.1)
+    with pytest.raises(sw.ParameterError, match="prestress needs stretchy cables"):
+        sw.simulate(prestress=1.0, k=0.0, t_end=0.1)
     with pytest.raises(sw.ParameterError, match=r"natural length of -49.44 m \(<= 0\)"):
         sw.simulate(natural_length="balance", prestress=5000.0, k=100.0, t_end=0.1)

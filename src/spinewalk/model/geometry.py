@@ -66,21 +66,22 @@ class State:
 def natural_lengths(config: Config) -> np.ndarray:
     """The cables' natural lengths, in cable order (top, front side, bottom, rear side): their
     lengths in the rest shape (``natural_length = "rest_shape"``, the default), or the lengths
-    that hold the rods in static balance at the start, with ``prestress`` on top
-    (``"balance"``; :func:`balance_tensions`, docs/model.md, Spine)."""
+    that hold the rods in static balance at the start (``"balance"``), shortened by ``prestress``
+    either way (:func:`start_tensions`, docs/model.md, Spine)."""
     shape = rest_shape_lengths(config)
-    if config.spine.natural_length == "rest_shape":
+    s = config.spine
+    if s.natural_length == "rest_shape" and s.prestress == 0:
         return shape
-    k = config.spine.k
-    if k <= 0:
-        raise ParameterError("natural_length = balance needs stretchy cables (k > 0): with k = 0 "
-                             "no natural length gives the balancing tensions")
-    lengths = shape - balance_tensions(config) / k
+    what = "natural_length = balance" if s.natural_length == "balance" else "prestress"
+    if s.k <= 0:
+        raise ParameterError(f"{what} needs stretchy cables (k > 0): with k = 0 no natural "
+                             f"length gives a tension at the start")
+    lengths = shape - start_tensions(config) / s.k
     if np.any(lengths <= 0):
         j = int(np.argmin(lengths))
-        raise ParameterError(f"natural_length = balance: the {CABLES[j]} cable would need a "
-                             f"natural length of {lengths[j]:.4g} m (<= 0); use a stiffer cable "
-                             f"(k) or less prestress")
+        raise ParameterError(f"{what}: the {CABLES[j]} cable would need a natural length of "
+                             f"{lengths[j]:.4g} m (<= 0); use a stiffer cable (k) or less "
+                             f"prestress")
     return lengths
 
 
@@ -121,21 +122,25 @@ def self_stress(config: Config) -> np.ndarray:
     return mode / mode[np.argmax(np.abs(mode))]
 
 
-def balance_tensions(config: Config) -> np.ndarray:
-    """Cable tensions that hold both rods still at the start (Eq. 22) against gravity, plus
-    ``prestress`` times the :func:`self_stress` (docs/model.md, Spine).
+def start_tensions(config: Config) -> np.ndarray:
+    """The cable tensions at the start (Eq. 22, all rates zero) that the natural lengths are made
+    for (docs/model.md, Spine): ``prestress`` times the :func:`self_stress`, plus, with
+    ``natural_length = "balance"``, the tensions that hold both rods still against gravity.
 
     The rods' two moment balances about their hubs, ``m_l g l_c sin(gamma_i) + sum_j
     torque_ij T_j = 0``, leave two of the four tensions free. One free direction is the
     self-stress, which changes no force on any body; the balancing part is the smallest such
     tension vector (least norm, so orthogonal to the self-stress), and ``prestress`` [N] sets how
     much self-stress is added: the tension of its most tensioned cable."""
-    torque, _ = _unit_cable_loads(config)
-    w = config.walker
-    gamma = rest_state(config).q[[3, 7]]
-    gravity = w.m_l * w.g * w.lc * np.sin(gamma)
-    tension, *_ = np.linalg.lstsq(torque, -gravity, rcond=None)
-    return tension + config.spine.prestress * self_stress(config)
+    tension = config.spine.prestress * self_stress(config)
+    if config.spine.natural_length == "balance":
+        torque, _ = _unit_cable_loads(config)
+        w = config.walker
+        gamma = rest_state(config).q[[3, 7]]
+        gravity = w.m_l * w.g * w.lc * np.sin(gamma)
+        balance, *_ = np.linalg.lstsq(torque, -gravity, rcond=None)
+        tension = tension + balance
+    return tension
 
 
 def rest_shape_lengths(config: Config) -> np.ndarray:

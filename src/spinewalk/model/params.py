@@ -99,16 +99,9 @@ class Spine(_Checked):
         "rest_shape", description="the cables' natural lengths: their lengths in the rest shape, "
         "or the lengths whose tensions hold the rods still against gravity at the start "
         "(the paper's 'balance state' read as a static balance; docs/model.md, Spine)")
-    prestress: float = Field(0.0, description="self-stress added to the balancing tensions, "
-                             "the tension of its most tensioned cable [N] (natural_length = "
-                             "balance only)")
-
-    @model_validator(mode="after")
-    def _prestress(self) -> Spine:
-        if self.prestress != 0 and self.natural_length != "balance":
-            raise ValueError("prestress applies only with natural_length = balance (the rest "
-                             "shape's natural lengths have no tension at the start)")
-        return self
+    prestress: float = Field(0.0, description="self-stress of the spine at the start, the "
+                             "tension of its most tensioned cable [N]; added to the balancing "
+                             "tensions with natural_length = balance (docs/model.md, Spine)")
 
 
 class Run(_Checked):
