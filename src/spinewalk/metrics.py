@@ -63,6 +63,46 @@ def walking_measures(events: np.ndarray, config: Config, n_steps: int = N_EVAL_S
     return out
 
 
+def cost_of_transport(events: np.ndarray, config: Config,
+                      n_steps: int = N_EVAL_STEPS) -> dict[str, float | None]:
+    """Mechanical cost of transport and specific resistance over the evaluation window (the last
+    ``n_steps`` front steps, as the speed; docs/model.md, "Actuated spine"):
+
+    ``cot = W+ / (M g Dx)`` and ``specific_resistance = (W_gravity + W+) / (M g Dx)``, with
+    M = 2 (m + m_l), Dx the hubs' midpoint's advance along the slope, W+ the positive actuator
+    work and W_gravity the work gravity did (the drop of the gravitational energy) between the
+    window's first and last front impacts. None where the window does not exist or Dx <= 0.
+    """
+    out: dict[str, float | None] = {"cot": None, "specific_resistance": None}
+    front = forward_steps(events, 1)
+    if len(front) < n_steps + 1:
+        return out
+    ends = front[[-(n_steps + 1), -1]]
+    s = _hub_midpoint_along_slope(ends, config)
+    dx = float(s[1] - s[0])
+    if not dx > 0:
+        return out
+    w = config.walker
+    weight_distance = 2 * (w.m + w.m_l) * w.g * dx
+    work = float(ends[1, K.EV_WORK_POS] - ends[0, K.EV_WORK_POS])
+    v = _gravity_energy(ends, config)
+    out["cot"] = work / weight_distance
+    out["specific_resistance"] = (float(v[0] - v[1]) + work) / weight_distance
+    return out
+
+
+def _gravity_energy(rows: np.ndarray, config: Config) -> np.ndarray:
+    """Gravitational energy (absolute heights, as ``_kernel.walker.energy``) after each impact [J]."""
+    w = config.walker
+    y = rows[:, K.EV_Y_AFTER_COLS]
+    feet = rows[:, K.EV_FEET_AFTER_COLS]
+    total = np.zeros(len(rows))
+    for h in range(2):
+        z_hub = feet[:, 2 * h + 1] + w.R * np.cos(y[:, 2 * h])
+        total += w.g * ((w.m + w.m_l) * z_hub + w.m_l * w.lc * np.cos(y[:, 2 * h + 1]))
+    return total
+
+
 def poincare_states(events: np.ndarray, config: Config) -> np.ndarray:
     """Section states right after each front forward impact.
 

@@ -14,11 +14,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import _kernel as K
-from .metrics import forward_steps, gait_period, poincare_states, walking_measures
+from .metrics import cost_of_transport, forward_steps, gait_period, poincare_states, walking_measures
 from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
 from .model.outcomes import Cause, Outcome
-from .model.packing import pack
-from .model.params import Config, ParameterError, Run, Spine, Walker, make_config
+from .model.packing import pack, start_vector
+from .model.params import Actuation, Config, ParameterError, Run, Spine, Walker, make_config
 from .summary import check_summary
 
 if TYPE_CHECKING:  # xarray loads with the first time series or events table (start-up)
@@ -29,7 +29,9 @@ UNITS = {"time": "s", "theta": "rad", "gamma": "rad", "dtheta": "rad/s", "dgamma
          "hub_x": "m", "hub_z": "m", "foot_x": "m", "foot_z": "m", "tension": "N",
          "normal_force": "N", "tangential_force": "N", "kinetic_energy": "J",
          "gravity_energy": "J", "elastic_energy": "J", "total_energy": "J",
-         "damping_loss": "J", "impact_loss": "J"}
+         "damping_loss": "J", "impact_loss": "J", "stroke": "m", "stroke_rate": "m/s",
+         "actuator_force": "N", "actuator_power": "W", "actuator_work": "J",
+         "actuator_net_work": "J"}
 
 
 @dataclass(frozen=True)
@@ -52,9 +54,10 @@ class RawRun:
     n_rhs: int
 
 
-# Bytes the buffers of one run take: the kernel's time series (time, 9 states, 4 feet) and, when
-# the Trajectory's time series is built from them, its 15 observables and 30 columns of the Dataset.
-_BYTES_PER_SAMPLE = 8 * (1 + K.NY + 4 + K.N_OBS + 30)
+# Bytes the buffers of one run take: the kernel's time series (time, up to 11 states, 4 feet) and,
+# when the Trajectory's time series is built from them, its 27 observables and 52 columns of the
+# Dataset.
+_BYTES_PER_SAMPLE = 8 * (1 + K.NY_DRIVEN + 4 + K.N_OBS + 52)
 _BYTES_PER_EVENT = 8 * K.EV_COLS
 _EVENTS_PER_S = 200  # event buffer size; more touchdowns per second than this is chattering
 # Runs below this size are not checked against the free memory (reading it costs ~50 us a run).
@@ -113,7 +116,7 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
     """
     r = config.run
     p = pack(config, start)
-    y0 = start.reduced()[0]
+    y0 = start_vector(config, start)
     if r.output_rate > 0:
         n_out = int(math.floor(r.t_end * r.output_rate + 1e-9)) + 1
     else:
@@ -174,22 +177,36 @@ class Trajectory:
         """First time a stance normal force went negative [s], or None."""
         return None if math.isnan(self.raw.lift_off_t) else self.raw.lift_off_t
 
+    @property
+    def actuator_work(self) -> tuple[float, float]:
+        """(W+, W_net) over the run [J]: the positive and the net work of the cable actuators
+        (0, 0 for a run whose actuators cannot do work)."""
+        y = self.raw.y_final
+        if len(y) < K.NY_DRIVEN:
+            return 0.0, 0.0
+        return float(y[K.Y_WORK_POS]), float(y[K.Y_WORK_NET])
+
     @cached_property
     def energy_balance(self) -> dict[str, float]:
-        """E(0), E(t_final), impact and damping losses and the residual E(t)-E(0)+losses [J]."""
+        """E(0), E(t_final), impact and damping losses, the actuators' net work and the residual
+        E(t) - E(0) + losses - W_net [J] (docs/model.md, Energy and Actuated spine)."""
         p0 = pack(self.config, self.start)
         y0, feet0 = self.start.reduced()
-        e0 = sum(K.energy(y0, p0))
-        e1 = sum(K.energy(self.raw.y_final, K.Packed(p0.model, self.raw.data_final)))
+        e0 = sum(K.energy(0.0, y0, p0))
+        e1 = sum(K.energy(self.raw.t_final, self.raw.y_final,
+                          K.Packed(p0.model, self.raw.data_final)))
         impact = float(self.raw.events[:, K.EV_KE_LOSS].sum())
-        damping = float(self.raw.y_final[8])
+        damping = float(self.raw.y_final[K.Y_DAMP])
+        work_net = self.actuator_work[1]
         w = self.config.walker
         # Datum of the relative residual: heights from the start's rear foot.
         e0_datum = e0 - 2 * (w.m + w.m_l) * w.g * feet0[1]
         residual = e1 - e0 + impact + damping
+        if self.config.actuation.driven:  # (passive: exactly the passive residual)
+            residual -= work_net
         return {"E0_J": float(e0), "E_final_J": float(e1), "impact_loss_J": impact,
-                "damping_loss_J": damping, "residual_J": float(residual),
-                "residual_rel": float(residual / abs(e0_datum))}
+                "damping_loss_J": damping, "actuator_net_work_J": work_net,
+                "residual_J": float(residual), "residual_rel": float(residual / abs(e0_datum))}
 
     @cached_property
     def measures(self) -> dict[str, Any]:
@@ -235,7 +252,18 @@ class Trajectory:
             "lift_off_time_s": self.lift_off_time,
             "impact_loss_J": e["impact_loss_J"],
             "damping_loss_J": e["damping_loss_J"],
+            "actuator_work_J": self.actuator_work[0],
+            "actuator_net_work_J": self.actuator_work[1],
+            **self.cost,
         })
+
+    @cached_property
+    def cost(self) -> dict[str, float | None]:
+        """``cot`` and ``specific_resistance`` over the evaluation window (metrics.cost_of_transport);
+        None unless the run walks and the window exists."""
+        if self.outcome is not Outcome.WALKING:
+            return {"cot": None, "specific_resistance": None}
+        return cost_of_transport(self.raw.events, self.config)
 
     @cached_property
     def events(self) -> xr.Dataset:
@@ -275,11 +303,16 @@ class Trajectory:
 
     @cached_property
     def timeseries(self) -> xr.Dataset:
-        """Angles, rates, hub and foot positions, tensions, ground forces, energies over time."""
+        """Angles, rates, hub and foot positions, tensions, ground forces, energies, actuator
+        strokes, forces, powers and work over time."""
         raw = self.raw
         y, feet, t = raw.out_y, raw.out_feet, raw.out_times
         p0 = pack(self.config)
-        obs = K.observe(y, feet, p0) if len(t) else np.zeros((0, K.N_OBS))
+        obs = K.observe(t, y, feet, p0) if len(t) else np.zeros((0, K.N_OBS))
+        if y.shape[1] == K.NY_DRIVEN:
+            work, work_net = y[:, K.Y_WORK_POS], y[:, K.Y_WORK_NET]
+        else:
+            work = work_net = np.zeros(len(t))
         # Impact losses accumulated up to each sample.
         ev_t = raw.events[:, K.EV_T]
         cum = np.concatenate([[0.0], np.cumsum(raw.events[:, K.EV_KE_LOSS])])
@@ -302,8 +335,14 @@ class Trajectory:
             "gravity_energy": ("time", obs[:, K.OBS_GRAVITY]),
             "elastic_energy": ("time", obs[:, K.OBS_ELASTIC]),
             "total_energy": ("time", total),
-            "damping_loss": ("time", y[:, 8]),
+            "damping_loss": ("time", y[:, K.Y_DAMP]),
             "impact_loss": ("time", impact),
+            "stroke": (("time", "cable"), obs[:, K.OBS_STROKE:K.OBS_STROKE + 4]),
+            "stroke_rate": (("time", "cable"), obs[:, K.OBS_STROKE_RATE:K.OBS_STROKE_RATE + 4]),
+            "actuator_force": (("time", "cable"), obs[:, K.OBS_TENSION:K.OBS_TENSION + 4]),
+            "actuator_power": (("time", "cable"), obs[:, K.OBS_POWER:K.OBS_POWER + 4]),
+            "actuator_work": ("time", work),
+            "actuator_net_work": ("time", work_net),
         }
         import xarray as xr
 
@@ -343,28 +382,34 @@ def _attr(v: Any) -> Any:
 
 
 def resolve_config(walker: Walker | Config | None = None, spine: Spine | None = None,
-                   run: Run | None = None, **params: Any) -> Config:
+                   run: Run | None = None, actuation: Actuation | None = None,
+                   **params: Any) -> Config:
     """A checked Config from optional models and docs/model.md-named overrides."""
     if isinstance(walker, Config):
         base = walker
-        if spine is not None or run is not None:
-            base = Config(walker=base.walker, spine=spine or base.spine, run=run or base.run)
+        if spine is not None or run is not None or actuation is not None:
+            base = Config(walker=base.walker, spine=spine or base.spine,
+                          actuation=actuation or base.actuation, run=run or base.run)
     else:
-        base = Config(walker=walker or Walker(), spine=spine or Spine(), run=run or Run())
+        base = Config(walker=walker or Walker(), spine=spine or Spine(),
+                      actuation=actuation or Actuation(), run=run or Run())
     return make_config(base, **params)
 
 
 def simulate(walker: Walker | Config | None = None, spine: Spine | None = None,
-             run: Run | None = None, *, state: State | None = None, **params: Any) -> Trajectory:
+             run: Run | None = None, *, actuation: Actuation | None = None,
+             state: State | None = None, **params: Any) -> Trajectory:
     """Simulate the walker (docs/model.md) and return its :class:`Trajectory`.
 
     With no arguments this is the paper's default run (Table I, alpha = 150 deg, kappa = 0.8,
     40 s from Eq. 22). Parameters can be given as models and/or by name (``simulate(k=200,
-    alpha=140)``); ``state`` starts the run from any stance state instead of Eq. 22.
+    alpha=140)``, ``simulate(controller="phase", A_bottom=0.005)``); ``actuation`` drives the
+    cables (docs/model.md, "Actuated spine"); ``state`` starts the run from any stance state
+    instead of Eq. 22.
 
     Raises :class:`ParameterError` (a ValueError) for bad parameters or start states.
     """
-    config = resolve_config(walker, spine, run, **params)
+    config = resolve_config(walker, spine, run, actuation, **params)
     if state is None:
         w = config.walker
         if abs(w.phi) > w.alpha0:

@@ -50,7 +50,7 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
                  + _NONE_INT, int),
     SummaryField("n_steps_rear", "i4", -1, "steps", "forward steps of the rear wheel" + _NONE_INT,
                  int),
-    SummaryField("energy_residual_rel", "f8", math.nan, "1", "(E(t)-E(0)+losses)/E(0): "
+    SummaryField("energy_residual_rel", "f8", math.nan, "1", "(E(t)-E(0)+losses-W_net)/E(0): "
                  "integrator check", float),
     SummaryField("min_normal_force_N", "f8", math.nan, "N", "smallest stance normal force seen",
                  float),
@@ -58,6 +58,14 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
                  "NaN: none)", float, True),
     SummaryField("impact_loss_J", "f8", math.nan, "J", "energy lost in impacts", float),
     SummaryField("damping_loss_J", "f8", math.nan, "J", "energy dissipated in the cables", float),
+    SummaryField("actuator_work_J", "f8", math.nan, "J", "positive work of the cable actuators "
+                 "over the run, sum_j of the integral of max(P_j, 0) (0: passive)", float),
+    SummaryField("actuator_net_work_J", "f8", math.nan, "J", "net work of the cable actuators "
+                 "over the run, sum_j of the integral of P_j", float),
+    SummaryField("cot", "f8", math.nan, "1", "mechanical cost of transport W+ / (M g Dx) over "
+                 "the last 10 front steps (0: passive)", float, True),
+    SummaryField("specific_resistance", "f8", math.nan, "1", "(W_gravity + W+) / (M g Dx) over "
+                 "the last 10 front steps (sin(phi) for a passive periodic gait)", float, True),
 )
 SUMMARY_NAMES: tuple[str, ...] = tuple(f.name for f in SUMMARY_FIELDS)
 _BY_NAME = {f.name: f for f in SUMMARY_FIELDS}

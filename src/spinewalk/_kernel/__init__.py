@@ -23,6 +23,8 @@ _LAZY = {
     "half_inertia": "impact", "impact_map": "impact", "impact_reset": "impact",
     "observe": "run", "simulate_kernel": "run",
     "cable": "walker", "cable_lengths": "walker", "cable_tension": "walker",
+    "kinetic_gravity": "walker", "mechanics_driven": "walker", "ramp": "walker",
+    "strokes": "walker",
     "elastic_energy": "walker", "energy": "walker", "ground_reaction": "walker",
     "half_kinematics": "walker", "mechanics": "walker", "mechanics_full": "walker",
     "point": "walker", "rhs": "walker",

@@ -14,9 +14,12 @@ from .layout import (
     EV_OLD_FOOT_VN,
     EV_T,
     EV_WHEEL,
+    EV_WORK_NET,
+    EV_WORK_POS,
     EV_Y_AFTER,
     EV_Y_BEFORE,
     NY,
+    NY_DRIVEN,
     P_ALPHA0,
     P_I,
     P_IL,
@@ -25,8 +28,10 @@ from .layout import (
     P_ML,
     P_PHI,
     P_R,
+    Y_WORK_NET,
+    Y_WORK_POS,
 )
-from .walker import energy
+from .walker import kinetic_gravity
 
 
 @njit(cache=True)
@@ -83,7 +88,10 @@ def impact_map(theta, gamma, omega, nu, p, step):
 
 @njit(cache=True)
 def impact_reset(y, p, half, step, record):
-    """Apply the impact of ``half`` in place to (y, p) and fill the event ``record``."""
+    """Apply the impact of ``half`` in place to (y, p) and fill the event ``record``.
+
+    Only the kinetic energy changes (positions, and so the strokes and elastic energy, do not);
+    the actuator work quadratures of a driven state pass unchanged and are recorded."""
     record[EV_T] = np.nan
     record[EV_WHEEL] = half
     record[EV_DIR] = step
@@ -91,7 +99,7 @@ def impact_reset(y, p, half, step, record):
         record[EV_Y_BEFORE + j] = y[j]
     for j in range(4):
         record[EV_FEET_BEFORE + j] = p.data[D_FEET + j]
-    ke0, vg0, ve0 = energy(y, p)
+    ke0, vg0 = kinetic_gravity(y, p)
     theta_n, om, nu, dx, dz, qd_plus, impulse = impact_map(
         y[2 * half], y[2 * half + 1], y[4 + 2 * half], y[5 + 2 * half], p, step)
     y[2 * half] = theta_n
@@ -99,7 +107,7 @@ def impact_reset(y, p, half, step, record):
     y[5 + 2 * half] = nu
     p.data[D_FEET + 2 * half] += dx
     p.data[D_FEET + 2 * half + 1] += dz
-    ke1, vg1, ve1 = energy(y, p)
+    ke1, vg1 = kinetic_gravity(y, p)
     for j in range(NY):
         record[EV_Y_AFTER + j] = y[j]
     for j in range(4):
@@ -110,3 +118,6 @@ def impact_reset(y, p, half, step, record):
     record[EV_OLD_FOOT_VN] = qd_plus[0] * sp + qd_plus[1] * cp
     record[EV_IMPULSE_N] = impulse[0] * sp + impulse[1] * cp
     record[EV_IMPULSE_T] = impulse[0] * cp - impulse[1] * sp
+    driven = y.shape[0] == NY_DRIVEN
+    record[EV_WORK_POS] = y[Y_WORK_POS] if driven else 0.0
+    record[EV_WORK_NET] = y[Y_WORK_NET] if driven else 0.0

@@ -7,7 +7,11 @@ State ``y`` (reduced coordinates: each half's stance foot is fixed and lives in 
     [theta_r, gamma_r, theta_f, gamma_f, dtheta_r, dgamma_r, dtheta_f, dgamma_f, E_damp]
 
 ``E_damp`` is the energy dissipated by the cables so far (a quadrature carried along so that the
-energy balance is a check of the integrator).
+energy balance is a check of the integrator). A run whose actuators can do work (a controller
+with a nonzero amplitude) carries two more quadratures, ``[..., W_plus, W_net]`` (``NY_DRIVEN``
+components): the positive and the net actuator work. A run that cannot do work leaves them out:
+they would be identically zero, and the integrator's error norm is a mean over the state, so
+carrying them would change the passive walker's steps.
 """
 
 from typing import NamedTuple
@@ -40,7 +44,14 @@ P_M, P_I, P_R, P_L, P_ML, P_LC, P_IL, P_G, P_PHI, P_K, P_C, P_A, P_ALPHA0, P_CAB
 P_LN = 14  # 4 natural lengths, in cable order
 P_STALL_TIME = 18  # seconds without a forward step that count as stalled
 P_RATE_MAX = 19  # rad/s above which the state counts as runaway
-P_SIZE = 20
+# The cable actuators (docs/model.md, "Actuated spine"): controller code, sine frequency [Hz],
+# ramp-in time [s], and per cable (cable order) the amplitude [m] and phase [rad].
+P_CONTROL = 20
+P_FREQ = 21
+P_T_RAMP = 22
+P_AMP = 23  # 4 amplitudes
+P_PSI = 27  # 4 phases
+P_SIZE = 31
 
 # Run-state array
 D_FEET = 0  # x_r, z_r, x_f, z_f of the stance feet [m]
@@ -50,7 +61,17 @@ D_SIZE = 6
 CABLE_LINEAR = 0.0
 CABLE_TENSION_ONLY = 1.0
 
+# Controller codes (P_CONTROL), in the order of Actuation.controller's choices.
+CONTROL_NONE = 0.0
+CONTROL_SINE = 1.0
+CONTROL_PHASE = 2.0
+CONTROLLERS = ("none", "sine", "phase")
+
 NY = 9
+Y_DAMP = 8  # E_damp, the energy the cables dissipated [J]
+Y_WORK_POS = 9  # W_plus, the positive actuator work [J] (driven runs only)
+Y_WORK_NET = 10  # W_net, the net actuator work [J] (driven runs only)
+NY_DRIVEN = 11
 REAR = 0
 FRONT = 1
 
@@ -100,7 +121,9 @@ EV_KE_LOSS = 29
 EV_OLD_FOOT_VN = 30  # normal velocity of the leaving foot just after impact (> 0: it leaves)
 EV_IMPULSE_N = 31  # normal impulse of the ground on the new foot (> 0: it pushes)
 EV_IMPULSE_T = 32
-EV_COLS = 33
+EV_WORK_POS = 33  # W_plus at the impact [J] (0 for a run that carries no work; no work at impacts)
+EV_WORK_NET = 34  # W_net at the impact [J]
+EV_COLS = 35
 # The multi-column fields as slices, for readers of the records (metrics, Trajectory.events).
 EV_Y_BEFORE_COLS = slice(EV_Y_BEFORE, EV_Y_BEFORE + NY)
 EV_Y_AFTER_COLS = slice(EV_Y_AFTER, EV_Y_AFTER + NY)
@@ -113,4 +136,7 @@ OBS_NORMAL = 4  # 2 columns (rear, front) [N]
 OBS_TANGENTIAL = 6  # 2 columns (rear, front) [N]
 OBS_HUB = 8  # 4 columns: x_r, z_r, x_f, z_f of the hubs [m]
 OBS_KINETIC, OBS_GRAVITY, OBS_ELASTIC = 12, 13, 14  # energies [J]
-N_OBS = 15
+OBS_STROKE = 15  # 4 columns, actuator strokes u_j [m]
+OBS_STROKE_RATE = 19  # 4 columns, du_j/dt [m/s]
+OBS_POWER = 23  # 4 columns, actuator powers P_j = -F_j du_j/dt [W]
+N_OBS = 27

@@ -27,12 +27,14 @@ from .layout import (
     GUARD_DIRECTION,
     N_GUARDS,
     N_OBS,
-    NY,
     OBS_ELASTIC,
     OBS_GRAVITY,
     OBS_HUB,
     OBS_KINETIC,
     OBS_NORMAL,
+    OBS_POWER,
+    OBS_STROKE,
+    OBS_STROKE_RATE,
     OBS_TANGENTIAL,
     OBS_TENSION,
     P_CABLE,
@@ -40,7 +42,7 @@ from .layout import (
     WALKING,
     Packed,
 )
-from .walker import energy, ground_reaction, mechanics, rhs
+from .walker import energy, ground_reaction, mechanics_driven, rhs, strokes
 from .witness import _violated, guards, judge, judge_new_stance, judge_touchdown
 
 
@@ -65,7 +67,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     p.data[D_LAST_STEP + 1] = t0
     events = np.empty((max_events, EV_COLS))
     n_out = out_times.shape[0]
-    out_y = np.empty((n_out, NY))
+    out_y = np.empty((n_out, y.shape[0]))  # NY, or NY_DRIVEN with the actuator work
     out_feet = np.empty((n_out, 4))
     direction = GUARD_DIRECTION.copy()
     active = np.ones(N_GUARDS, dtype=np.bool_)
@@ -117,7 +119,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
             cause = CAUSE_INTERRUPTED
             break
         finite = True
-        for j in range(NY):
+        for j in range(y.shape[0]):
             if not np.isfinite(y[j]):
                 finite = False
         if code != hybrid.EVENT or not finite:
@@ -168,9 +170,10 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
 
 
 @njit(cache=True)
-def observe(ys, feet, p_in):
-    """Observables at each sample, columns ``layout.OBS_*``: tensions (4), normal (2) and
-    tangential (2) ground forces, hubs (4), energies (3).
+def observe(ts, ys, feet, p_in):
+    """Observables at each sample (time ``ts[i]``, state ``ys[i]``), columns ``layout.OBS_*``:
+    tensions (4), normal (2) and tangential (2) ground forces, hubs (4), energies (3), actuator
+    strokes (4), stroke rates (4) and powers P_j = -F_j du_j/dt (4).
 
     ``p_in`` is a Packed; each sample's feet replace its data's (on a copy)."""
     n = ys.shape[0]
@@ -180,16 +183,20 @@ def observe(ys, feet, p_in):
         y = ys[i]
         for j in range(4):
             p.data[D_FEET + j] = feet[i, j]
-        acc, tension, force_r, force_f, power = mechanics(y, p)
+        u, du = strokes(ts[i], y, p)
+        acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du)
         for j in range(4):
             out[i, OBS_TENSION + j] = tension[j]
+            out[i, OBS_STROKE + j] = u[j]
+            out[i, OBS_STROKE_RATE + j] = du[j]
+            out[i, OBS_POWER + j] = -tension[j] * du[j]
         for h in range(2):
             normal, tangential = ground_reaction(y, p, h, acc, force_r if h == 0 else force_f)
             out[i, OBS_NORMAL + h] = normal
             out[i, OBS_TANGENTIAL + h] = tangential
             out[i, OBS_HUB + 2 * h] = p.data[D_FEET + 2 * h] + p.model[P_R] * np.sin(y[2 * h])
             out[i, OBS_HUB + 2 * h + 1] = p.data[D_FEET + 2 * h + 1] + p.model[P_R] * np.cos(y[2 * h])
-        kinetic, gravity, elastic = energy(y, p)
+        kinetic, gravity, elastic = energy(ts[i], y, p)
         out[i, OBS_KINETIC] = kinetic
         out[i, OBS_GRAVITY] = gravity
         out[i, OBS_ELASTIC] = elastic

@@ -62,7 +62,7 @@ from .layout import (
     WALKING,
     Packed,
 )
-from .walker import cable_lengths, mechanics_full, rhs
+from .walker import cable_lengths, mechanics_full, rhs, strokes
 from .witness import guards, judge, judge_new_stance, judge_touchdown
 
 NV = 8  # coordinates the sensitivity covers: y[0:8] (the damping quadrature y[8] feeds nothing)
@@ -120,15 +120,16 @@ def rhs_jacobian(t, y, p, A):
 
 
 @njit(cache=True)
-def stretch_gradient(y, p, cable):
-    """d(stretch of ``cable``)/dy (NV), by complex steps through ``walker.mechanics_full``."""
+def stretch_gradient(t, y, p, cable):
+    """d(stretch of ``cable``)/dy (NV), by complex steps through ``walker.mechanics_full`` (the
+    stretch D - l_n - u includes the stroke, which follows theta_f under the phase controller)."""
     out = np.zeros(NV)
     yc = np.empty(NY, dtype=np.complex128)
     for j in range(4):  # the stretch depends on the angles only
         for i in range(NY):
             yc[i] = y[i]
         yc[j] += 1j * COMPLEX_STEP
-        out[j] = mechanics_full(yc, p)[5][cable].imag / COMPLEX_STEP
+        out[j] = mechanics_full(t, yc, p)[5][cable].imag / COMPLEX_STEP
     return out
 
 
@@ -156,9 +157,9 @@ def aug_rhs_backward(t, Y, p, dY):
 
 
 @njit(cache=True)
-def _flow(y, p):
+def _flow(t, y, p):
     f = np.empty(NY)
-    rhs(0.0, y, p, f)
+    rhs(t, y, p, f)
     return f[:NV].copy()
 
 
@@ -222,17 +223,17 @@ def _apply(S, Y):
 
 
 @njit(cache=True)
-def touchdown_saltation(y_minus, y_plus, p_minus, p_plus, half, step, final):
+def touchdown_saltation(t, y_minus, y_plus, p_minus, p_plus, half, step, final):
     """Saltation matrix of a touchdown (``final``: the projection onto the section instead)."""
     dR = reset_jacobian(y_minus, p_minus, half, step)
-    f_minus = _flow(y_minus, p_minus)
+    f_minus = _flow(t, y_minus, p_minus)
     rate = f_minus[2 * half]  # dg/dy f- with g = theta_half - (phi + alpha0)
     if final:
         P = np.eye(NV)
         for i in range(NV):
             P[i, 2 * half] -= f_minus[i] / rate
         return dR @ P
-    f_plus = _flow(y_plus, p_plus)
+    f_plus = _flow(t, y_plus, p_plus)
     jump = f_plus - dR @ f_minus
     S = dR.copy()
     for i in range(NV):
@@ -241,24 +242,26 @@ def touchdown_saltation(y_minus, y_plus, p_minus, p_plus, half, step, final):
 
 
 @njit(cache=True)
-def cable_saltation(y, p, cable):
+def cable_saltation(t, y, p, cable):
     """Saltation matrix where tension-only ``cable`` turns taut or slack (stretch = 0) at y.
 
     The two sides of the switch are the flows with the cable slack and taut at the same state: the
-    cable's natural length put at its length (slack), and the taut flow at zero stretch
-    extrapolated from stretches eps D and 2 eps D (the accelerations are linear in the force,
-    the force in the stretch), so that only the cable's switch differs.
+    cable's natural length put just above its length less the stroke (slack: the force is 0
+    whatever the stretch), and the taut flow at zero stretch extrapolated from stretches eps D and
+    2 eps D (the accelerations are linear in the force, the force in the stretch), so that only
+    the cable's switch differs.
     """
-    grad = stretch_gradient(y, p, cable)
+    grad = stretch_gradient(t, y, p, cable)
     D = cable_lengths(y, p)[cable]
+    u = strokes(t, y, p)[0][cable]
     q = Packed(p.model.copy(), p.data)  # a model with this cable's natural length moved
-    q.model[P_LN + cable] = D
-    f_slack = _flow(y, q)
-    q.model[P_LN + cable] = D * (1.0 - TAUT_EPS)
-    f_1 = _flow(y, q)
-    q.model[P_LN + cable] = D * (1.0 - 2.0 * TAUT_EPS)
-    f_taut = 2.0 * f_1 - _flow(y, q)
-    f = _flow(y, p)
+    q.model[P_LN + cable] = D * (1.0 + TAUT_EPS) - u
+    f_slack = _flow(t, y, q)
+    q.model[P_LN + cable] = D * (1.0 - TAUT_EPS) - u
+    f_1 = _flow(t, y, q)
+    q.model[P_LN + cable] = D * (1.0 - 2.0 * TAUT_EPS) - u
+    f_taut = 2.0 * f_1 - _flow(t, y, q)
+    f = _flow(t, y, p)
     rate = grad @ f  # d stretch / dt: > 0 turning taut
     if rate > 0.0:
         f_minus, f_plus = f_slack, f_taut
@@ -274,9 +277,9 @@ def cable_saltation(y, p, cable):
 
 
 @njit(cache=True)
-def section_projection(y, p, half):
+def section_projection(t, y, p, half):
     """I - f e_theta^T / f_theta: the projection along the flow onto theta_half = const."""
-    f = _flow(y, p)
+    f = _flow(t, y, p)
     P = np.eye(NV)
     for i in range(NV):
         P[i, 2 * half] -= f[i] / f[2 * half]
@@ -367,7 +370,7 @@ def flow_map(p_model, feet0, y0, with_jacobian, n_front, t_end, rtol, atol, h_ma
                     n_unlocated += 1
                 last_switch[j] = t
                 if with_jacobian and j < G_CLIP:
-                    _apply(cable_saltation(Y, p, j - G_SLACK), Y)
+                    _apply(cable_saltation(t, Y, p, j - G_SLACK), Y)
         reset = False
         for h_ in range(2):
             for step in (1, -1):
@@ -386,7 +389,7 @@ def flow_map(p_model, feet0, y0, with_jacobian, n_front, t_end, rtol, atol, h_ma
                 n_events += 1
                 reset = True
                 if with_jacobian:
-                    _apply(touchdown_saltation(y_minus, Y, p_minus, p, h_, step, final), Y)
+                    _apply(touchdown_saltation(t, y_minus, Y, p_minus, p, h_, step, final), Y)
                 for j in range(G_SLACK, N_GUARDS):
                     active[j] = tension_only
                 outcome, cause, n_front_steps = judge_touchdown(
@@ -449,7 +452,7 @@ def _border_rule(Y, p, t, with_jacobian, rtol, atol, h_max, t_tol, simultaneous_
     n_events += 1
     _mark_step(p, REAR, t)
     if with_jacobian:
-        _apply(touchdown_saltation(y_minus, Y, p_minus, p, REAR, 1, False), Y)
+        _apply(touchdown_saltation(t, y_minus, Y, p_minus, p, REAR, 1, False), Y)
     # Backwards (in s = -t) to theta_f = phi - pi/N, watching only that guard (falling).
     active[G_TOUCH_R] = False
     active[G_BACK_F] = True
@@ -463,5 +466,5 @@ def _border_rule(Y, p, t, with_jacobian, rtol, atol, h_max, t_tol, simultaneous_
     if code != hybrid.EVENT:
         return NO_REAR_TOUCHDOWN, t_front, False, n_events
     if with_jacobian:
-        _apply(section_projection(Y[:NY], p, FRONT), Y)
+        _apply(section_projection(-s, Y[:NY], p, FRONT), Y)
     return DONE, -s, True, n_events

@@ -1,16 +1,23 @@
-"""Stance dynamics of the walker: kinematics, cables, Lagrange equations, ground reactions,
-energy (paper Eq. 1-15, docs/model.md)."""
+"""Stance dynamics of the walker: kinematics, cable actuators, cables, Lagrange equations, ground
+reactions, energy (paper Eq. 1-15; docs/model.md, "Actuated spine" for the strokes)."""
 
 import numpy as np
 from numba import njit
 
 from .layout import (
     CABLE_TENSION_ONLY,
+    CONTROL_NONE,
+    CONTROL_SINE,
     D_FEET,
     FRONT,
+    NY_DRIVEN,
     P_A,
+    P_ALPHA0,
+    P_AMP,
     P_C,
     P_CABLE,
+    P_CONTROL,
+    P_FREQ,
     P_G,
     P_I,
     P_IL,
@@ -21,9 +28,16 @@ from .layout import (
     P_M,
     P_ML,
     P_PHI,
+    P_PSI,
     P_R,
+    P_T_RAMP,
     REAR,
+    Y_DAMP,
+    Y_WORK_NET,
+    Y_WORK_POS,
 )
+
+TWO_PI = 2.0 * np.pi
 
 
 @njit(cache=True)
@@ -50,7 +64,9 @@ def point(y, p, half, s):
 
 @njit(cache=True)
 def cable_tension(stretch, Ddot, k, c, mode):
-    """Paper Eq. 14: F = k (D - l_n) + c dD/dt; tension-only cables neither push nor damp when slack.
+    """Paper Eq. 14 with the actuated natural length l = l_n + u: F = k (D - l) + c (dD/dt - du/dt)
+    from ``stretch`` = D - l and ``Ddot`` = dD/dt - du/dt; tension-only cables neither push nor damp
+    when slack.
 
     Comparisons look at ``.real`` so that the function also takes complex arguments (complex-step
     derivatives, ``_kernel.variational``); for floats it is the same function."""
@@ -72,16 +88,63 @@ def elastic_energy(stretch, k, mode):
 
 
 @njit(cache=True)
-def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, k, c, mode):
-    """One cable from P to Q (paper Eq. 11-15): (tension, ux, uz, dissipated power, stretch,
-    dD/dt)."""
+def ramp(t, t_ramp):
+    """The ramp-in r(t) = (1 - cos(pi t / t_ramp)) / 2 before t_ramp, 1 after, and dr/dt."""
+    if t_ramp <= 0.0 or t >= t_ramp:
+        return 1.0, 0.0
+    w = np.pi / t_ramp
+    return 0.5 * (1.0 - np.cos(w * t)), 0.5 * w * np.sin(w * t)
+
+
+@njit(cache=True)
+def strokes(t, y, p):
+    """The actuator strokes u_j [m] and their rates du_j/dt [m/s], in cable order (docs/model.md,
+    "Actuated spine"): ``sine`` A_j sin(2 pi f t + psi_j), ``phase`` A_j sin(2 pi s + psi_j) with the
+    gait phase s = (theta_f - (phi - alpha0)) / (2 alpha0), both times the ramp r(t).
+
+    Complex-step safe: the phase controller's strokes follow y (theta_f, dtheta_f), so the
+    variational Jacobian sees them. Each stroke ends in ``+ 0.0``, which turns a -0.0 (a zero
+    amplitude) into +0.0: then D - l_n - u and dD/dt - du/dt are D - l_n and dD/dt to the bit, and
+    a zero-amplitude walker is the passive one exactly."""
+    zero = 0.0 * y[2] + 0.0  # 0 of y's type (float, or complex under complex steps)
+    control = p.model[P_CONTROL]
+    if control == CONTROL_NONE:
+        return (zero, zero, zero, zero), (zero, zero, zero, zero)
+    r, dr = ramp(t, p.model[P_T_RAMP])
+    if control == CONTROL_SINE:
+        w = TWO_PI * p.model[P_FREQ]
+        arg = w * t + zero
+        rate = w + zero
+    else:  # CONTROL_PHASE
+        alpha0 = p.model[P_ALPHA0]
+        arg = TWO_PI * (y[2] - (p.model[P_PHI] - alpha0)) / (2.0 * alpha0)
+        rate = TWO_PI * y[6] / (2.0 * alpha0)
+    u0, du0 = _stroke(arg, rate, r, dr, p.model[P_AMP], p.model[P_PSI])
+    u1, du1 = _stroke(arg, rate, r, dr, p.model[P_AMP + 1], p.model[P_PSI + 1])
+    u2, du2 = _stroke(arg, rate, r, dr, p.model[P_AMP + 2], p.model[P_PSI + 2])
+    u3, du3 = _stroke(arg, rate, r, dr, p.model[P_AMP + 3], p.model[P_PSI + 3])
+    return (u0, u1, u2, u3), (du0, du1, du2, du3)
+
+
+@njit(cache=True)
+def _stroke(arg, rate, r, dr, A, psi):
+    """(u, du/dt) of one cable: r A sin(arg + psi) and its rate, ``rate`` = d arg / dt."""
+    s = np.sin(arg + psi)
+    c = np.cos(arg + psi)
+    return r * A * s + 0.0, (dr * A * s + r * A * c * rate) + 0.0
+
+
+@njit(cache=True)
+def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, u, du, k, c, mode):
+    """One cable from P to Q (paper Eq. 11-15) with natural length ln + u (stroke u, rate du):
+    (tension, ux, uz, dissipated power, stretch D - ln - u, stretch rate dD/dt - du/dt)."""
     dx = xq - xp
     dz = zq - zp
     D = np.sqrt(dx * dx + dz * dz)
     ux = dx / D
     uz = dz / D
-    Ddot = (vxq - vxp) * ux + (vzq - vzp) * uz
-    stretch = D - ln
+    Ddot = (vxq - vxp) * ux + (vzq - vzp) * uz - du
+    stretch = D - ln - u
     F = cable_tension(stretch, Ddot, k, c, mode)
     if mode == CABLE_TENSION_ONLY and stretch.real <= 0.0:
         power = 0.0
@@ -91,20 +154,28 @@ def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, k, c, mode):
 
 
 @njit(cache=True)
-def mechanics(y, p):
-    """Stance dynamics (paper Eq. 1-15 in reduced coordinates, docs/model.md).
+def mechanics(t, y, p):
+    """Stance dynamics (paper Eq. 1-15 in reduced coordinates, docs/model.md) at time t.
 
     Returns (acc, tension, force_r, force_f, power): the angular accelerations
     (ddtheta_r, ddgamma_r, ddtheta_f, ddgamma_f), the four cable tensions, the total cable force
     (Fx, Fz) on each half and the power dissipated in the cables.
     """
-    acc, tension, force_r, force_f, power, stretch, rate = mechanics_full(y, p)
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_full(t, y, p)
     return acc, tension, force_r, force_f, power
 
 
 @njit(cache=True)
-def mechanics_full(y, p):
-    """:func:`mechanics`, plus each cable's stretch D - l_n and rate dD/dt."""
+def mechanics_full(t, y, p):
+    """:func:`mechanics`, plus each cable's stretch D - l_n - u and stretch rate dD/dt - du/dt,
+    with the controller's strokes u at (t, y)."""
+    u, du = strokes(t, y, p)
+    return mechanics_driven(y, p, u, du)
+
+
+@njit(cache=True)
+def mechanics_driven(y, p, u, du):
+    """:func:`mechanics_full` with given strokes ``u`` [m] and rates ``du`` [m/s] (cable order)."""
     k = p.model[P_K]
     c = p.model[P_C]
     mode = p.model[P_CABLE]
@@ -124,10 +195,10 @@ def mechanics_full(y, p):
     Afvx, Afvz = hvxf + a * nuf * cgf, hvzf - a * nuf * sgf
     Tfx, Tfz = hxf + L * sgf, hzf + L * cgf
     Tfvx, Tfvz = hvxf + L * nuf * cgf, hvzf - L * nuf * sgf
-    F1, u1x, u1z, w1, s1, r1 = cable(Tfx, Tfz, Tfvx, Tfvz, Trx, Trz, Trvx, Trvz, p.model[P_LN], k, c, mode)
-    F2, u2x, u2z, w2, s2, r2 = cable(Trx, Trz, Trvx, Trvz, Afx, Afz, Afvx, Afvz, p.model[P_LN + 1], k, c, mode)
-    F3, u3x, u3z, w3, s3, r3 = cable(Afx, Afz, Afvx, Afvz, Arx, Arz, Arvx, Arvz, p.model[P_LN + 2], k, c, mode)
-    F4, u4x, u4z, w4, s4, r4 = cable(Arx, Arz, Arvx, Arvz, Tfx, Tfz, Tfvx, Tfvz, p.model[P_LN + 3], k, c, mode)
+    F1, u1x, u1z, w1, s1, r1 = cable(Tfx, Tfz, Tfvx, Tfvz, Trx, Trz, Trvx, Trvz, p.model[P_LN], u[0], du[0], k, c, mode)
+    F2, u2x, u2z, w2, s2, r2 = cable(Trx, Trz, Trvx, Trvz, Afx, Afz, Afvx, Afvz, p.model[P_LN + 1], u[1], du[1], k, c, mode)
+    F3, u3x, u3z, w3, s3, r3 = cable(Afx, Afz, Afvx, Afvz, Arx, Arz, Arvx, Arvz, p.model[P_LN + 2], u[2], du[2], k, c, mode)
+    F4, u4x, u4z, w4, s4, r4 = cable(Arx, Arz, Arvx, Arvz, Tfx, Tfz, Tfvx, Tfvz, p.model[P_LN + 3], u[3], du[3], k, c, mode)
     # Each cable pulls its first end towards the second (+F u) and the second back (-F u).
     fTrx = -F1 * u1x + F2 * u2x
     fTrz = -F1 * u1z + F2 * u2z
@@ -201,7 +272,11 @@ def ground_reaction(y, p, half, acc, force):
 
 @njit(cache=True)
 def rhs(t, y, p, dydt):
-    acc, tension, force_r, force_f, power = mechanics(y, p)
+    """dy/dt: the rates, accelerations and dissipated power; for a state of NY_DRIVEN components
+    also the positive and the net actuator power, sum_j max(P_j, 0) and sum_j P_j with
+    P_j = -F_j du_j/dt (docs/model.md, "Actuated spine")."""
+    u, du = strokes(t, y, p)
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du)
     dydt[0] = y[4]
     dydt[1] = y[5]
     dydt[2] = y[6]
@@ -210,7 +285,17 @@ def rhs(t, y, p, dydt):
     dydt[5] = acc[1]
     dydt[6] = acc[2]
     dydt[7] = acc[3]
-    dydt[8] = power
+    dydt[Y_DAMP] = power
+    if y.shape[0] == NY_DRIVEN:
+        positive = 0.0 * du[0]  # 0 of y's type: the kernel also compiles rhs for complex steps
+        net = 0.0 * du[0]
+        for j in range(4):
+            P = -tension[j] * du[j]
+            net += P
+            if P.real > 0.0:  # max(P, 0): a kink, which the step-size control absorbs
+                positive += P
+        dydt[Y_WORK_POS] = positive
+        dydt[Y_WORK_NET] = net
 
 
 @njit(cache=True)
@@ -231,8 +316,8 @@ def cable_lengths(y, p):
 
 
 @njit(cache=True)
-def energy(y, p):
-    """(kinetic, gravitational, elastic) energy in J; heights are absolute (z up)."""
+def kinetic_gravity(y, p):
+    """(kinetic, gravitational) energy in J; heights are absolute (z up)."""
     m = p.model[P_M]
     ml = p.model[P_ML]
     R = p.model[P_R]
@@ -252,8 +337,17 @@ def energy(y, p):
         kinetic += 0.5 * M11 * om * om + M12 * om * nu + 0.5 * M22 * nu * nu
         z_hub = p.data[D_FEET + 2 * h + 1] + R * np.cos(th)
         gravity += g * (Mt * z_hub + ml * lc * np.cos(ga))
+    return kinetic, gravity
+
+
+@njit(cache=True)
+def energy(t, y, p):
+    """(kinetic, gravitational, elastic) energy in J at time t; heights are absolute (z up); the
+    elastic energy is 1/2 k (D - l_n - u)^2 with the strokes u at (t, y)."""
+    kinetic, gravity = kinetic_gravity(y, p)
+    u, du = strokes(t, y, p)
     elastic = 0.0
     D = cable_lengths(y, p)
     for j in range(4):
-        elastic += elastic_energy(D[j] - p.model[P_LN + j], p.model[P_K], p.model[P_CABLE])
+        elastic += elastic_energy(D[j] - p.model[P_LN + j] - u[j], p.model[P_K], p.model[P_CABLE])
     return kinetic, gravity, elastic

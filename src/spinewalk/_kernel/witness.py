@@ -80,7 +80,7 @@ def guards(t, y, p, g):
     g[G_COLLAPSE + 1] = L * D - Dsr
     g[G_COLLAPSE + 2] = Dsf - a * D
     g[G_COLLAPSE + 3] = L * D - Dsf
-    acc, tension, force_r, force_f, power, stretch, rate = mechanics_full(y, p)
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_full(t, y, p)
     g[G_LIFT_R] = ground_reaction(y, p, REAR, acc, force_r)[0]
     g[G_LIFT_F] = ground_reaction(y, p, FRONT, acc, force_f)[0]
     fastest = 0.0

@@ -170,7 +170,7 @@ def linearise(config: Config, gravity: bool = False) -> tuple[np.ndarray, ...]:
         y = np.zeros(K.NY)
         y[:4] = q
         y[4:8] = qd
-        return mass(q) @ np.array(K.mechanics(y, p)[0])
+        return mass(q) @ np.array(K.mechanics(0.0, y, p)[0])
 
     zero = np.zeros(4)
     Kmat = np.zeros((4, 4))

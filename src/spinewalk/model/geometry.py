@@ -66,14 +66,7 @@ class State:
 def natural_lengths(config: Config) -> np.ndarray:
     """Cable lengths in the rest shape (docs/model.md, Spine), in cable order: top, front side,
     bottom, rear side."""
-    L = config.walker.L
-    a = config.spine.a
-    d = config.d
-    alpha = math.radians(config.spine.alpha)
-    top = 2 * (L - d) * math.sin(alpha / 2)
-    side = math.sqrt((L - d) ** 2 + (d - a) ** 2 + 2 * (L - d) * (d - a) * math.cos(alpha))
-    bottom = 2 * (d - a) * math.sin(alpha / 2)
-    return np.array([top, side, bottom, side])
+    return np.array(config.natural_lengths())
 
 
 def rest_state(config: Config, rate: float = 2.0) -> State:

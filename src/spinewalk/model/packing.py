@@ -18,7 +18,7 @@ def pack(config: Config, state: State | None = None) -> K.Packed:
     """The kernels' arrays (layout in ``spinewalk._kernel.layout``): the read-only model vector
     from ``config`` and the run-state array, with the stance feet of ``state`` (zeros without one,
     for kernels that set the feet themselves, e.g. per time-series sample)."""
-    w, s, r = config.walker, config.spine, config.run
+    w, s, r, act = config.walker, config.spine, config.run, config.actuation
     p = np.zeros(K.P_SIZE)
     p[K.P_M] = w.m
     p[K.P_I] = w.I
@@ -37,7 +37,22 @@ def pack(config: Config, state: State | None = None) -> K.Packed:
     p[K.P_LN:K.P_LN + 4] = natural_lengths(config)
     p[K.P_STALL_TIME] = r.stall_time
     p[K.P_RATE_MAX] = r.rate_max
+    p[K.P_CONTROL] = K.CONTROLLERS.index(act.controller)
+    p[K.P_FREQ] = act.f
+    p[K.P_T_RAMP] = act.t_ramp
+    p[K.P_AMP:K.P_AMP + 4] = act.amplitudes
+    p[K.P_PSI:K.P_PSI + 4] = act.phases
     data = np.zeros(K.D_SIZE)
     if state is not None:
         data[K.D_FEET:K.D_FEET + 4] = state.reduced()[1]
     return K.Packed(K.frozen(p), data)
+
+
+def start_vector(config: Config, state: State) -> np.ndarray:
+    """The kernels' start state y: ``state``'s reduced coordinates with E_damp = 0, and the two
+    actuator work quadratures (W+ = W_net = 0) when the actuators can do work
+    (``Actuation.driven``; layout's ``NY_DRIVEN``)."""
+    y0 = state.reduced()[0]
+    if config.actuation.driven:
+        y0 = np.concatenate([y0, np.zeros(K.NY_DRIVEN - K.NY)])
+    return y0

@@ -1,4 +1,5 @@
-"""What a walker is: validated parameters of the walker, the spine and the run (docs/model.md).
+"""What a walker is: validated parameters of the walker, the spine, its actuators and the run
+(docs/model.md).
 
 Each symbol of docs/model.md is a field with its unit, default and source in its description. The names
 are the same in Python, in TOML files and on the command line (``--set NAME=VALUE``). Bad input
@@ -97,6 +98,59 @@ class Spine(_Checked):
         "linear", description="linear (the paper's, can push) or tension_only (slack cables)")
 
 
+CABLE_KEYS = ("top", "front", "bottom", "rear")  # cable order: top, front side, bottom, rear side
+AMPLITUDES = tuple(f"A_{c}" for c in CABLE_KEYS)
+PHASES = tuple(f"psi_{c}" for c in CABLE_KEYS)
+
+
+class Actuation(_Checked):
+    """The spine's cable actuators (docs/model.md, "Actuated spine"): a controller sets each
+    cable's stroke u_j, its natural length becoming l_n,j + u_j."""
+
+    model_config = _STRICT
+
+    controller: Literal["none", "sine", "phase"] = Field(
+        "none", description="none (passive), sine (u_j = A_j sin(2 pi f t + psi_j)) or phase "
+        "(u_j = A_j sin(2 pi s + psi_j), s the front wheel's gait phase)")
+    A_top: float = Field(0.0, description="stroke amplitude of the top cable T_f-T_r [m]")
+    A_front: float = Field(0.0, description="stroke amplitude of the front side cable T_r-A_f [m]")
+    A_bottom: float = Field(0.0, description="stroke amplitude of the bottom cable A_f-A_r [m]")
+    A_rear: float = Field(0.0, description="stroke amplitude of the rear side cable A_r-T_f [m]")
+    psi_top: float = Field(0.0, description="stroke phase of the top cable [rad]")
+    psi_front: float = Field(0.0, description="stroke phase of the front side cable [rad]")
+    psi_bottom: float = Field(0.0, description="stroke phase of the bottom cable [rad]")
+    psi_rear: float = Field(0.0, description="stroke phase of the rear side cable [rad]")
+    f: float = Field(2.0, le=1e3, description="stroke frequency of the sine controller [Hz]; "
+                     "must be > 0 with controller = sine")
+    t_ramp: float = Field(2.0, ge=0, le=1e5, description="ramp-in time: strokes grow as "
+                          "(1 - cos(pi t / t_ramp)) / 2 up to t_ramp [s]; 0 = no ramp")
+
+    @model_validator(mode="after")
+    def _controller(self) -> Actuation:
+        if self.controller == "none" and any(self.amplitudes):
+            named = ", ".join(f"{n} = {a:g}" for n, a in zip(AMPLITUDES, self.amplitudes) if a)
+            raise ValueError(f"nonzero stroke amplitudes ({named}) need a controller: set "
+                             f"controller = sine or phase (docs/model.md, Actuated spine)")
+        if self.controller == "sine" and not self.f > 0:
+            raise ValueError(f"the sine controller needs a frequency f > 0 Hz; got f = {self.f:g}")
+        return self
+
+    @property
+    def amplitudes(self) -> tuple[float, float, float, float]:
+        """A_j [m] in cable order (top, front side, bottom, rear side)."""
+        return tuple(getattr(self, n) for n in AMPLITUDES)
+
+    @property
+    def phases(self) -> tuple[float, float, float, float]:
+        """psi_j [rad] in cable order."""
+        return tuple(getattr(self, n) for n in PHASES)
+
+    @property
+    def driven(self) -> bool:
+        """Whether the actuators can do work: a controller with a nonzero amplitude."""
+        return self.controller != "none" and any(self.amplitudes)
+
+
 class Run(_Checked):
     """How to run: end time, integrator tolerances, outputs and the optional stop rules."""
 
@@ -125,18 +179,20 @@ class Run(_Checked):
     max_period: int = Field(8, ge=1, le=10, description="largest gait period looked for")
 
 
-SECTIONS: dict[str, type[BaseModel]] = {"walker": Walker, "spine": Spine, "run": Run}
+SECTIONS: dict[str, type[BaseModel]] = {"walker": Walker, "spine": Spine,
+                                         "actuation": Actuation, "run": Run}
 FIELDS: dict[str, str] = {name: section for section, model in SECTIONS.items()
                           for name in model.model_fields}
 
 
 class Config(_Checked):
-    """A complete, checked set of parameters: the walker, its spine and the run."""
+    """A complete, checked set of parameters: the walker, its spine, the actuators and the run."""
 
     model_config = ConfigDict(frozen=True)
 
     walker: Walker = Walker()
     spine: Spine = Spine()
+    actuation: Actuation = Actuation()
     run: Run = Run()
 
     @property
@@ -144,9 +200,22 @@ class Config(_Checked):
         """Hub to rod crossing in the rest shape, kappa L [m] (Eq. 23)."""
         return self.spine.kappa * self.walker.L
 
+    def natural_lengths(self) -> list[float]:
+        """Cable lengths in the rest shape (docs/model.md, Spine geometry) [m], in cable order:
+        top, front side, bottom, rear side."""
+        L = self.walker.L
+        a = self.spine.a
+        d = self.d
+        alpha = math.radians(self.spine.alpha)
+        top = 2 * (L - d) * math.sin(alpha / 2)
+        side = math.sqrt((L - d) ** 2 + (d - a) ** 2 + 2 * (L - d) * (d - a) * math.cos(alpha))
+        bottom = 2 * (d - a) * math.sin(alpha / 2)
+        return [top, side, bottom, side]
+
     def flat(self) -> dict[str, Any]:
         """Every parameter by its docs/model.md name (unset l_c, I_l resolved)."""
-        out = {**self.walker.model_dump(), **self.spine.model_dump(), **self.run.model_dump()}
+        out = {**self.walker.model_dump(), **self.spine.model_dump(),
+               **self.actuation.model_dump(), **self.run.model_dump()}
         out["l_c"] = self.walker.lc
         out["I_l"] = self.walker.Il
         return out
@@ -226,6 +295,7 @@ def make_config(base: Config | None = None, **params: Any) -> Config:
         parts[section] = model(**current)  # a ParameterError if a value is out of range
     config = Config(**parts)
     check_shape(config)
+    check_strokes(config)
     return config
 
 
@@ -250,6 +320,16 @@ def check_shape(config: Config) -> None:
                              f"crossing, 0 <= a < d = kappa L = {d:g} m")
 
 
+def check_strokes(config: Config) -> None:
+    """No stroke may make a natural length reach 0: |A_j| < l_n,j (docs/model.md, Actuated spine;
+    the ramp keeps |u_j| <= |A_j|)."""
+    for name, amp, ln in zip(AMPLITUDES, config.actuation.amplitudes, config.natural_lengths()):
+        if abs(amp) >= ln:
+            raise ParameterError(f"invalid '{name}' = {amp:g}: a stroke this large could make the "
+                                 f"cable's natural length l_n + u negative; allowed: |{name}| < "
+                                 f"l_n = {ln:.6g} m (this spine's rest length of that cable)")
+
+
 def read_toml(path: str | Path, what: str = "config file") -> dict[str, Any]:
     """A TOML file's tables, or a ParameterError saying why it cannot be read."""
     path = Path(path)
@@ -262,12 +342,14 @@ def read_toml(path: str | Path, what: str = "config file") -> dict[str, Any]:
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
-    """Parameters from a TOML file, flat (``alpha = 140``) or in [walker]/[spine]/[run] tables."""
+    """Parameters from a TOML file, flat (``alpha = 140``) or in [walker]/[spine]/[actuation]/[run]
+    tables."""
     return flatten_params(read_toml(path), path)
 
 
 def flatten_params(data: dict[str, Any], path: str | Path) -> dict[str, Any]:
-    """Parameters by docs/model.md name from TOML tables, flat or in [walker]/[spine]/[run] sections;
+    """Parameters by docs/model.md name from TOML tables, flat or in [walker]/[spine]/[actuation]/
+    [run] sections;
     unknown names are a ParameterError citing ``path``."""
     flat: dict[str, Any] = {}
     for key, value in data.items():

@@ -8,9 +8,10 @@ therefore stays readable, and a block counts as finished only when its ``done`` 
 resuming recomputes exactly the unfinished blocks.
 
 The store records what made it (its format, grid, every other parameter, spinewalk's version, the
-outcome and cause codes) and refuses to resume a different sweep. Format 2 stores the kernel's
-integer cause codes (:mod:`.schema`); a format-1 store (causes as indices into a table of English
-texts) is refused, never misread.
+outcome and cause codes) and refuses to resume a different sweep. Format 3 stores the kernel's
+integer cause codes (:mod:`.schema`) and the summary with the actuator's work and cost of
+transport; a format-2 store (no actuator fields) or format-1 store (causes as indices into a table
+of English texts) is refused, never misread.
 """
 
 from __future__ import annotations
@@ -34,10 +35,12 @@ from ..model.params import FIELDS, SECTIONS, ParameterError
 from .grid import Sweep
 from .schema import CAUSES, DONE, MEASURES, OUTCOMES, SUMMARY_NAMES, VARIABLES, labels, var_attrs
 
-STORE_FORMAT = 2  # 2: causes as the kernel's integer codes; 1: as indices into a text table
+STORE_FORMAT = 3  # 3: with the actuator's work and cost of transport; 2: without them; 1: causes
+#                   as indices into a text table
 FINGERPRINT_ATTR = "spinewalk_sweep"
 LAYOUT_ATTR = "spinewalk_store_layout"
-_FORMATS = {1: "causes as indices into a table of texts"}  # what older formats held
+_FORMATS = {1: "causes as indices into a table of texts",  # what older formats held
+            2: "summaries without the actuator's work and cost of transport"}
 
 # ---- blocks: the unit of work and of storage ----------------------------------------------------
 
