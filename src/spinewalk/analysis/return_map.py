@@ -69,8 +69,10 @@ class MapStep:
 class ReturnMap:
     """``P^n``: the state right after the front wheel's n-th next forward touchdown.
 
-    ``config``'s walker, spine and tolerances are used; at most ``period * map_time_s`` seconds
-    are simulated. Calling it gives ``P^n(z)``; :meth:`step` the whole :class:`MapStep`;
+    ``config``'s walker, spine, actuators and tolerances are used; at most ``period *
+    map_time_s`` seconds are simulated. An actuated walker's map is that of its phase controller
+    after the ramp-in (``t_ramp`` is set to 0: the map is autonomous); the sine controller, clocked
+    by time, has none (ParameterError). Calling it gives ``P^n(z)``; :meth:`step` the whole :class:`MapStep`;
     :meth:`linearize` the step and the exact 7x7 Jacobian.
     """
 
@@ -78,8 +80,13 @@ class ReturnMap:
                  map_time_s: float = MAP_TIME_S):
         if period < 1:
             raise ParameterError(f"period must be >= 1; got {period}")
+        if config.actuation.controller == "sine" and config.actuation.driven:
+            raise ParameterError("the sine controller is clocked by time, so the walker is not "
+                                 "autonomous and has no return map; use controller = phase, "
+                                 "clocked by the front wheel (docs/model.md, Actuated spine)")
         self.base_config = config
-        self.config = config.replace(t_end=period * map_time_s, output_rate=0.0)
+        # The map is the walker's after the ramp-in (which only starts a run): t_ramp = 0.
+        self.config = config.replace(t_end=period * map_time_s, output_rate=0.0, t_ramp=0.0)
         self.gap = float(gap)
         self.period = int(period)
         self.n_evaluations = 0

@@ -32,7 +32,8 @@ from .plotting import check_run_plot
 
 def _declared(config: Config) -> dict[str, Any]:
     # The fields as set, l_c and I_l None when they follow the rod (not resolved as in flat()).
-    return {**config.walker.model_dump(), **config.spine.model_dump(), **config.run.model_dump()}
+    return {**config.walker.model_dump(), **config.spine.model_dump(),
+            **config.actuation.model_dump(), **config.run.model_dump()}
 
 
 def changed_parameters(config: Config) -> dict[str, Any]:

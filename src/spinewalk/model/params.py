@@ -112,10 +112,14 @@ class Actuation(_Checked):
     controller: Literal["none", "sine", "phase"] = Field(
         "none", description="none (passive), sine (u_j = A_j sin(2 pi f t + psi_j)) or phase "
         "(u_j = A_j sin(2 pi s + psi_j), s the front wheel's gait phase)")
-    A_top: float = Field(0.0, description="stroke amplitude of the top cable T_f-T_r [m]")
-    A_front: float = Field(0.0, description="stroke amplitude of the front side cable T_r-A_f [m]")
-    A_bottom: float = Field(0.0, description="stroke amplitude of the bottom cable A_f-A_r [m]")
-    A_rear: float = Field(0.0, description="stroke amplitude of the rear side cable A_r-T_f [m]")
+    A_top: float = Field(0.0, description="stroke amplitude of the top cable T_f-T_r [m]; "
+                     "|A| < its rest length")
+    A_front: float = Field(0.0, description="stroke amplitude of the front side cable T_r-A_f [m]; "
+                     "|A| < its rest length")
+    A_bottom: float = Field(0.0, description="stroke amplitude of the bottom cable A_f-A_r [m]; "
+                     "|A| < its rest length")
+    A_rear: float = Field(0.0, description="stroke amplitude of the rear side cable A_r-T_f [m]; "
+                     "|A| < its rest length")
     psi_top: float = Field(0.0, description="stroke phase of the top cable [rad]")
     psi_front: float = Field(0.0, description="stroke phase of the front side cable [rad]")
     psi_bottom: float = Field(0.0, description="stroke phase of the bottom cable [rad]")

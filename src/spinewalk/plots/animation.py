@@ -1,4 +1,5 @@
-"""An animation of a run: wheels, legs, rods and the four cables coloured by their tension.
+"""An animation of a run: wheels, legs, rods and the four cables coloured by their tension; for an
+actuated spine each cable's width and a line of text show its actuator's stroke.
 
 :func:`walker_geometry` gives the drawn segments of one time sample (from the run's time series and
 :mod:`spinewalk.geometry`, so the picture is the model's state, not a redrawing of it);
@@ -30,12 +31,15 @@ FRAME_TOL = 1e-9  # [s]: a frame time this close to the window's end still gets 
 RATE_TOL = 1e-9  # relative: rounding in (stop - start) / duration / fps is no coarser series
 
 TENSION_CMAP = "coolwarm"  # blue: the cable pushes (linear cables can), red: it pulls
+CABLE_WIDTH = 2.2  # line width of a cable at zero stroke [points]
+STROKE_WIDTH = 1.6  # extra width of a cable reeled in by its full amplitude (thinner: paid out)
+STROKE_LABELS = ("top", "front", "bottom", "rear")
 
 
 def walker_geometry(traj, i: int) -> dict[str, np.ndarray]:
     """Segments of time sample ``i``: ``legs`` (2, N, 2, 2) hub to foot of every leg of the rear
     and front wheel, ``rods`` (2, 2, 2) hub to top, ``cables`` (4, 2, 2) in CABLES order,
-    ``hubs`` (2, 2), ``tension`` (4,) [N], ``time`` [s]."""
+    ``hubs`` (2, 2), ``tension`` (4,) [N], ``stroke`` (4,) [m], ``time`` [s]."""
     ts, config = traj.timeseries, traj.config
     w = config.walker
     theta, gamma = ts["theta"].values[i], ts["gamma"].values[i]
@@ -52,7 +56,22 @@ def walker_geometry(traj, i: int) -> dict[str, np.ndarray]:
         legs[wheel, :, 1, 1] = hub[wheel, 1] - w.R * np.cos(angles)
     rods = np.array([[hub[wheel], rod_point(state, config, wheel, w.L)] for wheel in range(2)])
     return {"legs": legs, "rods": rods, "cables": cable_endpoints(state, config), "hubs": hub,
-            "tension": ts["tension"].values[i], "time": float(ts["time"].values[i])}
+            "tension": ts["tension"].values[i], "stroke": ts["stroke"].values[i],
+            "time": float(ts["time"].values[i])}
+
+
+def cable_widths(traj, stroke: np.ndarray) -> np.ndarray:
+    """Line widths of the four cables: CABLE_WIDTH, wider by up to STROKE_WIDTH as a cable is
+    reeled in (u < 0) by its largest amplitude, narrower as it is paid out."""
+    top = max((abs(a) for a in traj.config.actuation.amplitudes), default=0.0)
+    if top <= 0:
+        return np.full(4, CABLE_WIDTH)
+    return np.clip(CABLE_WIDTH - STROKE_WIDTH * np.asarray(stroke) / top, 0.6, None)
+
+
+def stroke_text(stroke: np.ndarray) -> str:
+    """"stroke [mm]: top +1.2  front 0.0 ..." for the label of a driven run."""
+    return "stroke [mm]: " + "  ".join(f"{n} {1e3 * u:+.1f}" for n, u in zip(STROKE_LABELS, stroke))
 
 
 def tension_norm(traj) -> TwoSlopeNorm:
@@ -94,11 +113,15 @@ def draw_walker(ax, traj, i: int, artists: dict | None = None, norm=None,
             seg = geo["legs"][wheel, j]
             artists["legs"][wheel * n_legs + j].set_data(seg[:, 0], seg[:, 1])
         artists["rods"][wheel].set_data(geo["rods"][wheel][:, 0], geo["rods"][wheel][:, 1])
-    for line, seg, tension in zip(artists["cables"], geo["cables"], geo["tension"]):
+    driven = traj.config.actuation.driven
+    widths = cable_widths(traj, geo["stroke"])
+    for line, seg, tension, width in zip(artists["cables"], geo["cables"], geo["tension"], widths):
         line.set_data(seg[:, 0], seg[:, 1])
         line.set_color(cmap(norm(tension)))
+        line.set_linewidth(width)
     artists["hubs"].set_data(geo["hubs"][:, 0], geo["hubs"][:, 1])
-    artists["label"].set_text(f"t = {geo['time']:.2f} s")
+    label = f"t = {geo['time']:.2f} s"
+    artists["label"].set_text(label + ("\n" + stroke_text(geo["stroke"]) if driven else ""))
     cx, cz = geo["hubs"].mean(axis=0)
     ax.set_xlim(cx - half_width, cx + half_width)
     ax.set_ylim(cz - 1.0, cz + traj.config.walker.L + 0.4)
