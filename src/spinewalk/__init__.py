@@ -1,7 +1,8 @@
 """spinewalk: passive dynamic walking of a combined rimless wheel with a tensegrity spine.
 
 One entry point for one run, :func:`simulate`, returning a :class:`Trajectory`; parameters are
-the validated models :class:`Walker`, :class:`Spine` and :class:`Run` (docs/model.md's names).
+the validated models :class:`Walker`, :class:`Spine`, :class:`Actuation` (the cable actuators) and
+:class:`Run` (docs/model.md's names).
 
 ``import spinewalk`` and the command line's ``--help`` stay quick: the compiled kernel (numba)
 loads with the first run, xarray with a trajectory's time series, and the studies, analyses and
@@ -15,6 +16,7 @@ __version__ = "0.1.0"
 from .model.geometry import State, natural_lengths, rest_state  # noqa: E402
 from .model.outcomes import Cause, Outcome  # noqa: E402
 from .model.params import (  # noqa: E402
+    Actuation,
     Config,
     ParameterError,
     Run,
@@ -31,7 +33,7 @@ _MODULES = {"sweep": "studies.sweep", "reproduce": "studies.reproduce", "gait": 
             "modes": "analysis.modes", "basins": "analysis.basins", "figures": "plots.figures",
             "animation": "plots.animation", "dynamics": "model.dynamics", "impact": "model.impact",
             "geometry": "model.geometry", "params": "model.params"}
-__all__ = ["Cause", "Config", "Outcome", "ParameterError", "Run", "Spine", "State", "Trajectory",
+__all__ = ["Actuation", "Cause", "Config", "Outcome", "ParameterError", "Run", "Spine", "State", "Trajectory",
            "Walker", "load_toml", "make_config", "natural_lengths", "rest_state", "simulate"]
 
 
