@@ -183,7 +183,7 @@ def test_outcomes_and_causes_are_stored_as_the_kernels_codes(reference):
     assert -1 in causes  # walking to t_end
     assert causes & set(range(K.G_COLLAPSE, K.G_COLLAPSE + 4))  # the collapsed points' guards
     record = json.loads(reference.attrs[S.FINGERPRINT_ATTR])
-    assert record["format"] == S.STORE_FORMAT == 2
+    assert record["format"] == S.STORE_FORMAT == 3
     assert "causes" not in record and all(isinstance(c, int) for c in record["cause_codes"])
 
 
@@ -289,7 +289,7 @@ def test_a_format_1_store_is_refused_with_how_to_recompute(tmp_path):
     _as_format_1(store)
     before = _snapshot(store)
     words = (r"store .*old.zarr was written by spinewalk format 1 \(causes as indices into a "
-             r"table of texts\); this version reads format 2: delete it or use a new --store "
+             r"table of texts\); this version reads format 3: delete it or use a new --store "
              r"path to recompute")
     with pytest.raises(ParameterError, match=words):
         S.run_sweep({"alpha": [140.0, 150.0]}, SHORT, store=store, workers=1)
@@ -303,9 +303,25 @@ def test_a_format_1_store_is_refused_with_how_to_recompute(tmp_path):
     meta = store / "zarr.json"
     doc = json.loads(meta.read_text())
     record = json.loads(doc["attributes"][S.FINGERPRINT_ATTR])
-    doc["attributes"][S.FINGERPRINT_ATTR] = json.dumps({**record, "format": 3})
+    doc["attributes"][S.FINGERPRINT_ATTR] = json.dumps({**record, "format": 4})
     meta.write_text(json.dumps(doc))
-    with pytest.raises(ParameterError, match="newer spinewalk .format 3.*upgrade spinewalk"):
+    with pytest.raises(ParameterError, match="newer spinewalk .format 4.*upgrade spinewalk"):
+        S.open_sweep(store)
+
+
+def test_a_format_2_store_is_refused(tmp_path):
+    """A format-2 store has no actuator columns (actuator_work_J, cot, ...): resuming it would
+    leave them unwritten, so it is refused with what it lacks and how to recompute."""
+    store = tmp_path / "v2.zarr"
+    S.run_sweep({"alpha": [150.0]}, SHORT, store=store, workers=1)
+    meta = store / "zarr.json"
+    doc = json.loads(meta.read_text())
+    record = json.loads(doc["attributes"][S.FINGERPRINT_ATTR])
+    doc["attributes"][S.FINGERPRINT_ATTR] = json.dumps({**record, "format": 2})
+    meta.write_text(json.dumps(doc))
+    with pytest.raises(ParameterError, match=r"format 2 \(summaries without the actuator's work "
+                                             r"and cost of transport\); this version reads "
+                                             r"format 3"):
         S.open_sweep(store)
 
 

@@ -28,7 +28,8 @@ def kernel(config, start=None, *, max_events=1000, max_steps=10**6, chatter_s=No
     out = fn(p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol, r.simultaneous,
              np.empty(0), r.stop_on_lift_off, max_events, max_steps, 0)
     keys = ("outcome", "cause", "t_final", "y_final", "data_final", "events", "n_events", "out_y",
-            "out_feet", "out_k", "g_min", "lift_off_t", "lift_off_wheel", "n_steps", "n_rhs")
+            "out_feet", "out_work", "out_k", "g_min", "lift_off_t", "lift_off_wheel", "n_steps",
+            "n_rhs")
     return dict(zip(keys, out))
 
 
@@ -102,7 +103,7 @@ def test_full_event_buffer_ends_the_run_at_the_next_touchdown(max_events):
     np.testing.assert_array_equal(out["events"][:max_events, K.EV_T], times[:max_events])
     raw = RawRun(int(out["outcome"]), int(out["cause"]), float(out["t_final"]), out["y_final"],
                  out["data_final"], out["events"][:max_events], np.empty(0), np.empty((0, K.NY)),
-                 np.empty((0, 4)), out["g_min"], float(out["lift_off_t"]),
+                 np.empty((0, 4)), np.empty(0), out["g_min"], float(out["lift_off_t"]),
                  int(out["lift_off_wheel"]), int(out["n_steps"]), int(out["n_rhs"]))
     traj = Trajectory(cfg, sw.rest_state(cfg), raw)
     assert traj.outcome is Outcome.DIVERGED and traj.cause.message.startswith("event buffer full")

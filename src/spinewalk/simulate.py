@@ -47,6 +47,7 @@ class RawRun:
     out_times: np.ndarray
     out_y: np.ndarray
     out_feet: np.ndarray
+    out_work: np.ndarray  # positive actuator work W+ at each sample [J] (0: no work carried)
     g_min: np.ndarray
     lift_off_t: float
     lift_off_wheel: int
@@ -54,10 +55,10 @@ class RawRun:
     n_rhs: int
 
 
-# Bytes the buffers of one run take: the kernel's time series (time, up to 11 states, 4 feet) and,
+# Bytes the buffers of one run take: the kernel's time series (time, up to 13 states, 4 feet, W+) and,
 # when the Trajectory's time series is built from them, its 27 observables and 52 columns of the
 # Dataset.
-_BYTES_PER_SAMPLE = 8 * (1 + K.NY_DRIVEN + 4 + K.N_OBS + 52)
+_BYTES_PER_SAMPLE = 8 * (1 + K.NY_DRIVEN + 4 + 1 + K.N_OBS + 52)
 _BYTES_PER_EVENT = 8 * K.EV_COLS
 _EVENTS_PER_S = 200  # event buffer size; more touchdowns per second than this is chattering
 # Runs below this size are not checked against the free memory (reading it costs ~50 us a run).
@@ -131,12 +132,13 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
         K.simulate_kernel, p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol,
         r.simultaneous, out_times, r.stop_on_lift_off, max_events, max_steps,
         stop_after_front_steps)
-    (outcome, cause, t_final, y_final, data_final, events, n_events, out_y, out_feet, out_k, g_min,
-     lift_t, lift_w, n_steps, n_rhs) = result
+    (outcome, cause, t_final, y_final, data_final, events, n_events, out_y, out_feet, out_work,
+     out_k, g_min, lift_t, lift_w, n_steps, n_rhs) = result
     if cause == Cause.INTERRUPTED or late_interrupts:
         redeliver_sigint()
     return RawRun(int(outcome), int(cause), float(t_final), y_final, data_final, events[:n_events],
-                  out_times[:out_k], out_y[:out_k], out_feet[:out_k], g_min, float(lift_t),
+                  out_times[:out_k], out_y[:out_k], out_feet[:out_k], out_work[:out_k], g_min,
+                  float(lift_t),
                   int(lift_w), int(n_steps), int(n_rhs))
 
 
@@ -181,10 +183,13 @@ class Trajectory:
     def actuator_work(self) -> tuple[float, float]:
         """(W+, W_net) over the run [J]: the positive and the net work of the cable actuators
         (0, 0 for a run whose actuators cannot do work)."""
-        y = self.raw.y_final
+        y, data = self.raw.y_final, self.raw.data_final
         if len(y) < K.NY_DRIVEN:
             return 0.0, 0.0
-        return float(y[K.Y_WORK_POS]), float(y[K.Y_WORK_NET])
+        work = y[K.Y_WORK:K.Y_WORK + 4]
+        base = data[K.D_WORK_BASE:K.D_WORK_BASE + 4]
+        positive = data[K.D_WORK_POS] + np.maximum(work - base, 0.0).sum()
+        return float(positive), float(work.sum())
 
     @cached_property
     def energy_balance(self) -> dict[str, float]:
@@ -309,10 +314,11 @@ class Trajectory:
         y, feet, t = raw.out_y, raw.out_feet, raw.out_times
         p0 = pack(self.config)
         obs = K.observe(t, y, feet, p0) if len(t) else np.zeros((0, K.N_OBS))
+        work = raw.out_work
         if y.shape[1] == K.NY_DRIVEN:
-            work, work_net = y[:, K.Y_WORK_POS], y[:, K.Y_WORK_NET]
+            work_net = y[:, K.Y_WORK:K.Y_WORK + 4].sum(axis=1)
         else:
-            work = work_net = np.zeros(len(t))
+            work_net = np.zeros(len(t))
         # Impact losses accumulated up to each sample.
         ev_t = raw.events[:, K.EV_T]
         cum = np.concatenate([[0.0], np.cumsum(raw.events[:, K.EV_KE_LOSS])])

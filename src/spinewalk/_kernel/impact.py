@@ -28,10 +28,9 @@ from .layout import (
     P_ML,
     P_PHI,
     P_R,
-    Y_WORK_NET,
-    Y_WORK_POS,
+    Y_WORK,
 )
-from .walker import kinetic_gravity
+from .walker import kinetic_gravity, positive_work
 
 
 @njit(cache=True)
@@ -118,6 +117,8 @@ def impact_reset(y, p, half, step, record):
     record[EV_OLD_FOOT_VN] = qd_plus[0] * sp + qd_plus[1] * cp
     record[EV_IMPULSE_N] = impulse[0] * sp + impulse[1] * cp
     record[EV_IMPULSE_T] = impulse[0] * cp - impulse[1] * sp
-    driven = y.shape[0] == NY_DRIVEN
-    record[EV_WORK_POS] = y[Y_WORK_POS] if driven else 0.0
-    record[EV_WORK_NET] = y[Y_WORK_NET] if driven else 0.0
+    record[EV_WORK_POS] = positive_work(y, p)
+    record[EV_WORK_NET] = 0.0
+    if y.shape[0] == NY_DRIVEN:
+        for j in range(4):
+            record[EV_WORK_NET] += y[Y_WORK + j]

@@ -8,10 +8,13 @@ State ``y`` (reduced coordinates: each half's stance foot is fixed and lives in 
 
 ``E_damp`` is the energy dissipated by the cables so far (a quadrature carried along so that the
 energy balance is a check of the integrator). A run whose actuators can do work (a controller
-with a nonzero amplitude) carries two more quadratures, ``[..., W_plus, W_net]`` (``NY_DRIVEN``
-components): the positive and the net actuator work. A run that cannot do work leaves them out:
-they would be identically zero, and the integrator's error norm is a mean over the state, so
-carrying them would change the passive walker's steps.
+with a nonzero amplitude) carries four more quadratures, ``[..., W_1, W_2, W_3, W_4]``
+(``NY_DRIVEN`` components): each actuator's net work int P_j dt, a smooth integrand. The positive
+work sum_j int max(P_j, 0) dt is accumulated from them by the run loop between the located sign
+changes of each P_j (guards ``G_CLIP`` and ``G_STROKE_TURN``; run-state ``D_WORK_*``), so no kink
+enters the integration. A
+run that cannot do work leaves them out: they would be identically zero, and the integrator's
+error norm is a mean over the state, so carrying them would change the passive walker's steps.
 """
 
 from typing import NamedTuple
@@ -51,12 +54,19 @@ P_FREQ = 21
 P_T_RAMP = 22
 P_AMP = 23  # 4 amplitudes
 P_PSI = 27  # 4 phases
-P_SIZE = 31
+P_SIN_PSI = 31  # 4 values sin(psi_j), so that a stroke costs one sine and cosine for all cables
+P_COS_PSI = 35  # 4 values cos(psi_j)
+P_SIZE = 39
 
 # Run-state array
 D_FEET = 0  # x_r, z_r, x_f, z_f of the stance feet [m]
 D_LAST_STEP = 4  # time of each wheel's last forward step (rear, front) [s], for the stall guard
-D_SIZE = 6
+# Positive actuator work: W+ up to the last event, and each actuator's net work W_j then. Between
+# two events no P_j changes sign (its sign changes are guards), so W+ at any time is
+# D_WORK_POS + sum_j max(W_j - D_WORK_BASE_j, 0).
+D_WORK_POS = 6  # [J]
+D_WORK_BASE = 7  # 4 values [J]
+D_SIZE = 11
 
 CABLE_LINEAR = 0.0
 CABLE_TENSION_ONLY = 1.0
@@ -69,9 +79,8 @@ CONTROLLERS = ("none", "sine", "phase")
 
 NY = 9
 Y_DAMP = 8  # E_damp, the energy the cables dissipated [J]
-Y_WORK_POS = 9  # W_plus, the positive actuator work [J] (driven runs only)
-Y_WORK_NET = 10  # W_net, the net actuator work [J] (driven runs only)
-NY_DRIVEN = 11
+Y_WORK = 9  # 4 components: W_j = int P_j dt, each actuator's net work [J] (driven runs only)
+NY_DRIVEN = 13
 REAR = 0
 FRONT = 1
 
@@ -92,9 +101,16 @@ G_STALL_R, G_STALL_F = 13, 14  # time left before a stall, falling
 # make a taut cable push (G_CLIP: k (D - l_n) + c dD/dt). The integrator steps to each switch.
 G_SLACK = 15  # 15..18
 G_CLIP = 19  # 19..22
-N_GUARDS = 23
+# Turning points of each actuator's stroke, du_j/dt = 0, watched either way in driven runs (for the
+# cables with a nonzero amplitude). The positive work sums max(P_j, 0) with P_j = -F_j du_j/dt,
+# whose sign changes where F_j = 0 (the G_CLIP guard k (D - l) + c (dD/dt - du/dt), or a slack
+# switch) or du_j/dt = 0 (this guard); the run loop closes each sign-definite stretch of W_j at
+# these events (D_WORK_*). Watching the two factors apart locates a short lobe of P_j between a
+# zero of each, which one guard on P_j would miss when a step spans both.
+G_STROKE_TURN = 23  # 23..26
+N_GUARDS = 27
 GUARD_DIRECTION = np.array([1, 1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1,
-                            0, 0, 0, 0, 0, 0, 0, 0])
+                            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0])
 # A cable switching again this soon after its last switch is chattering (sliding along D = l_n):
 # its guard is then switched off until the next touchdown, and the step-size control takes over.
 CHATTER_S = 1e-6
@@ -121,7 +137,7 @@ EV_KE_LOSS = 29
 EV_OLD_FOOT_VN = 30  # normal velocity of the leaving foot just after impact (> 0: it leaves)
 EV_IMPULSE_N = 31  # normal impulse of the ground on the new foot (> 0: it pushes)
 EV_IMPULSE_T = 32
-EV_WORK_POS = 33  # W_plus at the impact [J] (0 for a run that carries no work; no work at impacts)
+EV_WORK_POS = 33  # W+ at the impact [J] (0 for a run that carries no work; no work at impacts)
 EV_WORK_NET = 34  # W_net at the impact [J]
 EV_COLS = 35
 # The multi-column fields as slices, for readers of the records (metrics, Trajectory.events).

@@ -7,7 +7,6 @@ from . import integrator as hybrid
 from .impact import impact_reset
 from .integrator import integrate_to_event
 from .layout import (
-    CABLE_TENSION_ONLY,
     CAUSE_EVENTS_FULL,
     CAUSE_FRONT_STEPS,
     CAUSE_INTERRUPTED,
@@ -27,6 +26,7 @@ from .layout import (
     GUARD_DIRECTION,
     N_GUARDS,
     N_OBS,
+    NY_DRIVEN,
     OBS_ELASTIC,
     OBS_GRAVITY,
     OBS_HUB,
@@ -37,13 +37,20 @@ from .layout import (
     OBS_STROKE_RATE,
     OBS_TANGENTIAL,
     OBS_TENSION,
-    P_CABLE,
     P_R,
     WALKING,
     Packed,
 )
-from .walker import energy, ground_reaction, mechanics_driven, rhs, strokes
-from .witness import _violated, guards, judge, judge_new_stance, judge_touchdown
+from .walker import (
+    close_work,
+    energy,
+    ground_reaction,
+    mechanics_driven,
+    positive_work,
+    rhs,
+    strokes,
+)
+from .witness import _violated, guards, judge, judge_new_stance, judge_touchdown, watch_switches
 
 
 @njit(cache=True)
@@ -54,8 +61,9 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     ``p_in`` is a ``Packed(model, data)``: the model is only read, the run works on a copy of the
     data (the start's feet; the last-step times are set to t0 here).
 
-    Returns (outcome, cause, t_final, y_final, data_final, events, n_events, out_y, out_feet, out_k,
-    g_min, lift_off_t, lift_off_wheel, n_steps, n_rhs). ``cause`` is the index of the guard that
+    Returns (outcome, cause, t_final, y_final, data_final, events, n_events, out_y, out_feet,
+    out_work, out_k, g_min, lift_off_t, lift_off_wheel, n_steps, n_rhs); ``out_work`` is the
+    positive actuator work W+ at each sample (0 without the work quadratures). ``cause`` is the index of the guard that
     ended the run, or one of the negative ``layout.CAUSE_*`` codes: it reached t_end, the solver
     failed, the event buffer is full, it stopped after ``stop_after_front_steps`` > 0 front forward
     touchdowns (right after the last one's reset), or SIGINT arrived (``CAUSE_INTERRUPTED``: the
@@ -69,11 +77,11 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     n_out = out_times.shape[0]
     out_y = np.empty((n_out, y.shape[0]))  # NY, or NY_DRIVEN with the actuator work
     out_feet = np.empty((n_out, 4))
+    out_work = np.zeros(n_out)
     direction = GUARD_DIRECTION.copy()
     active = np.ones(N_GUARDS, dtype=np.bool_)
-    tension_only = p.model[P_CABLE] == CABLE_TENSION_ONLY
-    for j in range(G_SLACK, N_GUARDS):
-        active[j] = tension_only
+    driven = y.shape[0] == NY_DRIVEN  # the positive work is integrated: watch its kinks
+    watch_switches(active, p, driven)
     last_switch = np.full(N_GUARDS, -np.inf)
     fired = np.zeros(N_GUARDS, dtype=np.bool_)
     g_min = np.full(N_GUARDS, np.inf)
@@ -97,8 +105,8 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     outcome, cause, lift_off_t, lift_off_wheel = judge(
         _violated(g), t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
     if outcome != WALKING:
-        return (outcome, cause, t, y, p.data, events, n_events, out_y, out_feet, out_k, g_min,
-                lift_off_t, lift_off_wheel, n_steps, n_rhs)
+        return (outcome, cause, t, y, p.data, events, n_events, out_y, out_feet, out_work, out_k,
+                g_min, lift_off_t, lift_off_wheel, n_steps, n_rhs)
 
     while True:
         k_before = out_k
@@ -113,6 +121,8 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
         for k in range(k_before, out_k):
             for j in range(4):
                 out_feet[k, j] = p.data[D_FEET + j]
+            if driven:  # the samples lie in this stretch: its W_j bases hold for them
+                out_work[k] = positive_work(out_y[k], p)
         if code == hybrid.REACHED_END:
             break
         if code == hybrid.INTERRUPTED:
@@ -126,6 +136,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
             outcome = DIVERGED
             cause = CAUSE_SOLVER
             break
+        close_work(y, p)  # every event ends a stretch in which no actuator power changed sign
         # Terminal guards first: a fall or collapse ends the run before any reset.
         outcome, cause, lift_off_t, lift_off_wheel = judge(
             fired, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
@@ -148,8 +159,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
                     cause = CAUSE_EVENTS_FULL
                     break
                 impact_reset(y, p, h_, step, events[n_events])
-                for j in range(G_SLACK, N_GUARDS):
-                    active[j] = tension_only
+                watch_switches(active, p, driven)
                 events[n_events, EV_T] = t
                 n_events += 1
                 reset = True
@@ -165,8 +175,8 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
         if stop_after_front_steps > 0 and n_front_steps >= stop_after_front_steps:
             cause = CAUSE_FRONT_STEPS
             break
-    return (outcome, cause, t, y, p.data, events, n_events, out_y, out_feet, out_k, g_min,
-            lift_off_t, lift_off_wheel, n_steps, n_rhs)
+    return (outcome, cause, t, y, p.data, events, n_events, out_y, out_feet, out_work, out_k,
+            g_min, lift_off_t, lift_off_wheel, n_steps, n_rhs)
 
 
 @njit(cache=True)

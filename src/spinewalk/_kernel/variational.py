@@ -33,7 +33,6 @@ from . import integrator as hybrid
 from .impact import half_inertia, impact_reset
 from .integrator import integrate_to_event
 from .layout import (
-    CABLE_TENSION_ONLY,
     CAUSE_INTERRUPTED,
     CHATTER_S,
     D_FEET,
@@ -55,7 +54,6 @@ from .layout import (
     N_GUARDS,
     NY,
     P_ALPHA0,
-    P_CABLE,
     P_LN,
     P_R,
     REAR,
@@ -63,7 +61,7 @@ from .layout import (
     Packed,
 )
 from .walker import cable_lengths, mechanics_full, rhs, strokes
-from .witness import guards, judge, judge_new_stance, judge_touchdown
+from .witness import guards, judge, judge_new_stance, judge_touchdown, watch_switches
 
 NV = 8  # coordinates the sensitivity covers: y[0:8] (the damping quadrature y[8] feeds nothing)
 N_AUG = NY + NV * NV
@@ -312,9 +310,7 @@ def flow_map(p_model, feet0, y0, with_jacobian, n_front, t_end, rtol, atol, h_ma
     events = np.empty((max_events, EV_COLS))
     direction = GUARD_DIRECTION.copy()
     active = np.ones(N_GUARDS, dtype=np.bool_)
-    tension_only = p.model[P_CABLE] == CABLE_TENSION_ONLY
-    for j in range(G_SLACK, N_GUARDS):
-        active[j] = tension_only
+    watch_switches(active, p, False)  # no work integrated here: the power guards stay off
     last_switch = np.full(N_GUARDS, -np.inf)
     fired = np.zeros(N_GUARDS, dtype=np.bool_)
     g_min = np.full(N_GUARDS, np.inf)
@@ -390,8 +386,7 @@ def flow_map(p_model, feet0, y0, with_jacobian, n_front, t_end, rtol, atol, h_ma
                 reset = True
                 if with_jacobian:
                     _apply(touchdown_saltation(t, y_minus, Y, p_minus, p, h_, step, final), Y)
-                for j in range(G_SLACK, N_GUARDS):
-                    active[j] = tension_only
+                watch_switches(active, p, False)
                 outcome, cause, n_front_steps = judge_touchdown(
                     Y, p, h_, step, gi, t, outcome, cause, n_front_steps)
         if outcome != WALKING:

@@ -9,6 +9,8 @@ from .layout import (
     CONTROL_NONE,
     CONTROL_SINE,
     D_FEET,
+    D_WORK_BASE,
+    D_WORK_POS,
     FRONT,
     NY_DRIVEN,
     P_A,
@@ -17,6 +19,7 @@ from .layout import (
     P_C,
     P_CABLE,
     P_CONTROL,
+    P_COS_PSI,
     P_FREQ,
     P_G,
     P_I,
@@ -28,13 +31,12 @@ from .layout import (
     P_M,
     P_ML,
     P_PHI,
-    P_PSI,
     P_R,
+    P_SIN_PSI,
     P_T_RAMP,
     REAR,
     Y_DAMP,
-    Y_WORK_NET,
-    Y_WORK_POS,
+    Y_WORK,
 )
 
 TWO_PI = 2.0 * np.pi
@@ -119,18 +121,22 @@ def strokes(t, y, p):
         alpha0 = p.model[P_ALPHA0]
         arg = TWO_PI * (y[2] - (p.model[P_PHI] - alpha0)) / (2.0 * alpha0)
         rate = TWO_PI * y[6] / (2.0 * alpha0)
-    u0, du0 = _stroke(arg, rate, r, dr, p.model[P_AMP], p.model[P_PSI])
-    u1, du1 = _stroke(arg, rate, r, dr, p.model[P_AMP + 1], p.model[P_PSI + 1])
-    u2, du2 = _stroke(arg, rate, r, dr, p.model[P_AMP + 2], p.model[P_PSI + 2])
-    u3, du3 = _stroke(arg, rate, r, dr, p.model[P_AMP + 3], p.model[P_PSI + 3])
+    sa = np.sin(arg)
+    ca = np.cos(arg)
+    u0, du0 = _stroke(sa, ca, rate, r, dr, p, 0)
+    u1, du1 = _stroke(sa, ca, rate, r, dr, p, 1)
+    u2, du2 = _stroke(sa, ca, rate, r, dr, p, 2)
+    u3, du3 = _stroke(sa, ca, rate, r, dr, p, 3)
     return (u0, u1, u2, u3), (du0, du1, du2, du3)
 
 
 @njit(cache=True)
-def _stroke(arg, rate, r, dr, A, psi):
-    """(u, du/dt) of one cable: r A sin(arg + psi) and its rate, ``rate`` = d arg / dt."""
-    s = np.sin(arg + psi)
-    c = np.cos(arg + psi)
+def _stroke(sa, ca, rate, r, dr, p, j):
+    """(u_j, du_j/dt) = r A_j sin(arg + psi_j) and its rate, from sin(arg), cos(arg) and
+    ``rate`` = d arg / dt (sin(arg + psi) = sin(arg) cos(psi) + cos(arg) sin(psi))."""
+    A = p.model[P_AMP + j]
+    s = sa * p.model[P_COS_PSI + j] + ca * p.model[P_SIN_PSI + j]
+    c = ca * p.model[P_COS_PSI + j] - sa * p.model[P_SIN_PSI + j]
     return r * A * s + 0.0, (dr * A * s + r * A * c * rate) + 0.0
 
 
@@ -273,8 +279,7 @@ def ground_reaction(y, p, half, acc, force):
 @njit(cache=True)
 def rhs(t, y, p, dydt):
     """dy/dt: the rates, accelerations and dissipated power; for a state of NY_DRIVEN components
-    also the positive and the net actuator power, sum_j max(P_j, 0) and sum_j P_j with
-    P_j = -F_j du_j/dt (docs/model.md, "Actuated spine")."""
+    also each actuator's power P_j = -F_j du_j/dt (docs/model.md, "Actuated spine")."""
     u, du = strokes(t, y, p)
     acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du)
     dydt[0] = y[4]
@@ -287,15 +292,32 @@ def rhs(t, y, p, dydt):
     dydt[7] = acc[3]
     dydt[Y_DAMP] = power
     if y.shape[0] == NY_DRIVEN:
-        positive = 0.0 * du[0]  # 0 of y's type: the kernel also compiles rhs for complex steps
-        net = 0.0 * du[0]
         for j in range(4):
-            P = -tension[j] * du[j]
-            net += P
-            if P.real > 0.0:  # max(P, 0): a kink, which the step-size control absorbs
-                positive += P
-        dydt[Y_WORK_POS] = positive
-        dydt[Y_WORK_NET] = net
+            dydt[Y_WORK + j] = -tension[j] * du[j]
+
+
+@njit(cache=True)
+def positive_work(y, p):
+    """W+ = sum_j int max(P_j, 0) dt so far [J], from a driven state and its run state: between
+    two events no P_j changes sign, so each W_j - D_WORK_BASE_j is all positive or all negative
+    work. 0 for a state without the work quadratures."""
+    if y.shape[0] != NY_DRIVEN:
+        return 0.0
+    out = p.data[D_WORK_POS]
+    for j in range(4):
+        out += max(y[Y_WORK + j] - p.data[D_WORK_BASE + j], 0.0)
+    return out
+
+
+@njit(cache=True)
+def close_work(y, p):
+    """At an event: move the positive work done since the last one into D_WORK_POS and restart
+    each W_j's stretch (the run loop's bookkeeping of W+, see ``layout``)."""
+    if y.shape[0] != NY_DRIVEN:
+        return
+    p.data[D_WORK_POS] = positive_work(y, p)
+    for j in range(4):
+        p.data[D_WORK_BASE + j] = y[Y_WORK + j]
 
 
 @njit(cache=True)

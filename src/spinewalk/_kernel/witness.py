@@ -4,7 +4,9 @@ import numpy as np
 from numba import njit
 
 from .layout import (
+    CABLE_TENSION_ONLY,
     COLLAPSED,
+    CONTROL_NONE,
     D_FEET,
     D_LAST_STEP,
     DIVERGED,
@@ -21,12 +23,16 @@ from .layout import (
     G_SLACK,
     G_STALL_F,
     G_STALL_R,
+    G_STROKE_TURN,
     G_TOUCH_F,
     G_TOUCH_R,
     LIFTED_OFF,
     P_A,
     P_ALPHA0,
+    P_AMP,
     P_C,
+    P_CABLE,
+    P_CONTROL,
     P_K,
     P_L,
     P_PHI,
@@ -37,7 +43,7 @@ from .layout import (
     STALLED,
     WALKING,
 )
-from .walker import ground_reaction, mechanics_full, point
+from .walker import ground_reaction, mechanics_driven, point, strokes
 
 
 @njit(cache=True)
@@ -80,7 +86,8 @@ def guards(t, y, p, g):
     g[G_COLLAPSE + 1] = L * D - Dsr
     g[G_COLLAPSE + 2] = Dsf - a * D
     g[G_COLLAPSE + 3] = L * D - Dsf
-    acc, tension, force_r, force_f, power, stretch, rate = mechanics_full(t, y, p)
+    u, du = strokes(t, y, p)
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du)
     g[G_LIFT_R] = ground_reaction(y, p, REAR, acc, force_r)[0]
     g[G_LIFT_F] = ground_reaction(y, p, FRONT, acc, force_f)[0]
     fastest = 0.0
@@ -92,6 +99,22 @@ def guards(t, y, p, g):
     for j in range(4):
         g[G_SLACK + j] = stretch[j]
         g[G_CLIP + j] = p.model[P_K] * stretch[j] + p.model[P_C] * rate[j]
+        g[G_STROKE_TURN + j] = du[j]
+
+
+@njit(cache=True)
+def watch_switches(active, p, work):
+    """Switch on the guards of the switches that exist in this model: the slack/taut and clip
+    switches of tension-only cables and, for a run that integrates the actuator work (``work``),
+    the zeros of each driven cable's force (G_CLIP, also for linear cables) and stroke rate
+    (G_STROKE_TURN), where its power changes sign (layout, D_WORK_*)."""
+    tension_only = p.model[P_CABLE] == CABLE_TENSION_ONLY
+    driven = p.model[P_CONTROL] != CONTROL_NONE
+    for j in range(4):
+        turns = work and driven and p.model[P_AMP + j] != 0.0
+        active[G_SLACK + j] = tension_only
+        active[G_CLIP + j] = tension_only or turns
+        active[G_STROKE_TURN + j] = turns
 
 
 @njit(cache=True)

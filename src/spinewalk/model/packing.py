@@ -42,6 +42,8 @@ def pack(config: Config, state: State | None = None) -> K.Packed:
     p[K.P_T_RAMP] = act.t_ramp
     p[K.P_AMP:K.P_AMP + 4] = act.amplitudes
     p[K.P_PSI:K.P_PSI + 4] = act.phases
+    p[K.P_SIN_PSI:K.P_SIN_PSI + 4] = np.sin(act.phases)
+    p[K.P_COS_PSI:K.P_COS_PSI + 4] = np.cos(act.phases)
     data = np.zeros(K.D_SIZE)
     if state is not None:
         data[K.D_FEET:K.D_FEET + 4] = state.reduced()[1]

@@ -1,0 +1,86 @@
+"""Benchmark of the actuated spine: what driving the cables costs against the passive walker.
+
+    .venv/bin/python bench/bench_active.py [--repeat 10] [--json FILE]
+
+Times (wall clock, after warm-up, interleaved repeats, median and minimum) the paper's default
+40 s run without time series (output_rate=0, with its summary), passive and with each controller
+at an amplitude that keeps the walker walking for the whole 40 s (docs/model.md, "Actuated
+spine"). An actuated run evaluates the strokes (four sines and cosines, the ramp) at every
+right-hand side and integrates two more states (the actuator work); its steps differ, so the
+time per right-hand-side evaluation is reported besides the time per run. docs/benchmarks.md
+asks for an actuated run to cost at most 1.5 times a passive one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import spinewalk as sw
+
+CASES = {
+    "passive": {},
+    "sine": {"controller": "sine", "A_bottom": 0.005, "A_top": 0.002, "psi_top": 1.0, "f": 2.2},
+    "phase": {"controller": "phase", "A_bottom": 0.005, "A_top": 0.002, "psi_top": 1.0},
+}
+MAX_RATIO = 1.5  # an actuated run may cost at most this many passive runs
+
+
+def one_run(params: dict):
+    traj = sw.simulate(output_rate=0, **params)
+    traj.summary()
+    return traj
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--repeat", type=int, default=10)
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    args = ap.parse_args()
+
+    runs = {name: one_run(params) for name, params in CASES.items()}  # warm-up (numba cache)
+    for name, traj in runs.items():
+        if traj.outcome is not sw.Outcome.WALKING or traj.t_final != 40.0:
+            raise SystemExit(f"{name}: the benchmark case does not walk 40 s ({traj.outcome})")
+    times: dict[str, list[float]] = {name: [] for name in CASES}
+    for _ in range(args.repeat):  # interleaved, so that a busy machine slows every case alike
+        for name, params in CASES.items():
+            t0 = time.perf_counter()
+            one_run(params)
+            times[name].append(time.perf_counter() - t0)
+    passive = statistics.median(times["passive"])
+    result = {
+        "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
+        "repeat": args.repeat,
+        "cases": {},
+    }
+    for name, traj in runs.items():
+        med = statistics.median(times[name])
+        s = traj.summary()
+        result["cases"][name] = {
+            "params": CASES[name],
+            "median_s": med,
+            "min_s": min(times[name]),
+            "ratio_to_passive": med / passive,
+            "rhs_evaluations": traj.raw.n_rhs,
+            "us_per_rhs": 1e6 * med / traj.raw.n_rhs,
+            "rhs_ratio_to_passive": (med / traj.raw.n_rhs)
+            / (passive / runs["passive"].raw.n_rhs),
+            "speed_mps": s["speed_mps"],
+            "actuator_work_J": s["actuator_work_J"],
+            "energy_residual_rel": s["energy_residual_rel"],
+        }
+    print(json.dumps(result, indent=2))
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2) + "\n")
+    worst = max(c["ratio_to_passive"] for c in result["cases"].values())
+    assert worst <= MAX_RATIO, f"an actuated run costs {worst:.2f} passive runs (> {MAX_RATIO})"
+
+
+if __name__ == "__main__":
+    main()
