@@ -62,5 +62,5 @@ def test_event_column_slices_cover_the_record():
     covered = np.concatenate([np.arange(K.EV_COLS)[c] for c in cols])
     assert len(covered) == 2 * K.NY + 8 and len(set(covered)) == len(covered)
     scalars = {K.EV_T, K.EV_WHEEL, K.EV_DIR, K.EV_KE_LOSS, K.EV_OLD_FOOT_VN, K.EV_IMPULSE_N,
-               K.EV_IMPULSE_T}
+               K.EV_IMPULSE_T, K.EV_WORK_POS, K.EV_WORK_NET}
     assert not scalars & set(covered) and len(scalars) + len(covered) == K.EV_COLS
