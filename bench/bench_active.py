@@ -3,12 +3,14 @@
     .venv/bin/python bench/bench_active.py [--repeat 10] [--json FILE]
 
 Times (wall clock, after warm-up, interleaved repeats, median and minimum) the paper's default
-40 s run without time series (output_rate=0, with its summary), passive and with each controller
-at an amplitude that keeps the walker walking for the whole 40 s (docs/model.md, "Actuated
-spine"). An actuated run evaluates the strokes (four sines and cosines, the ramp) at every
-right-hand side and integrates two more states (the actuator work); its steps differ, so the
-time per right-hand-side evaluation is reported besides the time per run. docs/benchmarks.md
-asks for an actuated run to cost at most 1.5 times a passive one.
+40 s run, passive and with each controller at an amplitude that keeps the walker walking for the
+whole 40 s (docs/model.md, "Actuated spine"), in the two modes of bench/bench_walker.py: the
+default run (200 Hz time series built, summary) and the sweeps' run (output_rate=0, summary).
+An actuated run evaluates the strokes (a sine and a cosine, the ramp) at every right-hand side,
+integrates one more state per driven cable (its actuator's work) and stops at the sign changes
+of each actuator's power; its steps differ, so the time per right-hand-side evaluation is
+reported besides the time per run. docs/benchmarks.md asks for an actuated run to cost at most
+1.5 times a passive one.
 """
 
 from __future__ import annotations
@@ -31,9 +33,14 @@ CASES = {
 MAX_RATIO = 1.5  # an actuated run may cost at most this many passive runs
 
 
-def one_run(params: dict):
-    traj = sw.simulate(output_rate=0, **params)
+MODES = {"default_run": 200.0, "no_timeseries": 0.0}  # output_rate [Hz]
+
+
+def one_run(params: dict, output_rate: float = 0.0):
+    traj = sw.simulate(output_rate=output_rate, **params)
     traj.summary()
+    if output_rate > 0:
+        traj.timeseries  # noqa: B018  (built, as the default run's users do)
     return traj
 
 
@@ -47,38 +54,41 @@ def main() -> None:
     for name, traj in runs.items():
         if traj.outcome is not sw.Outcome.WALKING or traj.t_final != 40.0:
             raise SystemExit(f"{name}: the benchmark case does not walk 40 s ({traj.outcome})")
-    times: dict[str, list[float]] = {name: [] for name in CASES}
+    for rate in MODES.values():
+        for params in CASES.values():
+            one_run(params, rate)
+    times = {(mode, name): [] for mode in MODES for name in CASES}
     for _ in range(args.repeat):  # interleaved, so that a busy machine slows every case alike
-        for name, params in CASES.items():
-            t0 = time.perf_counter()
-            one_run(params)
-            times[name].append(time.perf_counter() - t0)
-    passive = statistics.median(times["passive"])
+        for mode, rate in MODES.items():
+            for name, params in CASES.items():
+                t0 = time.perf_counter()
+                one_run(params, rate)
+                times[mode, name].append(time.perf_counter() - t0)
     result = {
         "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
         "repeat": args.repeat,
-        "cases": {},
+        "runs": {name: {"params": CASES[name], "rhs_evaluations": traj.raw.n_rhs,
+                        "speed_mps": traj.summary()["speed_mps"],
+                        "actuator_work_J": traj.summary()["actuator_work_J"],
+                        "energy_residual_rel": traj.summary()["energy_residual_rel"]}
+                 for name, traj in runs.items()},
     }
-    for name, traj in runs.items():
-        med = statistics.median(times[name])
-        s = traj.summary()
-        result["cases"][name] = {
-            "params": CASES[name],
-            "median_s": med,
-            "min_s": min(times[name]),
-            "ratio_to_passive": med / passive,
-            "rhs_evaluations": traj.raw.n_rhs,
-            "us_per_rhs": 1e6 * med / traj.raw.n_rhs,
-            "rhs_ratio_to_passive": (med / traj.raw.n_rhs)
-            / (passive / runs["passive"].raw.n_rhs),
-            "speed_mps": s["speed_mps"],
-            "actuator_work_J": s["actuator_work_J"],
-            "energy_residual_rel": s["energy_residual_rel"],
-        }
+    for mode in MODES:
+        passive = statistics.median(times[mode, "passive"])
+        result[mode] = {}
+        for name, traj in runs.items():
+            med = statistics.median(times[mode, name])
+            result[mode][name] = {
+                "median_s": med,
+                "min_s": min(times[mode, name]),
+                "ratio_to_passive": med / passive,
+                "time_per_rhs_ratio_to_passive": (med / traj.raw.n_rhs)
+                / (passive / runs["passive"].raw.n_rhs),
+            }
     print(json.dumps(result, indent=2))
     if args.json:
         args.json.write_text(json.dumps(result, indent=2) + "\n")
-    worst = max(c["ratio_to_passive"] for c in result["cases"].values())
+    worst = max(c["ratio_to_passive"] for mode in MODES for c in result[mode].values())
     assert worst <= MAX_RATIO, f"an actuated run costs {worst:.2f} passive runs (> {MAX_RATIO})"
 
 

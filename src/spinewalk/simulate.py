@@ -58,7 +58,7 @@ class RawRun:
 # Bytes the buffers of one run take: the kernel's time series (time, up to 13 states, 4 feet, W+) and,
 # when the Trajectory's time series is built from them, its 27 observables and 52 columns of the
 # Dataset.
-_BYTES_PER_SAMPLE = 8 * (1 + K.NY_DRIVEN + 4 + 1 + K.N_OBS + 52)
+_BYTES_PER_SAMPLE = 8 * (1 + K.NY_MAX + 4 + 1 + K.N_OBS + 52)
 _BYTES_PER_EVENT = 8 * K.EV_COLS
 _EVENTS_PER_S = 200  # event buffer size; more touchdowns per second than this is chattering
 # Runs below this size are not checked against the free memory (reading it costs ~50 us a run).
@@ -184,10 +184,11 @@ class Trajectory:
         """(W+, W_net) over the run [J]: the positive and the net work of the cable actuators
         (0, 0 for a run whose actuators cannot do work)."""
         y, data = self.raw.y_final, self.raw.data_final
-        if len(y) < K.NY_DRIVEN:
+        cables = list(self.config.actuation.driven_cables)
+        if len(y) == K.NY or not cables:
             return 0.0, 0.0
-        work = y[K.Y_WORK:K.Y_WORK + 4]
-        base = data[K.D_WORK_BASE:K.D_WORK_BASE + 4]
+        work = y[K.Y_WORK:]  # W_j of the driven cables, in cable order
+        base = data[K.D_WORK_BASE + np.array(cables)]
         positive = data[K.D_WORK_POS] + np.maximum(work - base, 0.0).sum()
         return float(positive), float(work.sum())
 
@@ -315,10 +316,7 @@ class Trajectory:
         p0 = pack(self.config)
         obs = K.observe(t, y, feet, p0) if len(t) else np.zeros((0, K.N_OBS))
         work = raw.out_work
-        if y.shape[1] == K.NY_DRIVEN:
-            work_net = y[:, K.Y_WORK:K.Y_WORK + 4].sum(axis=1)
-        else:
-            work_net = np.zeros(len(t))
+        work_net = y[:, K.Y_WORK:].sum(axis=1)  # zeros without driven cables
         # Impact losses accumulated up to each sample.
         ev_t = raw.events[:, K.EV_T]
         cum = np.concatenate([[0.0], np.cumsum(raw.events[:, K.EV_KE_LOSS])])

@@ -19,7 +19,6 @@ from .layout import (
     EV_Y_AFTER,
     EV_Y_BEFORE,
     NY,
-    NY_DRIVEN,
     P_ALPHA0,
     P_I,
     P_IL,
@@ -28,9 +27,8 @@ from .layout import (
     P_ML,
     P_PHI,
     P_R,
-    Y_WORK,
 )
-from .walker import kinetic_gravity, positive_work
+from .walker import carries_work, kinetic_gravity, positive_work
 
 
 @njit(cache=True)
@@ -119,6 +117,6 @@ def impact_reset(y, p, half, step, record):
     record[EV_IMPULSE_T] = impulse[0] * cp - impulse[1] * sp
     record[EV_WORK_POS] = positive_work(y, p)
     record[EV_WORK_NET] = 0.0
-    if y.shape[0] == NY_DRIVEN:
-        for j in range(4):
-            record[EV_WORK_NET] += y[Y_WORK + j]
+    if carries_work(y):
+        for j in range(NY, y.shape[0]):
+            record[EV_WORK_NET] += y[j]

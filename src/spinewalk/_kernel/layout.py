@@ -8,8 +8,9 @@ State ``y`` (reduced coordinates: each half's stance foot is fixed and lives in 
 
 ``E_damp`` is the energy dissipated by the cables so far (a quadrature carried along so that the
 energy balance is a check of the integrator). A run whose actuators can do work (a controller
-with a nonzero amplitude) carries four more quadratures, ``[..., W_1, W_2, W_3, W_4]``
-(``NY_DRIVEN`` components): each actuator's net work int P_j dt, a smooth integrand. The positive
+with a nonzero amplitude) carries one more quadrature per driven cable (nonzero amplitude), in
+cable order: its actuator's net work W_j = int P_j dt, a smooth integrand (``P_WORK_INDEX`` says
+where; at most ``NY_MAX`` components). The positive
 work sum_j int max(P_j, 0) dt is accumulated from them by the run loop between the located sign
 changes of each P_j (guards ``G_CLIP`` and ``G_STROKE_TURN``; run-state ``D_WORK_*``), so no kink
 enters the integration. A
@@ -56,7 +57,8 @@ P_AMP = 23  # 4 amplitudes
 P_PSI = 27  # 4 phases
 P_SIN_PSI = 31  # 4 values sin(psi_j), so that a stroke costs one sine and cosine for all cables
 P_COS_PSI = 35  # 4 values cos(psi_j)
-P_SIZE = 39
+P_WORK_INDEX = 39  # 4 values: index in y of cable j's W_j, or -1 (not driven: no work carried)
+P_SIZE = 43
 
 # Run-state array
 D_FEET = 0  # x_r, z_r, x_f, z_f of the stance feet [m]
@@ -79,8 +81,8 @@ CONTROLLERS = ("none", "sine", "phase")
 
 NY = 9
 Y_DAMP = 8  # E_damp, the energy the cables dissipated [J]
-Y_WORK = 9  # 4 components: W_j = int P_j dt, each actuator's net work [J] (driven runs only)
-NY_DRIVEN = 13
+Y_WORK = 9  # first W_j = int P_j dt, a driven actuator's net work [J] (driven runs only)
+NY_MAX = 13  # a driven state has NY < len(y) <= NY_MAX components
 REAR = 0
 FRONT = 1
 

@@ -26,7 +26,6 @@ from .layout import (
     GUARD_DIRECTION,
     N_GUARDS,
     N_OBS,
-    NY_DRIVEN,
     OBS_ELASTIC,
     OBS_GRAVITY,
     OBS_HUB,
@@ -42,6 +41,7 @@ from .layout import (
     Packed,
 )
 from .walker import (
+    carries_work,
     close_work,
     energy,
     ground_reaction,
@@ -75,12 +75,12 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     p.data[D_LAST_STEP + 1] = t0
     events = np.empty((max_events, EV_COLS))
     n_out = out_times.shape[0]
-    out_y = np.empty((n_out, y.shape[0]))  # NY, or NY_DRIVEN with the actuator work
+    out_y = np.empty((n_out, y.shape[0]))  # NY, or more with the actuators' work
     out_feet = np.empty((n_out, 4))
     out_work = np.zeros(n_out)
     direction = GUARD_DIRECTION.copy()
     active = np.ones(N_GUARDS, dtype=np.bool_)
-    driven = y.shape[0] == NY_DRIVEN  # the positive work is integrated: watch its kinks
+    driven = carries_work(y)  # the positive work is integrated: watch its kinks
     watch_switches(active, p, driven)
     last_switch = np.full(N_GUARDS, -np.inf)
     fired = np.zeros(N_GUARDS, dtype=np.bool_)

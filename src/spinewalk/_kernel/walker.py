@@ -12,7 +12,8 @@ from .layout import (
     D_WORK_BASE,
     D_WORK_POS,
     FRONT,
-    NY_DRIVEN,
+    NY,
+    NY_MAX,
     P_A,
     P_ALPHA0,
     P_AMP,
@@ -34,9 +35,9 @@ from .layout import (
     P_R,
     P_SIN_PSI,
     P_T_RAMP,
+    P_WORK_INDEX,
     REAR,
     Y_DAMP,
-    Y_WORK,
 )
 
 TWO_PI = 2.0 * np.pi
@@ -123,20 +124,22 @@ def strokes(t, y, p):
         rate = TWO_PI * y[6] / (2.0 * alpha0)
     sa = np.sin(arg)
     ca = np.cos(arg)
-    u0, du0 = _stroke(sa, ca, rate, r, dr, p, 0)
-    u1, du1 = _stroke(sa, ca, rate, r, dr, p, 1)
-    u2, du2 = _stroke(sa, ca, rate, r, dr, p, 2)
-    u3, du3 = _stroke(sa, ca, rate, r, dr, p, 3)
+    m = p.model
+    u0, du0 = _stroke(sa, ca, rate, r, dr, m[P_AMP], m[P_SIN_PSI], m[P_COS_PSI], zero)
+    u1, du1 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 1], m[P_SIN_PSI + 1], m[P_COS_PSI + 1], zero)
+    u2, du2 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 2], m[P_SIN_PSI + 2], m[P_COS_PSI + 2], zero)
+    u3, du3 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 3], m[P_SIN_PSI + 3], m[P_COS_PSI + 3], zero)
     return (u0, u1, u2, u3), (du0, du1, du2, du3)
 
 
 @njit(cache=True)
-def _stroke(sa, ca, rate, r, dr, p, j):
-    """(u_j, du_j/dt) = r A_j sin(arg + psi_j) and its rate, from sin(arg), cos(arg) and
-    ``rate`` = d arg / dt (sin(arg + psi) = sin(arg) cos(psi) + cos(arg) sin(psi))."""
-    A = p.model[P_AMP + j]
-    s = sa * p.model[P_COS_PSI + j] + ca * p.model[P_SIN_PSI + j]
-    c = ca * p.model[P_COS_PSI + j] - sa * p.model[P_SIN_PSI + j]
+def _stroke(sa, ca, rate, r, dr, A, sin_psi, cos_psi, zero):
+    """(u, du/dt) = r A sin(arg + psi) and its rate, from sin(arg), cos(arg) and ``rate`` =
+    d arg / dt (sin(arg + psi) = sin(arg) cos(psi) + cos(arg) sin(psi)); exactly +0 for A = 0."""
+    if A == 0.0:
+        return zero, zero
+    s = sa * cos_psi + ca * sin_psi
+    c = ca * cos_psi - sa * sin_psi
     return r * A * s + 0.0, (dr * A * s + r * A * c * rate) + 0.0
 
 
@@ -278,8 +281,8 @@ def ground_reaction(y, p, half, acc, force):
 
 @njit(cache=True)
 def rhs(t, y, p, dydt):
-    """dy/dt: the rates, accelerations and dissipated power; for a state of NY_DRIVEN components
-    also each actuator's power P_j = -F_j du_j/dt (docs/model.md, "Actuated spine")."""
+    """dy/dt: the rates, accelerations and dissipated power; for a driven state (``carries_work``)
+    also each driven actuator's power P_j = -F_j du_j/dt (docs/model.md, "Actuated spine")."""
     u, du = strokes(t, y, p)
     acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du)
     dydt[0] = y[4]
@@ -291,9 +294,18 @@ def rhs(t, y, p, dydt):
     dydt[6] = acc[2]
     dydt[7] = acc[3]
     dydt[Y_DAMP] = power
-    if y.shape[0] == NY_DRIVEN:
+    if carries_work(y):
         for j in range(4):
-            dydt[Y_WORK + j] = -tension[j] * du[j]
+            k = int(p.model[P_WORK_INDEX + j])
+            if k >= 0:
+                dydt[k] = -tension[j] * du[j]
+
+
+@njit(cache=True)
+def carries_work(y):
+    """Whether ``y`` is a driven run's state, with the actuators' W_j after the NY components
+    (the variational map's augmented states are longer still and carry none)."""
+    return NY < y.shape[0] <= NY_MAX
 
 
 @njit(cache=True)
@@ -301,11 +313,13 @@ def positive_work(y, p):
     """W+ = sum_j int max(P_j, 0) dt so far [J], from a driven state and its run state: between
     two events no P_j changes sign, so each W_j - D_WORK_BASE_j is all positive or all negative
     work. 0 for a state without the work quadratures."""
-    if y.shape[0] != NY_DRIVEN:
+    if not carries_work(y):
         return 0.0
     out = p.data[D_WORK_POS]
     for j in range(4):
-        out += max(y[Y_WORK + j] - p.data[D_WORK_BASE + j], 0.0)
+        k = int(p.model[P_WORK_INDEX + j])
+        if k >= 0:
+            out += max(y[k] - p.data[D_WORK_BASE + j], 0.0)
     return out
 
 
@@ -313,11 +327,13 @@ def positive_work(y, p):
 def close_work(y, p):
     """At an event: move the positive work done since the last one into D_WORK_POS and restart
     each W_j's stretch (the run loop's bookkeeping of W+, see ``layout``)."""
-    if y.shape[0] != NY_DRIVEN:
+    if not carries_work(y):
         return
     p.data[D_WORK_POS] = positive_work(y, p)
     for j in range(4):
-        p.data[D_WORK_BASE + j] = y[Y_WORK + j]
+        k = int(p.model[P_WORK_INDEX + j])
+        if k >= 0:
+            p.data[D_WORK_BASE + j] = y[k]
 
 
 @njit(cache=True)

@@ -6,7 +6,6 @@ from numba import njit
 from .layout import (
     CABLE_TENSION_ONLY,
     COLLAPSED,
-    CONTROL_NONE,
     D_FEET,
     D_LAST_STEP,
     DIVERGED,
@@ -29,16 +28,15 @@ from .layout import (
     LIFTED_OFF,
     P_A,
     P_ALPHA0,
-    P_AMP,
     P_C,
     P_CABLE,
-    P_CONTROL,
     P_K,
     P_L,
     P_PHI,
     P_R,
     P_RATE_MAX,
     P_STALL_TIME,
+    P_WORK_INDEX,
     REAR,
     STALLED,
     WALKING,
@@ -109,9 +107,8 @@ def watch_switches(active, p, work):
     the zeros of each driven cable's force (G_CLIP, also for linear cables) and stroke rate
     (G_STROKE_TURN), where its power changes sign (layout, D_WORK_*)."""
     tension_only = p.model[P_CABLE] == CABLE_TENSION_ONLY
-    driven = p.model[P_CONTROL] != CONTROL_NONE
     for j in range(4):
-        turns = work and driven and p.model[P_AMP + j] != 0.0
+        turns = work and p.model[P_WORK_INDEX + j] >= 0.0
         active[G_SLACK + j] = tension_only
         active[G_CLIP + j] = tension_only or turns
         active[G_STROKE_TURN + j] = turns

@@ -51,7 +51,7 @@ def param_help(name: str, what: str) -> str:
 
 ConfigOpt = Annotated[Path | None, typer.Option(
     "--config", help="TOML file of parameters (docs/model.md names, flat or in [walker], "
-                     "[spine], [run] tables); default: none, the model's defaults")]
+                     "[spine], [actuation], [run] tables); default: none, the model's defaults")]
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", help="NAME=VALUE, repeatable, e.g. --set k=200 --set cable=tension_only "
                   "(spinewalk params lists every NAME with its unit and default)")]

@@ -44,6 +44,9 @@ def pack(config: Config, state: State | None = None) -> K.Packed:
     p[K.P_PSI:K.P_PSI + 4] = act.phases
     p[K.P_SIN_PSI:K.P_SIN_PSI + 4] = np.sin(act.phases)
     p[K.P_COS_PSI:K.P_COS_PSI + 4] = np.cos(act.phases)
+    p[K.P_WORK_INDEX:K.P_WORK_INDEX + 4] = -1.0
+    for slot, j in enumerate(act.driven_cables):
+        p[K.P_WORK_INDEX + j] = K.NY + slot
     data = np.zeros(K.D_SIZE)
     if state is not None:
         data[K.D_FEET:K.D_FEET + 4] = state.reduced()[1]
@@ -51,10 +54,9 @@ def pack(config: Config, state: State | None = None) -> K.Packed:
 
 
 def start_vector(config: Config, state: State) -> np.ndarray:
-    """The kernels' start state y: ``state``'s reduced coordinates with E_damp = 0, and the two
-    actuator work quadratures (W+ = W_net = 0) when the actuators can do work
-    (``Actuation.driven``; layout's ``NY_DRIVEN``)."""
+    """The kernels' start state y: ``state``'s reduced coordinates with E_damp = 0, and the work
+    quadrature W_j = 0 of each driven cable (``Actuation.driven_cables``; layout's
+    ``P_WORK_INDEX``)."""
     y0 = state.reduced()[0]
-    if config.actuation.driven:
-        y0 = np.concatenate([y0, np.zeros(K.NY_DRIVEN - K.NY)])
-    return y0
+    n = len(config.actuation.driven_cables)
+    return np.concatenate([y0, np.zeros(n)]) if n else y0

@@ -152,7 +152,15 @@ class Actuation(_Checked):
     @property
     def driven(self) -> bool:
         """Whether the actuators can do work: a controller with a nonzero amplitude."""
-        return self.controller != "none" and any(self.amplitudes)
+        return bool(self.driven_cables)
+
+    @property
+    def driven_cables(self) -> tuple[int, ...]:
+        """The cables (0..3, cable order) whose actuators can do work: nonzero amplitude, with a
+        controller."""
+        if self.controller == "none":
+            return ()
+        return tuple(j for j, a in enumerate(self.amplitudes) if a != 0)
 
 
 class Run(_Checked):
