@@ -55,10 +55,10 @@ class RawRun:
     n_rhs: int
 
 
-# Bytes the buffers of one run take: the kernel's time series (time, up to 13 states, 4 feet, W+) and,
-# when the Trajectory's time series is built from them, its 27 observables and 52 columns of the
-# Dataset.
-_BYTES_PER_SAMPLE = 8 * (1 + K.NY_MAX + 4 + 1 + K.N_OBS + 52)
+# Bytes the buffers of one run take: the kernel's time series (time, up to 13 states, 4 feet, W+)
+# and, when the Trajectory's time series is built from them, its 27 observables and 48 columns of
+# the Dataset.
+_BYTES_PER_SAMPLE = 8 * (1 + K.NY_MAX + 4 + 1 + K.N_OBS + 48)
 _BYTES_PER_EVENT = 8 * K.EV_COLS
 _EVENTS_PER_S = 200  # event buffer size; more touchdowns per second than this is chattering
 # Runs below this size are not checked against the free memory (reading it costs ~50 us a run).

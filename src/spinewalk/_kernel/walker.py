@@ -106,9 +106,10 @@ def strokes(t, y, p):
     gait phase s = (theta_f - (phi - alpha0)) / (2 alpha0), both times the ramp r(t).
 
     Complex-step safe: the phase controller's strokes follow y (theta_f, dtheta_f), so the
-    variational Jacobian sees them. Each stroke ends in ``+ 0.0``, which turns a -0.0 (a zero
-    amplitude) into +0.0: then D - l_n - u and dD/dt - du/dt are D - l_n and dD/dt to the bit, and
-    a zero-amplitude walker is the passive one exactly."""
+    variational Jacobian sees them. A zero amplitude gives exactly +0.0, and every stroke ends in
+    ``+ 0.0``, which turns a -0.0 (e.g. r = 0 at t = 0) into +0.0: then D - l_n - u and
+    dD/dt - du/dt are D - l_n and dD/dt to the bit, and a zero-amplitude walker is the passive one
+    exactly."""
     zero = 0.0 * y[2] + 0.0  # 0 of y's type (float, or complex under complex steps)
     control = p.model[P_CONTROL]
     if control == CONTROL_NONE:
