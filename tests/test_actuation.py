@@ -371,3 +371,23 @@ def test_sine_controller_has_no_return_map():
     config = sw.make_config(controller="sine", A_bottom=0.005)
     with pytest.raises(sw.ParameterError, match="not autonomous"):
         gait.ReturnMap(config, 1.0)
+
+
+def test_animation_draws_the_strokes():
+    """The animation's cable widths follow the strokes (a cable reeled in, u < 0, is drawn wider
+    than at rest, one paid out narrower) and its label prints them in mm; a passive run's cables
+    all have the rest width."""
+    from spinewalk.plots import animation
+
+    traj = sw.simulate(controller="sine", A_bottom=0.01, A_top=-0.01, f=2.0, t_ramp=0.0,
+                       t_end=0.3, output_rate=100.0)
+    i = 5  # t = 0.05 s: u = A sin(0.2 pi) > 0 for the bottom cable, < 0 for the top one
+    geo = animation.walker_geometry(traj, i)
+    np.testing.assert_allclose(geo["stroke"], traj.timeseries["stroke"].values[i])
+    widths = animation.cable_widths(traj, geo["stroke"])
+    assert widths[0] > animation.CABLE_WIDTH > widths[2]
+    assert widths[1] == widths[3] == animation.CABLE_WIDTH
+    u_bottom = 1e3 * geo["stroke"][2]
+    assert f"bottom {u_bottom:+.1f}" in animation.stroke_text(geo["stroke"]) and u_bottom > 1
+    passive = sw.simulate(t_end=0.1, output_rate=100.0)
+    assert np.all(animation.cable_widths(passive, np.zeros(4)) == animation.CABLE_WIDTH)
