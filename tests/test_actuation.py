@@ -371,6 +371,10 @@ def test_sine_controller_has_no_return_map():
     config = sw.make_config(controller="sine", A_bottom=0.005)
     with pytest.raises(sw.ParameterError, match="not autonomous"):
         gait.ReturnMap(config, 1.0)
+    with pytest.raises(sw.ParameterError, match="not autonomous"):
+        gait.limit_cycle(config)
+    result = CliRunner().invoke(app, ["gait", "--set", "controller=sine", "--set", "A_top=0.01"])
+    assert result.exit_code == 2 and "not autonomous" in result.stderr
 
 
 def test_animation_draws_the_strokes():

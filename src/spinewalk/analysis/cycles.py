@@ -30,7 +30,15 @@ from ..model.geometry import State
 from ..model.outcomes import Outcome
 from ..model.params import Config, ParameterError, as_config
 from ..simulate import simulate
-from .return_map import FD_STEP, JACOBIANS, MAP_TIME_S, TIGHTER, ReturnMap, map_jacobian
+from .return_map import (
+    FD_STEP,
+    JACOBIANS,
+    MAP_TIME_S,
+    TIGHTER,
+    ReturnMap,
+    check_autonomous,
+    map_jacobian,
+)
 from .section import (
     N_SECTION,
     SECTION_COORDS,
@@ -296,6 +304,7 @@ def limit_cycle(config: Config | Mapping[str, Any] | None = None, period: int = 
     """
     t0 = time.perf_counter()
     config = as_config(config, params)
+    check_autonomous(config)  # before the guess run
     if isinstance(guess, LimitCycle):
         z0, gap = guess.fixed_point, guess.gap_m
     elif isinstance(guess, tuple):

@@ -66,6 +66,14 @@ class MapStep:
     unlocated_switches: int = 0  # chattering cable switches whose saltation Phi misses
 
 
+def check_autonomous(config: Config) -> None:
+    """ParameterError for a walker clocked by time (the sine controller): it has no return map."""
+    if config.actuation.controller == "sine" and config.actuation.driven:
+        raise ParameterError("the sine controller is clocked by time, so the walker is not "
+                             "autonomous and has no return map; use controller = phase, "
+                             "clocked by the front wheel (docs/model.md, Actuated spine)")
+
+
 class ReturnMap:
     """``P^n``: the state right after the front wheel's n-th next forward touchdown.
 
@@ -80,10 +88,7 @@ class ReturnMap:
                  map_time_s: float = MAP_TIME_S):
         if period < 1:
             raise ParameterError(f"period must be >= 1; got {period}")
-        if config.actuation.controller == "sine" and config.actuation.driven:
-            raise ParameterError("the sine controller is clocked by time, so the walker is not "
-                                 "autonomous and has no return map; use controller = phase, "
-                                 "clocked by the front wheel (docs/model.md, Actuated spine)")
+        check_autonomous(config)
         self.base_config = config
         # The map is the walker's after the ramp-in (which only starts a run): t_ramp = 0.
         self.config = config.replace(t_end=period * map_time_s, output_rate=0.0, t_ramp=0.0)
