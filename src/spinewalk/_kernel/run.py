@@ -7,7 +7,6 @@ from . import integrator as hybrid
 from .impact import impact_reset
 from .integrator import integrate_to_event
 from .layout import (
-    CABLE_TENSION_ONLY,
     CAUSE_EVENTS_FULL,
     CAUSE_FRONT_STEPS,
     CAUSE_INTERRUPTED,
@@ -27,21 +26,31 @@ from .layout import (
     GUARD_DIRECTION,
     N_GUARDS,
     N_OBS,
-    NY,
     OBS_ELASTIC,
     OBS_GRAVITY,
     OBS_HUB,
     OBS_KINETIC,
     OBS_NORMAL,
+    OBS_POWER,
+    OBS_STROKE,
+    OBS_STROKE_RATE,
     OBS_TANGENTIAL,
     OBS_TENSION,
-    P_CABLE,
     P_R,
     WALKING,
     Packed,
 )
-from .walker import energy, ground_reaction, mechanics, rhs
-from .witness import _violated, guards, judge, judge_new_stance, judge_touchdown
+from .walker import (
+    carries_work,
+    close_work,
+    energy,
+    ground_reaction,
+    mechanics_driven,
+    positive_work,
+    rhs,
+    strokes,
+)
+from .witness import _violated, guards, judge, judge_new_stance, judge_touchdown, watch_switches
 
 
 @njit(cache=True)
@@ -52,8 +61,9 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     ``p_in`` is a ``Packed(model, data)``: the model is only read, the run works on a copy of the
     data (the start's feet; the last-step times are set to t0 here).
 
-    Returns (outcome, cause, t_final, y_final, data_final, events, n_events, out_y, out_feet, out_k,
-    g_min, lift_off_t, lift_off_wheel, n_steps, n_rhs). ``cause`` is the index of the guard that
+    Returns (outcome, cause, t_final, y_final, data_final, events, n_events, out_y, out_feet,
+    out_work, out_k, g_min, lift_off_t, lift_off_wheel, n_steps, n_rhs); ``out_work`` is the
+    positive actuator work W+ at each sample (0 without the work quadratures). ``cause`` is the index of the guard that
     ended the run, or one of the negative ``layout.CAUSE_*`` codes: it reached t_end, the solver
     failed, the event buffer is full, it stopped after ``stop_after_front_steps`` > 0 front forward
     touchdowns (right after the last one's reset), or SIGINT arrived (``CAUSE_INTERRUPTED``: the
@@ -65,13 +75,13 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     p.data[D_LAST_STEP + 1] = t0
     events = np.empty((max_events, EV_COLS))
     n_out = out_times.shape[0]
-    out_y = np.empty((n_out, NY))
+    out_y = np.empty((n_out, y.shape[0]))  # NY, or more with the actuators' work
     out_feet = np.empty((n_out, 4))
+    out_work = np.zeros(n_out)
     direction = GUARD_DIRECTION.copy()
     active = np.ones(N_GUARDS, dtype=np.bool_)
-    tension_only = p.model[P_CABLE] == CABLE_TENSION_ONLY
-    for j in range(G_SLACK, N_GUARDS):
-        active[j] = tension_only
+    driven = carries_work(y)  # the positive work is integrated: watch its kinks
+    watch_switches(active, p, driven)
     last_switch = np.full(N_GUARDS, -np.inf)
     fired = np.zeros(N_GUARDS, dtype=np.bool_)
     g_min = np.full(N_GUARDS, np.inf)
@@ -95,8 +105,8 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     outcome, cause, lift_off_t, lift_off_wheel = judge(
         _violated(g), t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
     if outcome != WALKING:
-        return (outcome, cause, t, y, p.data, events, n_events, out_y, out_feet, out_k, g_min,
-                lift_off_t, lift_off_wheel, n_steps, n_rhs)
+        return (outcome, cause, t, y, p.data, events, n_events, out_y, out_feet, out_work, out_k,
+                g_min, lift_off_t, lift_off_wheel, n_steps, n_rhs)
 
     while True:
         k_before = out_k
@@ -111,19 +121,22 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
         for k in range(k_before, out_k):
             for j in range(4):
                 out_feet[k, j] = p.data[D_FEET + j]
+            if driven:  # the samples lie in this stretch: its W_j bases hold for them
+                out_work[k] = positive_work(out_y[k], p)
         if code == hybrid.REACHED_END:
             break
         if code == hybrid.INTERRUPTED:
             cause = CAUSE_INTERRUPTED
             break
         finite = True
-        for j in range(NY):
+        for j in range(y.shape[0]):
             if not np.isfinite(y[j]):
                 finite = False
         if code != hybrid.EVENT or not finite:
             outcome = DIVERGED
             cause = CAUSE_SOLVER
             break
+        close_work(y, p)  # every event ends a stretch in which no actuator power changed sign
         # Terminal guards first: a fall or collapse ends the run before any reset.
         outcome, cause, lift_off_t, lift_off_wheel = judge(
             fired, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
@@ -146,8 +159,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
                     cause = CAUSE_EVENTS_FULL
                     break
                 impact_reset(y, p, h_, step, events[n_events])
-                for j in range(G_SLACK, N_GUARDS):
-                    active[j] = tension_only
+                watch_switches(active, p, driven)
                 events[n_events, EV_T] = t
                 n_events += 1
                 reset = True
@@ -163,14 +175,15 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
         if stop_after_front_steps > 0 and n_front_steps >= stop_after_front_steps:
             cause = CAUSE_FRONT_STEPS
             break
-    return (outcome, cause, t, y, p.data, events, n_events, out_y, out_feet, out_k, g_min,
-            lift_off_t, lift_off_wheel, n_steps, n_rhs)
+    return (outcome, cause, t, y, p.data, events, n_events, out_y, out_feet, out_work, out_k,
+            g_min, lift_off_t, lift_off_wheel, n_steps, n_rhs)
 
 
 @njit(cache=True)
-def observe(ys, feet, p_in):
-    """Observables at each sample, columns ``layout.OBS_*``: tensions (4), normal (2) and
-    tangential (2) ground forces, hubs (4), energies (3).
+def observe(ts, ys, feet, p_in):
+    """Observables at each sample (time ``ts[i]``, state ``ys[i]``), columns ``layout.OBS_*``:
+    tensions (4), normal (2) and tangential (2) ground forces, hubs (4), energies (3), actuator
+    strokes (4), stroke rates (4) and powers P_j = -F_j du_j/dt (4).
 
     ``p_in`` is a Packed; each sample's feet replace its data's (on a copy)."""
     n = ys.shape[0]
@@ -180,16 +193,20 @@ def observe(ys, feet, p_in):
         y = ys[i]
         for j in range(4):
             p.data[D_FEET + j] = feet[i, j]
-        acc, tension, force_r, force_f, power = mechanics(y, p)
+        u, du = strokes(ts[i], y, p)
+        acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du)
         for j in range(4):
             out[i, OBS_TENSION + j] = tension[j]
+            out[i, OBS_STROKE + j] = u[j]
+            out[i, OBS_STROKE_RATE + j] = du[j]
+            out[i, OBS_POWER + j] = -tension[j] * du[j]
         for h in range(2):
             normal, tangential = ground_reaction(y, p, h, acc, force_r if h == 0 else force_f)
             out[i, OBS_NORMAL + h] = normal
             out[i, OBS_TANGENTIAL + h] = tangential
             out[i, OBS_HUB + 2 * h] = p.data[D_FEET + 2 * h] + p.model[P_R] * np.sin(y[2 * h])
             out[i, OBS_HUB + 2 * h + 1] = p.data[D_FEET + 2 * h + 1] + p.model[P_R] * np.cos(y[2 * h])
-        kinetic, gravity, elastic = energy(y, p)
+        kinetic, gravity, elastic = energy(ts[i], y, p)
         out[i, OBS_KINETIC] = kinetic
         out[i, OBS_GRAVITY] = gravity
         out[i, OBS_ELASTIC] = elastic

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _kernel as K
-from .params import Config, ParameterError
+from .params import Config, ParameterError, check_strokes
 
 COORDS = ("x_r", "z_r", "theta_r", "gamma_r", "x_f", "z_f", "theta_f", "gamma_f")
 RATES = tuple("d" + c for c in COORDS)
@@ -82,6 +82,7 @@ def natural_lengths(config: Config) -> np.ndarray:
         raise ParameterError(f"{what}: the {CABLES[j]} cable would need a natural length of "
                              f"{lengths[j]:.4g} m (<= 0); use a stiffer cable (k) or less "
                              f"prestress")
+    check_strokes(config, lengths)
     return lengths
 
 
@@ -146,14 +147,7 @@ def start_tensions(config: Config) -> np.ndarray:
 def rest_shape_lengths(config: Config) -> np.ndarray:
     """Cable lengths in the rest shape (docs/model.md, Spine), in cable order: top, front side,
     bottom, rear side."""
-    L = config.walker.L
-    a = config.spine.a
-    d = config.d
-    alpha = math.radians(config.spine.alpha)
-    top = 2 * (L - d) * math.sin(alpha / 2)
-    side = math.sqrt((L - d) ** 2 + (d - a) ** 2 + 2 * (L - d) * (d - a) * math.cos(alpha))
-    bottom = 2 * (d - a) * math.sin(alpha / 2)
-    return np.array([top, side, bottom, side])
+    return np.array(config.rest_shape_lengths())
 
 
 def rest_state(config: Config, rate: float = 2.0) -> State:
