@@ -29,14 +29,21 @@ from .simulate import Trajectory, simulate  # noqa: E402  (the function over its
 # ``spinewalk.studies.sweep``, ...
 _MODULES = {"sweep": "studies.sweep", "reproduce": "studies.reproduce", "gait": "analysis.gait",
             "modes": "analysis.modes", "basins": "analysis.basins", "figures": "plots.figures",
-            "animation": "plots.animation", "dynamics": "model.dynamics", "impact": "model.impact",
-            "geometry": "model.geometry", "params": "model.params"}
+            "animation": "plots.animation", "search": "search", "dynamics": "model.dynamics",
+            "impact": "model.impact", "geometry": "model.geometry", "params": "model.params"}
 __all__ = ["Cause", "Config", "Outcome", "ParameterError", "Run", "Spine", "State", "Trajectory",
            "Walker", "load_toml", "make_config", "natural_lengths", "rest_state", "simulate"]
 
 
+# Functions of the layers beyond, by the module they live in (a function never shares its
+# module's name: docs/architecture.md).
+_FUNCTIONS = {"optimize": "search.study"}
+
+
 def __getattr__(name: str):
-    if name in _MODULES:
+    if name in _FUNCTIONS:
+        value = getattr(importlib.import_module(f".{_FUNCTIONS[name]}", __name__), name)
+    elif name in _MODULES:
         value = importlib.import_module(f".{_MODULES[name]}", __name__)
     else:
         raise AttributeError(f"module 'spinewalk' has no attribute '{name}'")
@@ -45,4 +52,4 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_MODULES))
+    return sorted(set(globals()) | set(_MODULES) | set(_FUNCTIONS))

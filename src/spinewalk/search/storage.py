@@ -1,0 +1,252 @@
+"""Where a study lives, and how trials of a process that died are found and retried.
+
+``open_storage(url)``: None (in memory), any SQLAlchemy URL (``sqlite:///study.db``, embedded,
+nothing to start; ``postgresql://...``, ``mysql+pymysql://...`` for several machines) or
+``journal:PATH`` (Optuna's journal file, appendable from several processes or over a shared
+file system).
+
+Trials of a dead process. A driver records a heartbeat for each trial it has in flight, at once
+when it asks for the trial and then every ``stale_after_s / 4`` seconds (one thread). A RUNNING
+trial whose heartbeat is older than ``stale_after_s`` belongs to a process that is gone (killed,
+SIGKILL included, or its machine lost): every driver, when it starts and whenever it waits,
+marks such trials failed and queues a copy of each with the same parameters (WAITING), which the
+next ``ask`` of any driver takes. A live driver's trials keep beating, so they are never taken.
+
+- SQL storages: Optuna's own heartbeat (``RDBStorage(heartbeat_interval, grace_period,
+  heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback)``) and ``fail_stale_trials``; the
+  database marks each stale trial failed once (a row update that a second process cannot repeat),
+  so a trial is retried once per death, never twice.
+- Journal files: Optuna 4-5's JournalStorage has no heartbeat, so the same scheme is kept in a
+  trial system attribute (``spinewalk:heartbeat``, Unix time: the machines' clocks must agree to
+  well under ``stale_after_s``); the journal's own check refuses to finish a trial twice.
+- In memory: nothing outlives the process.
+
+A trial is retried at most ``MAX_RETRIES`` times (a design that kills its worker every time is
+given up).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import threading
+import time
+import warnings
+from collections.abc import Iterable, Iterator
+
+from ..model.params import ParameterError
+
+log = logging.getLogger(__name__)
+
+MAX_RETRIES = 3
+STALE_AFTER_S = 60  # a RUNNING trial without a heartbeat for this long is a dead process's
+HEARTBEAT_ATTR = "spinewalk:heartbeat"
+JOURNAL_PREFIX = "journal:"
+SQLITE_TIMEOUT_S = 60  # wait this long for another process's write lock instead of failing
+
+
+def quiet_optuna() -> None:
+    """Optuna's per-trial INFO logs and experimental-feature warnings off (the CLI reports)."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used")
+
+
+def describe(url: str | None) -> str:
+    return "memory" if url is None else url
+
+
+def open_storage(url: str | None, stale_after_s: int = STALE_AFTER_S):
+    """The Optuna storage for ``url`` (see the module doc); ParameterError when it cannot be
+    opened or reached."""
+    import optuna
+
+    quiet_optuna()
+    if not isinstance(stale_after_s, int) or isinstance(stale_after_s, bool) or stale_after_s < 2:
+        raise ParameterError(f"--stale-after needs a whole number of seconds >= 2, got "
+                             f"{stale_after_s!r}")
+    if url is None:
+        return optuna.storages.InMemoryStorage()
+    if not isinstance(url, str) or not url.strip():
+        raise ParameterError("--storage needs a URL, e.g. sqlite:///study.db")
+    if url.startswith(JOURNAL_PREFIX):
+        from pathlib import Path
+
+        path = Path(url[len(JOURNAL_PREFIX):])
+        if not str(path) or not path.parent.is_dir():
+            raise ParameterError(f"--storage {url}: the directory '{path.parent}' does not exist")
+        if path.is_dir():
+            raise ParameterError(f"--storage {url}: '{path}' is a directory; give a file")
+        try:
+            backend = optuna.storages.journal.JournalFileBackend(str(path))
+            return optuna.storages.JournalStorage(backend)
+        except OSError as err:
+            raise ParameterError(f"cannot open --storage {url}: {err}") from None
+    if "://" not in url:
+        raise ParameterError(f"--storage '{url}' is not a URL: give sqlite:///FILE.db, another "
+                             f"SQLAlchemy URL (postgresql://..., mysql+pymysql://...) or "
+                             f"journal:FILE.log")
+    from optuna.storages import RDBStorage
+
+    kwargs = {"connect_args": {"timeout": SQLITE_TIMEOUT_S}} if url.startswith("sqlite") else {}
+    try:
+        if url.startswith("sqlite"):
+            _sqlite_wal(url)
+        return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=heartbeat_s(stale_after_s),
+                          grace_period=stale_after_s,
+                          heartbeat_stale_trial_callback=retry_callback())
+    except ImportError as err:
+        raise ParameterError(f"cannot open --storage {url}: its database driver is not "
+                             f"installed ({err})") from None
+    except Exception as err:  # noqa: BLE001 - SQLAlchemy's errors (unreachable, bad URL, ...)
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ParameterError(f"cannot open --storage {url}: {first}") from None
+
+
+def _sqlite_wal(url: str) -> None:
+    """Put an SQLite file in write-ahead-log mode (persistent, in the file): readers no longer
+    wait for writers, which makes Optuna's many small transactions several times faster with a
+    TPE sampler reading the trials (benchmarks in docs/optimize.md). WAL needs every process on
+    one machine (no network file system), as SQLite itself does for safe locking."""
+    import sqlite3
+
+    from sqlalchemy.engine import make_url
+
+    path = make_url(url).database
+    if not path or path == ":memory:":
+        return
+    con = sqlite3.connect(path, timeout=SQLITE_TIMEOUT_S)
+    try:
+        con.execute("PRAGMA journal_mode=WAL")
+    finally:
+        con.close()
+
+
+def retry_callback():
+    """Optuna's callback that queues a copy of a failed trial (RetryHeartbeatStaleTrialCallback
+    since Optuna 4.9, RetryFailedTrialCallback before)."""
+    import optuna.storages as st
+
+    cls = getattr(st, "RetryHeartbeatStaleTrialCallback", None) or st.RetryFailedTrialCallback
+    return cls(max_retry=MAX_RETRIES)
+
+
+def heartbeat_s(stale_after_s: int) -> int:
+    return max(1, stale_after_s // 4)
+
+
+def is_journal(storage) -> bool:
+    import optuna
+
+    return isinstance(storage, optuna.storages.JournalStorage)
+
+
+class Heartbeat:
+    """Heartbeats of this driver's trials in flight, and the retry of dead processes' trials."""
+
+    def __init__(self, storage, stale_after_s: int):
+        from optuna.storages import RDBStorage
+
+        self.storage = storage
+        self.stale_after_s = stale_after_s
+        self.mode = ("rdb" if isinstance(storage, RDBStorage) else
+                     "journal" if is_journal(storage) else None)
+        self.trials: set[int] = set()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def beat(self, trial_id: int) -> None:
+        """Record one heartbeat of ``trial_id`` now, and keep beating it until :meth:`done`."""
+        if self.mode is None:
+            return
+        with self._lock:
+            self.trials.add(trial_id)
+        self._record(trial_id)
+
+    def done(self, trial_id: int) -> None:
+        with self._lock:
+            self.trials.discard(trial_id)
+
+    def _record(self, trial_id: int) -> None:
+        try:
+            if self.mode == "rdb":
+                self.storage.record_heartbeat(trial_id)
+            else:
+                self.storage.set_trial_system_attr(trial_id, HEARTBEAT_ATTR, time.time())
+        except Exception as err:  # noqa: BLE001 - a finished trial, a storage hiccup: beat later
+            log.debug("heartbeat of trial %d not recorded: %s", trial_id, err)
+
+    @contextlib.contextmanager
+    def running(self) -> Iterator[Heartbeat]:
+        """Beat the trials in flight every ``stale_after_s / 4`` seconds inside the block."""
+        if self.mode is None:
+            yield self
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._loop, name="spinewalk-heartbeat",
+                                        daemon=True)
+        self._thread.start()
+        try:
+            yield self
+        finally:
+            self._stop.set()
+            self._thread.join()
+
+    def _loop(self) -> None:
+        while not self._stop.wait(heartbeat_s(self.stale_after_s)):
+            with self._lock:
+                ids = list(self.trials)
+            for trial_id in ids:
+                self._record(trial_id)
+
+    def fail_stale(self, study) -> int:
+        """Fail the RUNNING trials of dead processes and queue their retries; how many."""
+        import optuna
+        from optuna.trial import TrialState
+
+        before = len(study.get_trials(deepcopy=False, states=(TrialState.WAITING,)))
+        if self.mode == "rdb":
+            optuna.storages.fail_stale_trials(study)
+        elif self.mode == "journal":
+            self._fail_stale_journal(study)
+        return len(study.get_trials(deepcopy=False, states=(TrialState.WAITING,))) - before
+
+    def _fail_stale_journal(self, study) -> None:
+        from optuna.exceptions import UpdateFinishedTrialError
+        from optuna.trial import TrialState
+
+        now = time.time()
+        with self._lock:
+            mine = set(self.trials)
+        retry = retry_callback()
+        for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+            beat = t.system_attrs.get(HEARTBEAT_ATTR)
+            if t._trial_id in mine or beat is None or now - float(beat) < self.stale_after_s:
+                continue
+            try:
+                if not self.storage.set_trial_state_values(t._trial_id, TrialState.FAIL):
+                    continue
+            except UpdateFinishedTrialError:
+                continue  # another driver failed it first
+            retry(study, self.storage.get_trial(t._trial_id))
+
+    def fail_now(self, study, trials: Iterable) -> None:
+        """This driver stops (Ctrl-C, an error): fail its trials in flight and queue their
+        retries now, without waiting for them to go stale."""
+        from optuna.trial import TrialState
+
+        retry = retry_callback()
+        for trial in trials:
+            self.done(trial._trial_id)
+            try:
+                study.tell(trial, state=TrialState.FAIL)
+            except Exception:  # noqa: BLE001 - finished meanwhile, or the storage is gone
+                continue
+            retry(study, self.storage.get_trial(trial._trial_id))
+
+
+__all__ = ["HEARTBEAT_ATTR", "JOURNAL_PREFIX", "MAX_RETRIES", "STALE_AFTER_S", "Heartbeat",
+           "describe", "heartbeat_s", "is_journal", "open_storage", "quiet_optuna"]
