@@ -2,7 +2,7 @@
 
 Figures are Optuna's own (``optuna.visualization.matplotlib``) drawn over the study's feasible
 trials (a copy in memory: the graded penalties of failed designs would only stretch the axes;
-the tables count them): the optimisation history, the slices, the parameter importances (fANOVA,
+the tables count them): the optimisation history, the slices, the parameter importances (PED-ANOVA,
 ``optuna.importance.get_param_importances``) and, for several objectives, the Pareto front. The
 best design (each design of the front) is evaluated again from scratch in this process; its
 values must equal the stored ones exactly (``best.json`` says whether they do), and its run is
@@ -104,14 +104,16 @@ def write_report(study, search: Search, out: str | Path, *, animate: bool = True
                   out / f"slice{suffix}.png", report.files)
             if len(search.space) > 1 and len(trials) >= 4:
                 try:
-                    fanova = optuna.importance.FanovaImportanceEvaluator(seed=0)
+                    # PED-ANOVA (Optuna's default; fANOVA would need scikit-learn) ranks
+                    # what makes the target low: a maximised objective is negated.
+                    sign = -1.0 if search.plan.objectives[i].direction == "max" else 1.0
+                    evaluator = optuna.importance.PedAnovaImportanceEvaluator()
                     importance = optuna.importance.get_param_importances(
-                        view, evaluator=fanova, target=lambda t, i=i: t.values[i])
-                    _save(vis.plot_param_importances(view, evaluator=fanova,
-                                                     target=lambda t, i=i: t.values[i],
-                                                     target_name=name),
-                          out / f"importance{suffix}.png", report.files)
-                    lines.append(f"Parameter importances for {name} (fANOVA): " + ", ".join(
+                        view, evaluator=evaluator, target=lambda t, i=i, s=sign: s * t.values[i])
+                    _save(vis.plot_param_importances(
+                        view, evaluator=evaluator, target=lambda t, i=i, s=sign: s * t.values[i],
+                        target_name=name), out / f"importance{suffix}.png", report.files)
+                    lines.append(f"Parameter importances for {name} (PED-ANOVA): " + ", ".join(
                         f"{k} {v:.2f}" for k, v in importance.items()) + ".")
                     lines.append("")
                 except (RuntimeError, ValueError) as err:

@@ -337,6 +337,11 @@ def optimize(params: Sequence[str] | Mapping[str, Any] | None = None,
                 trial.set_user_attr("spinewalk", result)
                 study.tell(trial, result["values"])
                 clock["new"] += 1
+        except RuntimeError as err:
+            # The grid sampler calls study.stop() once the grid is done, which Optuna refuses
+            # outside study.optimize - after storing the trial (tell's `finally`).
+            if "Study.stop" not in str(err):
+                raise
         except optuna.exceptions.UpdateFinishedTrialError:
             log.warning("trial %d was failed as stale by another process (no heartbeat for "
                         "%d s); its retry runs again", trial.number, stale_after_s)
