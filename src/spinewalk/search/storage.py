@@ -13,12 +13,17 @@ marks such trials failed and queues a copy of each with the same parameters (WAI
 next ``ask`` of any driver takes. A live driver's trials keep beating, so they are never taken.
 
 - SQL storages: Optuna's own heartbeat (``RDBStorage(heartbeat_interval, grace_period,
-  heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback)``) and ``fail_stale_trials``; the
-  database marks each stale trial failed once (a row update that a second process cannot repeat),
-  so a trial is retried once per death, never twice.
+  heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback)``) and
+  ``fail_stale_trials``; the database marks each stale trial failed once (a row update that a
+  second process cannot repeat), so a trial is retried once per death, never twice. The driver
+  also writes ``spinewalk:driver`` (host:pid) on each trial as it beats it first.
 - Journal files: Optuna 4-5's JournalStorage has no heartbeat, so the same scheme is kept in a
   trial system attribute (``spinewalk:heartbeat``, Unix time: the machines' clocks must agree to
   well under ``stale_after_s``); the journal's own check refuses to finish a trial twice.
+- A process killed inside ``ask`` (which creates the trial, then samples its parameters: tens of
+  milliseconds with TPE) leaves a RUNNING trial with no beat at all; such a trial is failed and
+  retried once it started ``stale_after_s`` ago (with the parameters it had: the others are
+  sampled anew).
 - In memory: nothing outlives the process.
 
 A trial is retried at most ``MAX_RETRIES`` times (a design that kills its worker every time is
@@ -29,6 +34,8 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
+import socket
 import threading
 import time
 import warnings
@@ -41,6 +48,7 @@ log = logging.getLogger(__name__)
 MAX_RETRIES = 3
 STALE_AFTER_S = 60  # a RUNNING trial without a heartbeat for this long is a dead process's
 HEARTBEAT_ATTR = "spinewalk:heartbeat"
+DRIVER_ATTR = "spinewalk:driver"  # host:pid of the driver that asked for the trial
 JOURNAL_PREFIX = "journal:"
 SQLITE_TIMEOUT_S = 60  # wait this long for another process's write lock instead of failing
 
@@ -93,11 +101,11 @@ def open_storage(url: str | None, stale_after_s: int = STALE_AFTER_S):
 
     kwargs = {"connect_args": {"timeout": SQLITE_TIMEOUT_S}} if url.startswith("sqlite") else {}
     try:
-        if url.startswith("sqlite"):
-            _sqlite_wal(url)
-        return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=heartbeat_s(stale_after_s),
-                          grace_period=stale_after_s,
-                          heartbeat_stale_trial_callback=retry_callback())
+        with _sqlite_setup(url):
+            return RDBStorage(url, engine_kwargs=kwargs,
+                              heartbeat_interval=heartbeat_s(stale_after_s),
+                              grace_period=stale_after_s,
+                              heartbeat_stale_trial_callback=retry_callback())
     except ImportError as err:
         raise ParameterError(f"cannot open --storage {url}: its database driver is not "
                              f"installed ({err})") from None
@@ -106,23 +114,34 @@ def open_storage(url: str | None, stale_after_s: int = STALE_AFTER_S):
         raise ParameterError(f"cannot open --storage {url}: {first}") from None
 
 
-def _sqlite_wal(url: str) -> None:
-    """Put an SQLite file in write-ahead-log mode (persistent, in the file): readers no longer
-    wait for writers, which makes Optuna's many small transactions several times faster with a
-    TPE sampler reading the trials (benchmarks in docs/optimize.md). WAL needs every process on
-    one machine (no network file system), as SQLite itself does for safe locking."""
+@contextlib.contextmanager
+def _sqlite_setup(url: str) -> Iterator[None]:
+    """For an SQLite file: one process at a time makes Optuna's tables (two processes starting
+    on a new file would both try; an flock on the file, which SQLite's own fcntl locks ignore),
+    and the file in write-ahead-log mode (persistent, in the file): readers no longer wait for
+    writers, which makes Optuna's many small transactions several times faster with a TPE
+    sampler reading the trials (docs/optimize.md). WAL needs every process on one machine (no
+    network file system), as SQLite itself does for safe locking."""
+    import fcntl
     import sqlite3
 
     from sqlalchemy.engine import make_url
 
-    path = make_url(url).database
+    path = make_url(url).database if url.startswith("sqlite") else None
     if not path or path == ":memory:":
+        yield
         return
     con = sqlite3.connect(path, timeout=SQLITE_TIMEOUT_S)
     try:
         con.execute("PRAGMA journal_mode=WAL")
     finally:
         con.close()
+    with open(path, "rb") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def retry_callback():
@@ -155,16 +174,20 @@ class Heartbeat:
         self.mode = ("rdb" if isinstance(storage, RDBStorage) else
                      "journal" if is_journal(storage) else None)
         self.trials: set[int] = set()
+        self.driver = f"{socket.gethostname()}:{os.getpid()}"
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
     def beat(self, trial_id: int) -> None:
-        """Record one heartbeat of ``trial_id`` now, and keep beating it until :meth:`done`."""
+        """Record who runs ``trial_id`` and its first heartbeat now, and keep beating it until
+        :meth:`done`."""
         if self.mode is None:
             return
         with self._lock:
             self.trials.add(trial_id)
+        if self.mode == "rdb":  # (a journal's heartbeat attribute says it already)
+            self.storage.set_trial_system_attr(trial_id, DRIVER_ATTR, self.driver)
         self._record(trial_id)
 
     def done(self, trial_id: int) -> None:
@@ -211,11 +234,15 @@ class Heartbeat:
         before = len(study.get_trials(deepcopy=False, states=(TrialState.WAITING,)))
         if self.mode == "rdb":
             optuna.storages.fail_stale_trials(study)
-        elif self.mode == "journal":
-            self._fail_stale_journal(study)
+        if self.mode is not None:
+            self._fail_unbeaten(study)
         return len(study.get_trials(deepcopy=False, states=(TrialState.WAITING,))) - before
 
-    def _fail_stale_journal(self, study) -> None:
+    def _fail_unbeaten(self, study) -> None:
+        """Fail and retry the RUNNING trials without a fresh beat: a journal's trials whose
+        heartbeat attribute is older than ``stale_after_s``, and (any storage) trials that never
+        got their first beat, their process killed between creating the trial in ``ask``
+        (which samples its parameters) and the beat that follows, ``stale_after_s`` ago."""
         from optuna.exceptions import UpdateFinishedTrialError
         from optuna.trial import TrialState
 
@@ -223,10 +250,17 @@ class Heartbeat:
         with self._lock:
             mine = set(self.trials)
         retry = retry_callback()
+        mark = HEARTBEAT_ATTR if self.mode == "journal" else DRIVER_ATTR
         for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
-            beat = t.system_attrs.get(HEARTBEAT_ATTR)
-            if t._trial_id in mine or beat is None or now - float(beat) < self.stale_after_s:
+            if t._trial_id in mine:
                 continue
+            beat = t.system_attrs.get(mark)
+            if beat is None:
+                start = t.datetime_start.timestamp() if t.datetime_start else now
+                if now - start < self.stale_after_s:
+                    continue
+            elif self.mode == "rdb" or now - float(beat) < self.stale_after_s:
+                continue  # (a beaten SQL trial is Optuna's fail_stale_trials' to judge)
             try:
                 if not self.storage.set_trial_state_values(t._trial_id, TrialState.FAIL):
                     continue
@@ -249,5 +283,5 @@ class Heartbeat:
             retry(study, self.storage.get_trial(trial._trial_id))
 
 
-__all__ = ["HEARTBEAT_ATTR", "JOURNAL_PREFIX", "MAX_RETRIES", "STALE_AFTER_S", "Heartbeat",
+__all__ = ["DRIVER_ATTR", "HEARTBEAT_ATTR", "JOURNAL_PREFIX", "MAX_RETRIES", "STALE_AFTER_S", "Heartbeat",
            "describe", "heartbeat_s", "is_journal", "open_storage", "quiet_optuna"]

@@ -1,0 +1,190 @@
+"""spinewalk optimize's storage: resume after SIGKILL, two processes on one study, and bad input
+that never touches a database (docs/optimize.md)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from spinewalk.cli import app
+
+SHORT = ["--set", "t_end=6", "--param", "alpha=100:170", "--param", "kappa=0.2:0.9"]
+LONG = ["--set", "t_end=60", "--param", "alpha=100:170", "--param", "kappa=0.2:0.9"]  # ~20 ms
+
+
+def cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "spinewalk.cli", "optimize", *args]
+
+
+def trials(db: Path) -> list[tuple]:
+    """(number, state, params json) of every trial, read with plain sqlite3."""
+    con = sqlite3.connect(db)
+    try:
+        rows = con.execute("SELECT trial_id, number, state FROM trials ORDER BY number").fetchall()
+        params = con.execute("SELECT trial_id, param_name, param_value FROM trial_params"
+                             ).fetchall()
+        values = dict(con.execute("SELECT trial_id, value FROM trial_values").fetchall())
+    finally:
+        con.close()
+    by_id: dict[int, dict] = {}
+    for tid, name, value in params:
+        by_id.setdefault(tid, {})[name] = value
+    return [(n, state, json.dumps(by_id.get(tid, {}), sort_keys=True), values.get(tid))
+            for tid, n, state in rows]
+
+
+def complete_count(db: Path) -> int:
+    try:
+        return sum(t[1] == "COMPLETE" for t in trials(db))
+    except sqlite3.Error:
+        return 0
+
+
+def test_resume_after_sigkill_keeps_every_trial_and_finishes(tmp_path):
+    """A study killed with SIGKILL mid-run keeps every completed trial (same parameters, same
+    values); rerunning the command fails its dead RUNNING trials, retries each once with the
+    same parameters, and ends with exactly the requested number complete, none RUNNING."""
+    db = tmp_path / "study.db"
+    args = cli(*LONG, "--trials", "80", "--workers", "2", "--stale-after", "2", "--seed", "1",
+               "--storage", f"sqlite:///{db}", "--no-progress", "--json")
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    deadline = time.monotonic() + 240
+    while complete_count(db) < 8 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = trials(db)
+    done_before = [t for t in before if t[1] == "COMPLETE"]
+    running = [t for t in before if t[1] == "RUNNING"]
+    assert 8 <= len(done_before) < 80, "the kill came too late to test anything"
+    assert running, "no trial was in flight when killed"
+
+    out = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr
+    after = trials(db)
+    by_number = {t[0]: t for t in after}
+    for t in done_before:  # every completed trial kept, unchanged
+        assert by_number[t[0]] == t
+    assert sum(t[1] == "COMPLETE" for t in after) == 80
+    assert not [t for t in after if t[1] in ("RUNNING", "WAITING")]
+    for t in running:  # failed, and its design retried exactly once, to completion (a trial
+        # killed while its parameters were being sampled is retried with those it had)
+        assert by_number[t[0]][1] == "FAIL"
+        had = json.loads(t[2]).items()
+        retries = [u for u in after if u[0] != t[0] and had <= json.loads(u[2]).items()]
+        assert len(retries) == 1 and retries[0][1] == "COMPLETE"
+    assert json.loads(out.stdout)["n_trials"] == 80
+
+
+def test_two_processes_share_one_study(tmp_path):
+    """Two optimize processes started together on one SQLite study both do trials, none twice,
+    and the study ends with the requested count (a few more at most: each asks while
+    complete + running < n)."""
+    db = tmp_path / "study.db"
+    args = cli(*SHORT, "--trials", "40", "--workers", "1", "--storage", f"sqlite:///{db}",
+               "--no-progress", "--json")
+    procs = [subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [o[1] for o in outs]
+    reports = [json.loads(o[0]) for o in outs]
+    assert all(r["n_new"] > 0 for r in reports)
+    done = [t for t in trials(db) if t[1] == "COMPLETE"]
+    assert 40 <= len(done) <= 42 and sum(r["n_new"] for r in reports) == len(done)
+    assert len({t[2] for t in done}) == len(done)  # no design evaluated twice
+
+
+# ---- bad input: one line, exit 2, no database touched --------------------------------------------
+
+
+def refuse(args: list[str], *words: str) -> str:
+    result = CliRunner().invoke(app, ["optimize", *args])
+    assert result.exit_code == 2, (result.exit_code, result.output, result.exception)
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:"), lines
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+    return lines[0]
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--param", "alpah=90:175"], ["unknown parameter 'alpah'", "alpha"]),
+    (["--param", "alpha=90:175", "--objective", "sped_mps:max"], ["unknown objective",
+                                                                   "speed_mps"]),
+    (["--param", "alpha=120:120"], ["empty range"]),
+    (["--param", "alpha=175:90"], ["inverted range"]),
+    (["--param", "cable=linear,slack"], ["cable = 'slack'", "cannot run"]),
+    (["--param", "alpha=90:175", "--constraint", "flying"], ["unknown constraint"]),
+    (["--param", "alpha=90:175", "--sampler", "bayes"], ["unknown sampler"]),
+    (["--param", "alpha=90:175", "--set", "kapa=0.5"], ["kapa"]),
+])
+def test_bad_search_never_creates_the_database(tmp_path, args, words):
+    """Bad input is refused in one line (exit 2) before the storage is opened: no file made."""
+    db = tmp_path / "new.db"
+    refuse([*args, "--storage", f"sqlite:///{db}"], *words)
+    assert not db.exists()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--param", "alpha=90:175", "--param", "kappa=0.2:0.9"], ["exists with another search",
+                                                               "space"]),
+    (["--param", "alpha=100:170", "--objective", "step_period_s:min"], ["objectives"]),
+    (["--param", "alpha=100:170", "--set", "k=200"], ["base"]),
+    (["--param", "alpha=100:170", "--param", "kappa=0.2:0.9:log"], ["space"]),
+])
+def test_other_search_on_an_existing_study_changes_nothing(tmp_path, args, words):
+    """Rerunning an existing study with another space, objectives or fixed parameters is
+    refused (exit 2) and leaves the database file byte for byte as it was."""
+    db = tmp_path / "study.db"
+    url = f"sqlite:///{db}"
+    ok = CliRunner().invoke(app, ["optimize", "--param", "alpha=100:170", "--set", "t_end=2",
+                                  "--trials", "3", "--workers", "1", "--storage", url])
+    assert ok.exit_code == 0, ok.output
+    before = digest(db)
+    refuse([*args, "--set", "t_end=2", "--storage", url] if "--set" not in args else
+           [*args, "--storage", url], *words)
+    assert digest(db) == before
+
+
+@pytest.mark.parametrize("url, words", [
+    ("sqlite:///{tmp}/nodir/x.db", ["cannot open --storage"]),
+    ("postgresql://nobody@127.0.0.1:1/none", ["cannot open --storage"]),
+    ("journal:{tmp}/nodir/x.log", ["does not exist"]),
+    ("study.db", ["not a URL"]),
+])
+def test_unreachable_storage_is_one_line(tmp_path, url, words):
+    """A storage that cannot be opened or reached is one line naming it, exit 2."""
+    refuse(["--param", "alpha=100:170", "--storage", url.format(tmp=tmp_path)], *words)
+
+
+def test_resume_from_the_record_and_json(tmp_path):
+    """--storage alone continues the recorded study up to --trials; --json has best, n_trials,
+    study and storage; a journal file works the same way."""
+    for url in (f"sqlite:///{tmp_path / 's.db'}", f"journal:{tmp_path / 's.log'}"):
+        first = CliRunner().invoke(app, ["optimize", "--param", "alpha=140:160", "--set",
+                                         "t_end=8", "--trials", "3", "--workers", "1",
+                                         "--storage", url, "--json"])
+        assert first.exit_code == 0, first.output
+        again = CliRunner().invoke(app, ["optimize", "--trials", "5", "--workers", "1",
+                                         "--storage", url, "--json"])
+        assert again.exit_code == 0, again.output
+        report = json.loads(again.stdout)
+        assert report["n_trials"] == 5 and report["n_new"] == 2
+        assert report["study"] == "spinewalk" and report["storage"] == url
+        assert len(report["best"]) == 1 and set(report["best"][0]) >= {"params", "values"}
+        assert report["space"] == ["alpha=140:160"] and report["base"] == {"t_end": 8}
