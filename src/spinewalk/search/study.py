@@ -6,8 +6,9 @@ tasks lazily: about two per worker in flight), each trial one design evaluated i
 derived objectives), and tells each result as it comes back. The study is the storage's: the
 number of trials asked for is the study's total, so rerunning the same call continues it until
 it holds ``n_trials`` complete trials, and several processes on one study share its work (each
-asks only while ``complete + running < n_trials``). Dead processes' trials are failed and retried
-(:mod:`.storage`).
+asks only while ``complete + running < n_trials``, the count read at most ``BUDGET_S`` ago:
+a study shared by several processes may end a few trials past ``n_trials``). Dead processes'
+trials are failed and retried (:mod:`.storage`).
 
 A study records what it searches in its user attribute ``spinewalk_search`` (the space, the
 objectives and constraints, every fixed parameter, spinewalk's version): rerunning with anything
@@ -38,6 +39,7 @@ FORMAT = 1
 SAMPLERS = ("tpe", "cmaes", "nsga2", "random", "grid")
 DEFAULT_STUDY = "spinewalk"
 POLL_S = 1.0  # while other processes' trials run, look again this often
+BUDGET_S = 0.5  # how stale the driver's count of the study's trials may be (see optimize)
 
 
 @dataclass(frozen=True)
@@ -311,12 +313,23 @@ def optimize(params: Sequence[str] | Mapping[str, Any] | None = None,
     def count(*states) -> int:
         return len(study.get_trials(deepcopy=False, states=states))
 
+    # Trials still to ask for: the study's count, read again at most every BUDGET_S (reading
+    # costs a query per ask otherwise), less those asked here since.
+    budget = {"left": 0, "read": -math.inf}
+
+    def left() -> int:
+        if budget["left"] <= 0 or time.perf_counter() - budget["read"] > BUDGET_S:
+            budget["left"] = n_trials - count(TrialState.COMPLETE, TrialState.RUNNING)
+            budget["read"] = time.perf_counter()
+        return budget["left"]
+
     def tasks():
         while True:
             t = time.perf_counter()
-            if count(TrialState.COMPLETE, TrialState.RUNNING) >= n_trials:
+            if left() <= 0:
                 clock["optuna"] += time.perf_counter() - t
                 return
+            budget["left"] -= 1
             trial = study.ask()
             heart.beat(trial._trial_id)
             values = {d.name: d.suggest(trial) for d in search.space}
@@ -347,8 +360,9 @@ def optimize(params: Sequence[str] | Mapping[str, Any] | None = None,
                         "%d s); its retry runs again", trial.number, stale_after_s)
         clock["optuna"] += time.perf_counter() - t
         if on_trial is not None:
-            on_trial(count(TrialState.COMPLETE), n_trials, result)
+            on_trial(done_before + clock["new"], n_trials, result)
 
+    done_before = count(TrialState.COMPLETE)  # (for progress: others' trials are not counted)
     with heart.running(), executor:
         try:
             heart.fail_stale(study)
