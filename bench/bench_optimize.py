@@ -87,7 +87,8 @@ def fig4(args) -> dict:
             out[sampler].append(row)
             print(f"{sampler} seed {seed}: best {row['best']:.6f} m/s at alpha "
                   f"{best['params']['alpha']:.3f}, kappa {best['params']['kappa']:.4f}; "
-                  f"re-simulated {row['resimulated']:.6f} ({'identical' if row['identical'] else 'DIFFERENT'})"
+                  f"re-simulated {row['resimulated']:.6f} "
+                  f"({'identical' if row['identical'] else 'DIFFERENT'})"
                   f"; reaches the grid's best after {row['trials_to_grid_best']} trials; "
                   f"{row['wall_s']:.1f} s", flush=True)
             curve = best_so_far(speeds(r.study))
