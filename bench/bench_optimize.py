@@ -68,11 +68,12 @@ def fig4(args) -> dict:
     walking = ds["speed_mps"].where(ds["outcome"] == 0).values  # (alpha, kappa), sweep order
     grid_curve = best_so_far([v if v == v else -1.0 for v in walking.ravel()])
     out = {"grid_best": grid, "tpe": [], "random": []}
+    curves: dict[str, list] = {}
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     ax.plot(range(1, len(grid_curve) + 1), grid_curve, color="0.4", lw=1.5,
             label=f"grid, 252 cells in sweep order (best {grid['speed_mps']:.4f})")
-    for sampler, seeds, color in (("tpe", args.seeds, "C0"), ("random", args.seeds, "C1")):
-        for seed in range(seeds):
+    for sampler in ("tpe", "random"):
+        for seed in range(args.seeds):
             r = sw.optimize(FIG4_SPACE, ["speed_mps:max"], n_trials=args.trials, sampler=sampler,
                             seed=seed, storage=f"sqlite:///{args.dir}/fig4-{sampler}-{seed}.db",
                             workers=args.workers)
@@ -91,10 +92,19 @@ def fig4(args) -> dict:
                   f"({'identical' if row['identical'] else 'DIFFERENT'})"
                   f"; reaches the grid's best after {row['trials_to_grid_best']} trials; "
                   f"{row['wall_s']:.1f} s", flush=True)
-            curve = best_so_far(speeds(r.study))
-            ax.plot(range(1, len(curve) + 1), curve, color=color, lw=1.2, alpha=0.85,
-                    label=f"{'TPE' if sampler == 'tpe' else 'random search'} (seeds 0-{seeds - 1})"
-                    if seed == 0 else None)
+            curves.setdefault(sampler, []).append(best_so_far(speeds(r.study)))
+    import numpy as np
+
+    for sampler, color in (("tpe", "C0"), ("random", "C1")):
+        c = np.array(curves[sampler])
+        x = np.arange(1, c.shape[1] + 1)
+        name = "TPE" if sampler == "tpe" else "random search"
+        ok = sum(row["best"] >= grid["speed_mps"] for row in out[sampler])
+        ax.fill_between(x, c.min(axis=0), c.max(axis=0), color=color, alpha=0.15, lw=0)
+        ax.plot(x, np.median(c, axis=0), color=color, lw=2,
+                label=f"{name}: median of {len(c)} seeds, band min-max ({ok}/{len(c)} reach "
+                      f"the grid's best)")
+        ax.plot(x, c[0], color=color, lw=0.8, ls="--", label=f"{name}, seed 0")
     ax.axhline(grid["speed_mps"], color="0.4", ls=":", lw=1)
     ax.set_xlabel("runs (trials, or grid cells)")
     ax.set_ylabel("best walking speed so far [m/s]")
@@ -156,12 +166,12 @@ def design(args) -> dict:
     axes[0].legend(fontsize=7, loc="lower right")
     axes[0].set_title("5-parameter TPE search, constraint: stable")
     cycle_traj = sw.simulate(**best["params"])
-    th = cycle_traj.timeseries
-    last = th["time"] > th["time"][-1] - 3
-    axes[1].plot(th["theta_f"].where(last, drop=True), th["dtheta_f"].where(last, drop=True),
-                 lw=0.8, label="front wheel")
-    axes[1].plot(th["theta_r"].where(last, drop=True), th["dtheta_r"].where(last, drop=True),
-                 lw=0.8, label="rear wheel")
+    ds = cycle_traj.timeseries
+    t_end = float(ds["time"].values[-1])
+    part = ds.sel(time=slice(t_end - 3, t_end))
+    for wheel in ("front", "rear"):
+        axes[1].plot(part["theta"].sel(wheel=wheel), part["dtheta"].sel(wheel=wheel), lw=0.8,
+                     label=f"{wheel} wheel, last 3 s")
     axes[1].set_xlabel("theta [rad]")
     axes[1].set_ylabel("dtheta [rad/s]")
     p = best["params"]

@@ -70,8 +70,20 @@ def test_every_example_names_a_command_that_reads_it():
     assert len(files) >= 5
     for path in files:
         command = header_command(path)
-        option = "--grid-file" if command.startswith("spinewalk sweep") else "--config"
+        option = ("--grid-file" if command.startswith("spinewalk sweep") else
+                  "--space" if command.startswith("spinewalk optimize") else "--config")
         assert f"{option} examples/{path.name}" in command, (path.name, command)
+
+
+def test_optimize_design_is_a_valid_search(tmp_path):
+    """optimize_design.toml's header command starts a study over its five parameters with a
+    stable-cycle constraint (3 trials here, in memory)."""
+    words = shlex.split(header_command(EXAMPLES / "optimize_design.toml"))[1:]
+    words = [w.replace("examples/", f"{EXAMPLES}/") for w in words]
+    words[words.index("--trials") + 1] = "3"
+    report = cli_json(*words, "--storage", "memory", "--workers", "1")
+    assert report["n_trials"] == 3 and report["constraints"] == ["stable"]
+    assert [s.partition("=")[0] for s in report["space"]] == ["alpha", "kappa", "k", "c", "m_l"]
 
 
 def test_default_walker_documents_every_parameter_at_its_default():

@@ -188,3 +188,33 @@ def test_resume_from_the_record_and_json(tmp_path):
         assert report["study"] == "spinewalk" and report["storage"] == url
         assert len(report["best"]) == 1 and set(report["best"][0]) >= {"params", "values"}
         assert report["space"] == ["alpha=140:160"] and report["base"] == {"t_end": 8}
+
+
+def test_report_option_and_study_report(tmp_path):
+    """--report DIR writes report.md with the re-simulated best (identical to the stored value);
+    `spinewalk study report` writes the same from the storage alone; an unknown study is one
+    line, exit 2."""
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    args = ["optimize", "--param", "alpha=145:160", "--set", "t_end=8", "--set",
+            "output_rate=20", "--trials", "4", "--workers", "1", "--seed", "0", "--storage", url]
+    first = CliRunner().invoke(app, [*args, "--report", str(tmp_path / "r1"), "--json"])
+    assert first.exit_code == 0, first.output
+    assert (tmp_path / "r1" / "report.md").exists()
+    again = CliRunner().invoke(app, ["study", "report", "--storage", url, "--out",
+                                     str(tmp_path / "r2"), "--json"])
+    assert again.exit_code == 0, again.output
+    rep = json.loads(again.stdout)
+    assert rep["reproduced"] is True
+    assert json.loads((tmp_path / "r2" / "best.json").read_text())[0]["identical"]
+    bad = CliRunner().invoke(app, ["study", "report", "--storage", url, "--study", "nope",
+                                   "--out", str(tmp_path / "r3")])
+    assert bad.exit_code == 2 and "no study 'nope'" in bad.stderr
+
+
+def test_cmaes_refuses_two_objectives(tmp_path):
+    """CMA-ES optimises one objective: asking it for two is refused before any storage."""
+    db = tmp_path / "x.db"
+    refuse(["--param", "alpha=100:170", "--objective", "speed_mps:max", "--objective",
+            "spectral_radius:min", "--sampler", "cmaes", "--storage", f"sqlite:///{db}"],
+           "cmaes")
+    assert not db.exists()

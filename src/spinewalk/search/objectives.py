@@ -193,7 +193,9 @@ def evaluate(base: Mapping[str, Any], params: Mapping[str, Any], plan: Plan) -> 
     from ..simulate import simulate
 
     try:
-        config = make_config(**base, **params)
+        # Summaries only, as in sweeps: no time series unless output_rate is given (it changes
+        # no measure, and the series costs about a quarter of a 40 s run).
+        config = make_config(**{"output_rate": 0.0, **base}, **params)
         traj = simulate(config)
     except ParameterError as err:
         return _result(plan, {}, "invalid", str(err), 0.0, 0, 1.0, [])
@@ -277,10 +279,9 @@ def _min_slope(config) -> float:
     """Bisection on phi over (0, phi]: the design walks at hi, not at lo (phi = 0 has no energy
     to walk on)."""
     lo, hi = 0.0, float(config.walker.phi)
-    quick = config.replace(output_rate=0.0)
     while hi - lo > MIN_SLOPE_TOL:
         mid = (lo + hi) / 2
-        if _walks(quick.replace(phi=mid)):
+        if _walks(config.replace(phi=mid)):
             hi = mid
         else:
             lo = mid
@@ -305,8 +306,7 @@ def perturbed_starts(config) -> list:
 
 
 def _robustness(config) -> float:
-    quick = config.replace(output_rate=0.0)
-    return sum(_walks(quick, s) for s in perturbed_starts(config)) / N_PERTURBED
+    return sum(_walks(config, s) for s in perturbed_starts(config)) / N_PERTURBED
 
 
 __all__ = ["BOUNDS", "DERIVED", "DIRECTIONS", "MIN_SLOPE_TOL", "NAMED_CONSTRAINTS", "N_HALF",

@@ -26,7 +26,7 @@ from typing import Any
 
 from .. import __version__
 from ..model.params import ParameterError, make_config
-from ..studies.executors import Task, choose_executor
+from ..studies.executors import MAX_TRIES, Task, choose_executor
 from ..studies.interrupts import raise_if_interrupt
 from .objectives import Constraint, Objective, Plan, evaluate, make_constraints, make_objectives
 from .space import Dimension, make_space, space_of_record
@@ -241,7 +241,15 @@ def best_trials(study, search: Search) -> list[dict[str, Any]]:
             pb = [s * v for s, v in zip(signs, b.values)]
             return all(x >= y for x, y in zip(pa, pb)) and pa != pb
 
-        chosen = [t for t in done if not any(dominates(o, t) for o in done)]
+        front = sorted((t for t in done if not any(dominates(o, t) for o in done)),
+                       key=lambda t: t.number)
+        seen: set = set()
+        chosen = []
+        for t in front:  # a design asked twice (NSGA-II's children can repeat one) counts once
+            key = tuple(sorted(t.params.items()))
+            if key not in seen:
+                seen.add(key)
+                chosen.append(t)
         chosen.sort(key=lambda t: [-s * v for s, v in zip(signs, t.values)])
     return [{"number": t.number, "params": dict(t.params), "values": list(t.values),
              "measures": t.user_attrs["spinewalk"].get("measures", {})} for t in chosen]
@@ -369,7 +377,13 @@ def optimize(params: Sequence[str] | Mapping[str, Any] | None = None,
             failed_at_start = count(TrialState.FAIL)
             while count(TrialState.COMPLETE) < n_trials:
                 asked_before = clock["new"]
-                executor.map_blocks(run_trial, tasks(), tell)
+                for key in executor.map_blocks(run_trial, tasks(), tell):
+                    # Its worker died MAX_TRIES times: the design is given up, not retried.
+                    trial = in_flight.pop(key)
+                    heart.done(trial._trial_id)
+                    trial.set_user_attr("spinewalk", {"error": "its worker process died "
+                                                               f"{MAX_TRIES} times"})
+                    study.tell(trial, state=TrialState.FAIL)
                 if count(TrialState.FAIL) - failed_at_start >= n_trials:
                     break  # a study whose every trial raises must still end
                 if clock["new"] == asked_before and count(TrialState.COMPLETE) < n_trials:
