@@ -218,3 +218,25 @@ def test_cmaes_refuses_two_objectives(tmp_path):
             "spectral_radius:min", "--sampler", "cmaes", "--storage", f"sqlite:///{db}"],
            "cmaes")
     assert not db.exists()
+
+
+def test_ctrl_c_fails_and_requeues_the_trials_in_flight(tmp_path):
+    """Ctrl-C (SIGINT) stops the study with exit code 130 and one line; its trials in flight
+    are failed and queued again at once (none left RUNNING), and a rerun finishes the count."""
+    db = tmp_path / "study.db"
+    args = cli(*LONG, "--trials", "80", "--workers", "2", "--storage", f"sqlite:///{db}",
+               "--no-progress", "--json")
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while complete_count(db) < 5 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    states = [t[1] for t in trials(db)]
+    assert "RUNNING" not in states
+    assert states.count("WAITING") == states.count("FAIL")  # each failed one queued again
+    out = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert sum(t[1] == "COMPLETE" for t in trials(db)) == 80

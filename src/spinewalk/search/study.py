@@ -27,7 +27,7 @@ from typing import Any
 from .. import __version__
 from ..model.params import ParameterError, make_config
 from ..studies.executors import MAX_TRIES, Task, choose_executor
-from ..studies.interrupts import raise_if_interrupt
+from ..studies.interrupts import raise_if_interrupt, sigint_held
 from .objectives import Constraint, Objective, Plan, evaluate, make_constraints, make_objectives
 from .space import Dimension, make_space, space_of_record
 from .storage import STALE_AFTER_S, Heartbeat, describe, open_storage
@@ -338,17 +338,24 @@ def optimize(params: Sequence[str] | Mapping[str, Any] | None = None,
                 clock["optuna"] += time.perf_counter() - t
                 return
             budget["left"] -= 1
-            trial = study.ask()
-            heart.beat(trial._trial_id)
-            values = {d.name: d.suggest(trial) for d in search.space}
-            in_flight[trial.number] = trial
+            with sigint_held():  # a Ctrl-C waits until the trial is known here (to fail it)
+                trial = study.ask()
+                in_flight[trial.number] = trial
+                heart.beat(trial._trial_id)
+                values = {d.name: d.suggest(trial) for d in search.space}
             clock["optuna"] += time.perf_counter() - t
             yield Task(trial.number, (evaluator, base_params, values, search.plan))
 
     def tell(task: Task, result: dict[str, Any]) -> None:
         t = time.perf_counter()
-        trial = in_flight.pop(task.key)
-        heart.done(trial._trial_id)
+        with sigint_held():  # told and forgotten here together, or neither
+            _tell(task, result)
+        clock["optuna"] += time.perf_counter() - t
+        if on_trial is not None:
+            on_trial(done_before + clock["new"], n_trials, result)
+
+    def _tell(task: Task, result: dict[str, Any]) -> None:
+        trial = in_flight[task.key]
         try:
             if "error" in result:
                 log.warning("trial %d failed: %s", trial.number, result["error"])
@@ -366,9 +373,8 @@ def optimize(params: Sequence[str] | Mapping[str, Any] | None = None,
         except optuna.exceptions.UpdateFinishedTrialError:
             log.warning("trial %d was failed as stale by another process (no heartbeat for "
                         "%d s); its retry runs again", trial.number, stale_after_s)
-        clock["optuna"] += time.perf_counter() - t
-        if on_trial is not None:
-            on_trial(done_before + clock["new"], n_trials, result)
+        del in_flight[task.key]
+        heart.done(trial._trial_id)
 
     done_before = count(TrialState.COMPLETE)  # (for progress: others' trials are not counted)
     with heart.running(), executor:
