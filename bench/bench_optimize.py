@@ -264,17 +264,28 @@ def overhead(args) -> dict:
         for storage in ("memory", "sqlite"):
             cases[f"{sampler}_study_{storage}_w1"] = lambda s=storage, m=sampler: study(s, 1, m)
     # Interleaved repeats (the machine is shared: a slow spell hits every case alike), best of.
+    # CPU time of this process too: with one worker it is all the work (the driver's and the
+    # runs'), and far less sensitive than wall time to other programs on a shared machine.
+    if args.only_w1:
+        cases = {k: v for k, v in cases.items() if not k.endswith("w2")}
     walls: dict[str, list[float]] = {k: [] for k in cases}
+    cpus: dict[str, list[float]] = {k: [] for k in cases}
     optuna_s: dict[str, float] = {}
     for _ in range(args.repeat):
         for key, fn in cases.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             extra = fn()
             walls[key].append(time.perf_counter() - t0)
+            cpus[key].append(time.process_time() - c0)
             if isinstance(extra, float):
                 optuna_s[key] = min(optuna_s.get(key, float("inf")), extra)
     rows = {k: (min(v), v, optuna_s[k]) if k in optuna_s else (min(v), v)
             for k, v in walls.items()}
+    print(f"{'case':32s} {'CPU [s]':>9s} {'vs sweep':>9s}   (this process; w1: all the work)")
+    for key in cases:
+        ref = "sweep_block_in_process" if "process" in key else (
+            "sweep_w2" if key.endswith("w2") else "sweep_w1")
+        print(f"{key:32s} {min(cpus[key]):9.3f} {min(cpus[key]) / min(cpus[ref]):9.3f}")
     print(f"{'case':32s} {'wall [s]':>9s} {'per run [ms]':>13s} {'vs sweep':>9s} "
           f"{'optuna [ms/trial]':>18s}")
     for key, row in rows.items():
@@ -284,8 +295,8 @@ def overhead(args) -> dict:
         ratio = wall / rows[ref_key][0]
         optuna_ms = f"{1000 * row[2] / n:18.2f}" if len(row) > 2 else " " * 18
         print(f"{key:32s} {wall:9.3f} {1000 * wall / n:13.2f} {ratio:9.3f} {optuna_ms}")
-    return {k: {"wall_s": v[0], "walls_s": v[1], **({"optuna_s": v[2]} if len(v) > 2 else {})}
-            for k, v in rows.items()}
+    return {k: {"wall_s": v[0], "walls_s": v[1], "cpu_s": min(cpus[k]), "cpus_s": cpus[k],
+                **({"optuna_s": v[2]} if len(v) > 2 else {})} for k, v in rows.items()}
 
 
 def scaling(args) -> dict:
@@ -329,6 +340,7 @@ def main() -> None:
     parser.add_argument("--figures", type=Path, default=DOCS)
     parser.add_argument("--results", type=Path, default=HERE / "optimize_results.jsonl")
     parser.add_argument("--keep", type=Path, default=None)
+    parser.add_argument("--only-w1", action="store_true", help="overhead: one worker only")
     args = parser.parse_args()
     args.trials = args.trials or {"fig4": 150, "design": 200, "pareto": 200}.get(args.what, 0)
     args.workers = args.workers or (1 if args.what == "fig4" else 2)

@@ -229,3 +229,17 @@ def test_report_resimulates_the_best_design_exactly(tmp_path):
     assert {"history.png", "slice.png", "importance.png", "best_run.png", "cycle.json",
             "best.gif"} <= names
     assert math.isfinite(json.loads((tmp_path / "cycle.json").read_text())["spectral_radius"])
+
+
+def test_dask_local_cluster_runs_the_trials():
+    """The same study on a Dask LocalCluster (the executor layer's) completes its trials with
+    the values one process gets (a run is deterministic)."""
+    kw = dict(n_trials=4, sampler="grid", base={"t_end": 8.0})
+    r = sw.optimize(["alpha=140,150,160,170"], ["speed_mps:max"], dask_local=1, **kw)
+    ref = sw.optimize(["alpha=140,150,160,170"], ["speed_mps:max"], workers=1, **kw)
+    assert r.n_trials == 4 and r.executor == "dask"
+
+    def values(res):
+        return {t.params["alpha"]: t.values for t in res.study.trials}
+
+    assert values(r) == values(ref)
