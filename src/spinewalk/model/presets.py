@@ -43,6 +43,17 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
     Preset("model", "docs/model.md's defaults: the paper's Table I and the project's documented "
            "choices for what the paper leaves open (the default everywhere)",
            "docs/model.md, Parameters", {}),
+    Preset("level-walker", "walks on level ground (phi = 0) by driving the spine's cables with "
+           "the phase controller: 0.687 m/s at a mechanical cost of transport of 0.108, "
+           "period-1, no foot lifts off (docs/active.md)",
+           "spinewalk optimize, study level-ground-no-lift-off, trial 720 (NSGA-II over N, the "
+           "spine's shape and the four strokes; docs/active.md has the command)",
+           {"phi": 0.0, "N": 23, "alpha": 136.64172675292036, "kappa": 0.8719973122162659,
+            "controller": "phase", "t_ramp": 0.3,
+            "A_top": 0.007097521685580574, "A_front": 0.0015620567523648293,
+            "A_bottom": 0.011581353951849525, "A_rear": 0.0063002588094121376,
+            "psi_top": 2.2291170495652914, "psi_front": 3.649911109120623,
+            "psi_bottom": 5.170420321095165, "psi_rear": 4.966181329488219}),
 )}
 DEFAULT = "model"
 
