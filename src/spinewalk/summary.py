@@ -92,6 +92,14 @@ def check_summary(summary: dict[str, Any]) -> dict[str, Any]:
     return {name: summary[name] for name in SUMMARY_NAMES}
 
 
+def format_value(value: Any) -> str:
+    """A summary value as ``spinewalk simulate`` prints it (and the explorer shows it): floats to
+    6 significant digits (3 after the point in exponent form below 1e-3), None as "none"."""
+    if isinstance(value, float):
+        return f"{value:.6g}" if abs(value) >= 1e-3 or value == 0 else f"{value:.3e}"
+    return "none" if value is None else str(value)
+
+
 def label(f: SummaryField) -> str:
     """``name [units]`` for table headers (no brackets for codes, texts and ratios)."""
     return f.name if f.units in ("", "1") else f"{f.name} [{f.units}]"

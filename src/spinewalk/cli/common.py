@@ -296,17 +296,14 @@ def summary_table(summary: dict[str, Any], title: str) -> Table:
     # The table is at least as wide as its title, so that the title wraps only where the
     # terminal is narrower, and then between the comma-separated items.
     # A run's fields carry the units of the one summary schema (spinewalk.summary).
-    from ..summary import SUMMARY_NAMES, field
+    from ..summary import SUMMARY_NAMES, field, format_value
 
     table = Table(title=title, show_header=True, header_style="bold", min_width=len(title))
     table.add_column("measure")
     table.add_column("value", justify="right")
     table.add_column("units")
     for key, value in summary.items():
-        if isinstance(value, float):
-            text = f"{value:.6g}" if abs(value) >= 1e-3 or value == 0 else f"{value:.3e}"
-        else:
-            text = "none" if value is None else str(value)
+        text = format_value(value)
         units = field(key).units if key in SUMMARY_NAMES else ""
         table.add_row(key, text, "" if units in ("", "1") else units)
     return table
