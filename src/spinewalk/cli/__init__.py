@@ -4,7 +4,7 @@ Every command takes the walker's parameters by their docs/model.md names (``--se
 ``--config FILE.toml``; ``spinewalk params`` lists them). Bad input prints one message and exits
 with code 2, an interrupt (Ctrl-C) prints one line and exits with code 130, never a traceback.
 The commands live one group a module: ``simulate``, ``studies`` (sweep, reproduce), ``gait``
-(gait, continue, basin, modes), ``params`` and ``animate``; ``common`` holds what they share.
+(gait, continue, basin, modes), ``params``, ``animate`` and ``explore`` (the web app); ``common`` holds what they share.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Annotated
 
 import typer
 
-from . import animate, gait, params, simulate, studies
+from . import animate, explore, gait, params, simulate, studies
 
 app = typer.Typer(
     add_completion=True, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -46,6 +46,7 @@ studies.register(app)
 gait.register(app)
 params.register(app)
 animate.register(app)
+explore.register(app)
 
 
 def main() -> None:  # pragma: no cover - console entry point

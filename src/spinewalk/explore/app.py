@@ -13,6 +13,7 @@ from html import escape
 from typing import Any
 
 import panel as pn
+from panel.io.document import unlocked
 
 from ..model.params import Config, ParameterError
 from .form import DesignForm
@@ -85,6 +86,12 @@ class Explorer:
 
     def rerun(self) -> None:
         """Check the form and, when it is valid, simulate and show the run."""
+        # unlocked: the Bokeh models (sources, ranges) are changed directly here, and their
+        # changes must reach the browser from whatever thread the server runs this callback in.
+        with unlocked():
+            self._rerun()
+
+    def _rerun(self) -> None:
         try:
             config = self.form.config()
             if config is None:
@@ -142,13 +149,15 @@ class Explorer:
             self.extra.show(self.traj, self.pinned)
 
     def _pick_extra(self, event) -> None:
-        self._show_extra()
+        with unlocked():
+            self._show_extra()
 
     # ---- the animation ---------------------------------------------------------------------
 
     def _frame(self, event) -> None:
         if self.traj is not None and self.samples is not None and len(self.samples):
-            self._draw(min(int(event.new), len(self.samples) - 1))
+            with unlocked():
+                self._draw(min(int(event.new), len(self.samples) - 1))
 
     def _draw(self, frame: int) -> None:
         sample = int(self.samples[frame])
@@ -162,12 +171,14 @@ class Explorer:
     def _pin(self, event=None) -> None:
         if self.traj is not None:
             self.pinned = self.traj
-            self.show(self.traj)
+            with unlocked():
+                self.show(self.traj)
 
     def _unpin(self, event=None) -> None:
         self.pinned = None
         if self.traj is not None:
-            self.show(self.traj)
+            with unlocked():
+                self.show(self.traj)
 
     def _compare(self) -> None:
         if self.pinned is None or self.traj is None:
@@ -190,12 +201,15 @@ class Explorer:
         self.gait_table.object = "<i>searching...</i>"
         try:
             cycle, one = self.runner.cycle(config, int(self.gait_period.value))
-            self.gait_table.object = self.gait.show(cycle, one)
+            with unlocked():
+                self.gait_table.object = self.gait.show(cycle, one)
         except (ParameterError, RunTimeout, RunFailed) as err:
-            self.gait.clear()
+            with unlocked():
+                self.gait.clear()
             self.gait_table.object = _error_html(str(err))
         except Exception as err:  # noqa: BLE001 - no input may take the server down
-            self.gait.clear()
+            with unlocked():
+                self.gait.clear()
             self.gait_table.object = _error_html(f"{type(err).__name__}: {err}")
 
     def _load_point(self, params: dict[str, Any], what: str) -> None:

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import panel as pn
+from panel.io.document import unlocked
 from bokeh.models import ColumnDataSource, HoverTool, LinearColorMapper, TapTool
 from bokeh.plotting import figure
 from bokeh.palettes import Viridis256
@@ -118,6 +119,10 @@ class SweepView:
     def draw(self) -> None:
         if self.ds is None:
             return
+        with unlocked():  # the cells' source is a Bokeh model, changed directly
+            self._draw()
+
+    def _draw(self) -> None:
         ds = self._slice()
         xs, ws, xlab = _positions(ds[self.x_dim].values)
         if self.y_dim is None:

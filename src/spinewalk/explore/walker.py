@@ -147,7 +147,8 @@ class TraceView:
                              toolbar_location="right", tools="xpan,xwheel_zoom,reset",
                              x_axis_label="t [s]", name=f"sw-trace-{self.names[0]}")
         self.cursor = Span(location=0.0, dimension="height", line_color="black",
-                           line_dash="dotted", line_width=1)
+                           line_dash="dotted", line_width=1,
+                           name=f"sw-cursor-{self.names[0]}")
         self.figure.add_layout(self.cursor)
         self._columns: tuple[str, ...] = ()
 
