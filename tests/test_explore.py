@@ -2,10 +2,11 @@
 Playwright; the README's test command installs it): what the page shows is what ``simulate()``
 and the sweep store hold for the same parameters.
 
-One server (a worker with a 4 s time limit) and one browser serve the whole module; each test opens
-a fresh page (a new session, the default design).
+One server (a worker with a 2 s time limit), one browser and one page (a session) serve the whole
+module; each test starts from the default design (the page's reset button).
 """
 
+import functools
 import json
 import shlex
 import shutil
@@ -25,7 +26,7 @@ playwright_api = pytest.importorskip("playwright.sync_api", reason="the test ext
 expect = playwright_api.expect
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-RUN_LIMIT_S = 4.0  # the server's time limit on a run in these tests
+RUN_LIMIT_S = 2.0  # the server's time limit on a run in these tests
 UPDATE_MS = 15_000  # the longest a page may take to show a new run (a loaded CI machine)
 STORE_GRID = {"alpha": [130.0, 150.0], "kappa": [0.6, 0.8]}
 STORE_BASE = {"t_end": 6.0}
@@ -74,8 +75,8 @@ def browser():
         b.close()
 
 
-@pytest.fixture
-def page(server, browser):
+@pytest.fixture(scope="module")
+def session(server, browser):
     page = browser.new_page(viewport={"width": 1500, "height": 1100})
     page.requests = []
     page.on("request", lambda r: page.requests.append(r.url))
@@ -83,6 +84,19 @@ def page(server, browser):
     page.wait_for_selector("td.sw-value[data-key=speed_mps]", timeout=60_000)
     yield page
     page.close()
+
+
+@pytest.fixture
+def page(session):
+    """The module's page back at the default design: the design tab, the reset button (which
+    loads the preset, all else at its default), the first frame."""
+    session.locator(".bk-tab", has_text="design").click()
+    session.locator(".sw-reset button").click()
+    session.locator(".sw-player button").nth(1).click()  # first frame
+    for key, text in default_summary().items():
+        wait_summary(session, key, text)
+    expect(session.locator(".sw-clock")).to_have_text("t = 0.00 s", timeout=UPDATE_MS)
+    return session
 
 
 def shown_summary(page) -> dict[str, str]:
@@ -93,6 +107,11 @@ def shown_summary(page) -> dict[str, str]:
 
 def expected_summary(**params) -> dict[str, str]:
     return {k: format_value(v) for k, v in sw.simulate(**params).summary().items()}
+
+
+@functools.cache
+def default_summary() -> dict[str, str]:
+    return expected_summary()
 
 
 def wait_summary(page, key: str, text: str) -> None:
@@ -107,7 +126,8 @@ def type_into(page, name: str, text: str) -> None:
 
 def model_data(page, name: str) -> dict:
     return page.evaluate("(n) => { const m = Bokeh.documents[0].get_model_by_name(n);"
-                         " const d = {}; const e = m.data instanceof Map ? [...m.data] : Object.entries(m.data);"
+                         " const d = {};"
+                         " const e = m.data instanceof Map ? [...m.data] : Object.entries(m.data);"
                          " for (const [k, v] of e) d[k] = "
                          "Array.from(v, x => (x.length !== undefined ? Array.from(x) : x));"
                          " return d; }", name)
@@ -117,7 +137,7 @@ def test_page_loads_the_default_from_localhost_only(page):
     """The first page shows the default design's summary exactly as ``simulate()`` prints it, and
     every file it loaded came from the local server (no CDN: the JavaScript ships inside the
     Python packages)."""
-    assert shown_summary(page) == expected_summary()
+    assert shown_summary(page) == default_summary()
     page.wait_for_load_state("networkidle")
     remote = [u for u in page.requests if not u.startswith(("http://localhost:", "blob:",
                                                             "data:"))]
@@ -139,7 +159,8 @@ def test_alpha_change_updates_summary_and_animation(page):
     samples = frame_samples(traj)
     for frame in (0, 1):
         if frame:
-            page.locator(".sw-player button").nth(6).click()  # slower, first, previous, reverse, pause, play, next
+            # the Player's buttons: slower, first, previous, reverse, pause, play, next, ...
+            page.locator(".sw-player button").nth(6).click()
             expect(page.locator(".sw-clock")).to_have_text("t = 0.05 s", timeout=UPDATE_MS)
         geo = walker_geometry(traj, int(samples[frame]))
         cables = model_data(page, "sw-cables")
@@ -169,7 +190,7 @@ def test_clicking_a_sweep_cell_loads_it(page, store):
     store's record of the point."""
     from spinewalk.studies.store import open_sweep
 
-    page.get_by_role("tab", name="study").click()
+    page.locator(".bk-tab", has_text="study").click()
     page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('sw-map-measure')",
                            timeout=UPDATE_MS)
     xy = page.evaluate(
@@ -224,7 +245,7 @@ def test_export_is_the_same_run(page, tmp_path):
     assert make_config(**load_toml(path)) == make_config(k=300)
     args = shlex.split(command)
     assert args[:2] == ["spinewalk", "simulate"]
-    result = CliRunner().invoke(app, [*args[2:], "--json"])
+    result = CliRunner().invoke(app, [*args[1:], "--json"])
     assert result.exit_code == 0, result.output
     got = json.loads(result.stdout)
     assert {k: format_value(got[k]) for k in SUMMARY_NAMES} == shown_summary(page)
@@ -242,12 +263,15 @@ def test_pinned_design_is_compared(page):
     expect(page.locator("td.sw-diff[data-key=speed_mps]")).to_have_text(expected["speed_mps"],
                                                                          timeout=UPDATE_MS)
     assert "800" in table.inner_text() and "500" in table.inner_text()
-    assert format_value(sw.simulate().summary()["speed_mps"]) in table.inner_text()
+    assert default_summary()["speed_mps"] in table.inner_text()
+    page.locator(".sw-unpin button").click()
 
 
 def test_a_run_too_long_is_cut_off_with_a_message(page):
     """A run longer than the server's limit (1e5 s, no time series) is cut off with a message
     naming the limit, and the next run works (the worker was restarted)."""
+    if not page.locator(".sw-field-output_rate input").is_visible():
+        page.locator(".sw-section-run .card-header").first.click()  # the run section starts folded
     type_into(page, "output_rate", "0")
     type_into(page, "t_end", "100000")
     err = page.locator(".sw-status .sw-run-error")

@@ -4,7 +4,8 @@ Every command takes the walker's parameters by their docs/model.md names (``--se
 ``--config FILE.toml``; ``spinewalk params`` lists them). Bad input prints one message and exits
 with code 2, an interrupt (Ctrl-C) prints one line and exits with code 130, never a traceback.
 The commands live one group a module: ``simulate``, ``studies`` (sweep, reproduce), ``gait``
-(gait, continue, basin, modes), ``params``, ``animate`` and ``explore`` (the web app); ``common`` holds what they share.
+(gait, continue, basin, modes), ``params``, ``animate`` and ``explore`` (the web app);
+``common`` holds what they share.
 """
 
 from __future__ import annotations

@@ -12,4 +12,4 @@ stores and click their cells, find a design's limit cycle, compare two designs a
 """
 
 from .app import Explorer, make_app, serve
-from .runner import Runner, RunFailed, RunTimeout
+from .runner import RunFailed, Runner, RunTimeout

@@ -19,7 +19,7 @@ from ..model.params import Config, ParameterError
 from .form import DesignForm
 from .gait import GaitView
 from .report import command_line, diff_html, summary_html, to_toml
-from .runner import Runner, RunFailed, RunTimeout
+from .runner import RunFailed, Runner, RunTimeout
 from .study import SweepView
 from .walker import FPS, TraceView, WalkerView, extra_variables, frame_samples, new_x_range, trace_views
 

@@ -187,6 +187,9 @@ class DesignForm:
                                         css_classes=["sw-preset"], width=220)
         self.preset.param.watch(lambda e: self.load(get_preset(e.new).params, reset=True),
                                 "value")
+        self.reset = pn.widgets.Button(name="reset to the preset", css_classes=["sw-reset"],
+                                       width=220)
+        self.reset.on_click(lambda e: self.load(get_preset(self.preset.value).params, reset=True))
         self.message = pn.pane.HTML("", css_classes=["sw-form-msg"], width=230)
 
     def panel(self) -> pn.Column:
@@ -195,7 +198,7 @@ class DesignForm:
             rows = [self.fields[name].panel() for name in model.model_fields]
             cards.append(pn.Card(*rows, title=f"{section} ({len(rows)})", collapsed=section == "run",
                                  width=250, css_classes=[f"sw-section-{section}"]))
-        return pn.Column(self.preset, self.message, *cards, width=260)
+        return pn.Column(self.preset, self.reset, self.message, *cards, width=260)
 
     def _edited(self, name: str) -> None:
         self.on_change()

@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 import panel as pn
-from panel.io.document import unlocked
 from bokeh.models import ColumnDataSource, HoverTool, LinearColorMapper, TapTool
-from bokeh.plotting import figure
 from bokeh.palettes import Viridis256
+from bokeh.plotting import figure
+from panel.io.document import unlocked
 
 from ..model.params import ParameterError
 from ..plots.style import OUTCOME_COLORS
