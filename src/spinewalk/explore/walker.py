@@ -21,7 +21,7 @@ from ..model.geometry import CABLES, WHEELS
 from ..plots.animation import TENSION_CMAP, tension_norm, walker_geometry
 
 FPS = 20  # frames per second of simulated time when playing (the Player's interval is 1/FPS)
-MAX_TRACE_POINTS = 4000  # a trace is drawn from at most this many samples (a display, not data)
+MAX_TRACE_POINTS = 1500  # a trace is drawn from at most this many samples (a display, not data)
 VIEW_WIDTH_M = 4.0  # width of the walker's view, which follows the hubs [m]
 _PALETTE = [to_hex(colormaps[TENSION_CMAP](x)) for x in np.linspace(0, 1, 256)]
 _WHEEL_COLORS = {"rear": "#1f77b4", "front": "#d62728"}
