@@ -23,7 +23,7 @@ COMMANDS = {
     "spinewalk simulate --json": [SPINEWALK, "simulate", "--json"],
 }
 TARGETS_S = {"spinewalk --help": 0.4, "spinewalk simulate --json": 0.8}  # issue 7's targets
-HEAVY = ("numba", "xarray", "matplotlib", "zarr", "dask", "scipy", "pandas")
+HEAVY = ("numba", "xarray", "matplotlib", "zarr", "dask", "scipy", "pandas", "panel", "bokeh")
 BREAKDOWN = """
 import time
 t0 = time.perf_counter()

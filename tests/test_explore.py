@@ -283,3 +283,20 @@ def test_a_run_too_long_is_cut_off_with_a_message(page):
     page.locator(".sw-status .sw-ok").wait_for(timeout=60_000)
     wait_summary(page, "speed_mps", expected["speed_mps"])
     assert shown_summary(page) == expected
+
+
+def test_the_command_line_loads_no_web_stack_and_refuses_a_bad_store(tmp_path):
+    """``spinewalk --help`` imports neither panel nor bokeh (they load inside the command), and
+    ``spinewalk explore`` given a path that is not a sweep store exits with code 2 and one line,
+    before it serves anything."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from spinewalk.cli import app; print(sorted(m for m in ('panel', 'bokeh')"
+            " if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+    result = CliRunner().invoke(app, ["explore", str(tmp_path), "--no-browser"])
+    assert result.exit_code == 2
+    assert "not a spinewalk sweep store" in result.output
+    assert len(result.output.strip().splitlines()) == 1
