@@ -27,6 +27,7 @@ expect = playwright_api.expect
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 RUN_LIMIT_S = 2.0  # the server's time limit on a run in these tests
+CYCLE_LIMIT_S = 900.0  # a fresh numba cache compiles the gait kernels first (minutes on 2 cores)
 UPDATE_MS = 15_000  # the longest a page may take to show a new run (a loaded CI machine)
 STORE_GRID = {"alpha": [130.0, 150.0], "kappa": [0.6, 0.8]}
 STORE_BASE = {"t_end": 6.0}
@@ -51,7 +52,7 @@ def store(tmp_path_factory):
 def server(store):
     from spinewalk.explore import Runner, serve
 
-    runner = Runner(timeout_s=RUN_LIMIT_S)
+    runner = Runner(timeout_s=RUN_LIMIT_S, cycle_timeout_s=CYCLE_LIMIT_S)
     port = _free_port()
     thread = serve([str(store)], port=port, show=False, threaded=True, runner=runner)
     deadline = time.time() + 60
@@ -265,6 +266,25 @@ def test_pinned_design_is_compared(page):
     assert "800" in table.inner_text() and "500" in table.inner_text()
     assert default_summary()["speed_mps"] in table.inner_text()
     page.locator(".sw-unpin button").click()
+
+
+def test_gait_panel_shows_the_limit_cycle_of_the_design(page):
+    """The gait panel's search gives the limit cycle ``limit_cycle()`` finds for the design: the
+    same stability and spectral radius to the printed digits, and the multipliers plotted on the
+    unit-circle figure are its multipliers."""
+    from spinewalk.analysis.gait import limit_cycle
+
+    page.locator(".bk-tab", has_text="gait").click()
+    page.locator(".sw-gait-run button").click()
+    radius = page.locator("td.sw-gait[data-key='spectral radius']")
+    radius.wait_for(timeout=1000 * CYCLE_LIMIT_S)
+    cycle = limit_cycle()
+    assert radius.inner_text() == format_value(cycle.spectral_radius)
+    assert page.locator("td.sw-gait[data-key='stable']").inner_text() == (
+        "yes" if cycle.stable else "no")
+    mu = model_data(page, "sw-multipliers")
+    shown = np.sort_complex(np.array(mu["re"]) + 1j * np.array(mu["im"]))
+    np.testing.assert_allclose(shown, np.sort_complex(cycle.multipliers), atol=1e-6)
 
 
 def test_a_run_too_long_is_cut_off_with_a_message(page):

@@ -213,7 +213,6 @@ class Explorer:
             self.gait_table.object = _error_html(f"{type(err).__name__}: {err}")
 
     def _load_point(self, params: dict[str, Any], what: str) -> None:
-        self.form.preset.param.update(value=self.form.preset.value)  # keep the menu as is
         self.form.load(params, reset=True)
         self.tabs.active = 0
         self.status.object = self.status.object + f"<div class='sw-loaded'>loaded {escape(what)}</div>"
