@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from ..model.params import ParameterError
-from .common import fail, say
+from .common import EXIT_INTERRUPTED, fail, say
 
 LOCAL = ("localhost", "127.0.0.1")
 
@@ -49,13 +49,15 @@ def explore(
     say(f"spinewalk explore on http://{'localhost' if host in LOCAL else host}:{port} "
         f"(Ctrl-C stops it)")
     try:
+        # Returns when Ctrl-C stops the server's loop (Bokeh's server handles the SIGINT itself).
         serve([str(p) for p in stores or []], port=port, host=host, show=not no_browser,
               timeout_s=timeout)
     except KeyboardInterrupt:
-        say("stopped")
-        raise typer.Exit(130) from None
+        pass
     except OSError as err:
         fail(f"cannot serve on {host}:{port}: {err.strerror or err}")
+    say("interrupted: the explorer stopped (nothing to save)")
+    raise typer.Exit(code=EXIT_INTERRUPTED)
 
 
 def register(app: typer.Typer) -> None:
