@@ -105,7 +105,13 @@ class Explorer:
         t0 = time.perf_counter()
         try:
             traj = self.runner.simulate(config)
-        except (ParameterError, RunTimeout, RunFailed) as err:
+        except ParameterError as err:  # found by simulate (e.g. the start state): by its field
+            name = self.form.named(str(err))
+            if name is not None:
+                self.form.fields[name].show_error(str(err))
+            self.status.object = _error_html(str(err))
+            return
+        except (RunTimeout, RunFailed) as err:
             self.status.object = _error_html(str(err))
             return
         self.last_run_s = time.perf_counter() - t0
@@ -115,8 +121,8 @@ class Explorer:
         self.traj = traj
         summary = traj.summary()
         self.summary.object = summary_html(summary)
-        self.status.object = (f"<div class='sw-ok' style='color:#2e7d32'>ran {traj.t_final:g} s "
-                              f"of walking in {1e3 * self.last_run_s:.0f} ms: "
+        self.status.object = (f"<div class='sw-ok' style='color:#2e7d32'>simulated {traj.t_final:g} s "
+                              f"in {1e3 * self.last_run_s:.0f} ms: "
                               f"{escape(summary['outcome'])} ({escape(summary['cause'])})</div>")
         self.toml.value = to_toml(traj.config)
         self.command.value = command_line(traj.config)

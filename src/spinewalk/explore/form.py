@@ -226,7 +226,7 @@ class DesignForm:
                 config = make_config(**self.values())
             except ParameterError as err:
                 text = str(err)
-                name = self._named(text)
+                name = self.named(text)
                 if name is None:
                     general = text
                 else:
@@ -240,7 +240,7 @@ class DesignForm:
         return config
 
     @staticmethod
-    def _named(text: str) -> str | None:
+    def named(text: str) -> str | None:
         """The parameter a message is about: the first quoted name, else the first name in it."""
         for found in _NAMED.findall(text):
             if found in FIELDS:
