@@ -151,6 +151,7 @@ class TraceView:
                            name=f"sw-cursor-{self.names[0]}")
         self.figure.add_layout(self.cursor)
         self._columns: tuple[str, ...] = ()
+        self._pinned_key = None
 
     def show(self, traj, pinned=None) -> None:
         data = _series(traj, self.names)
@@ -172,6 +173,12 @@ class TraceView:
             legend.padding = 2
             self._columns = columns
         self.source.data = data
+        # The pinned run's lines change only with the pin or the columns: an unchanged source is
+        # not sent again (each change re-renders the figure in the browser).
+        key = (id(pinned), columns)
+        if key == self._pinned_key:
+            return
+        self._pinned_key = key
         if pinned is not None:
             pdata = _series(pinned, self.names)
             self.pinned.data = {c: pdata.get(c, np.full(len(pdata["time"]), np.nan))
