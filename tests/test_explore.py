@@ -187,8 +187,8 @@ def test_slider_change_runs_the_new_value(page):
 
 def test_clicking_a_sweep_cell_loads_it(page, store):
     """A click on the cell alpha = 130, kappa = 0.6 of the store's map loads the store's base and
-    that point into the form; the summary shown is ``simulate()``'s for them and agrees with the
-    store's record of the point."""
+    that point into the form (with a time series to animate, which changes no result); the
+    summary shown is ``simulate()``'s for them and agrees with the store's record of the point."""
     from spinewalk.studies.store import open_sweep
 
     page.locator(".bk-tab", has_text="study").click()
@@ -206,6 +206,7 @@ def test_clicking_a_sweep_cell_loads_it(page, store):
     assert shown_summary(page) == expected
     assert page.locator(".sw-field-alpha input").input_value() == "130.0"
     assert page.locator(".sw-field-kappa input").input_value() == "0.6"
+    expect(page.locator(".sw-clock")).to_have_text("t = 0.00 s")  # animated (the store has no series)
     point = open_sweep(store).sel(alpha=130.0, kappa=0.6)
     assert format_value(float(point["speed_mps"])) == expected["speed_mps"]
 

@@ -15,7 +15,7 @@ from typing import Any
 import panel as pn
 from panel.io.document import unlocked
 
-from ..model.params import Config, ParameterError
+from ..model.params import Config, ParameterError, Run
 from .form import DesignForm
 from .gait import GaitView
 from .report import command_line, diff_html, summary_html, to_toml
@@ -219,6 +219,12 @@ class Explorer:
             self.gait_table.object = _error_html(f"{type(err).__name__}: {err}")
 
     def _load_point(self, params: dict[str, Any], what: str) -> None:
+        params = dict(params)
+        if params.get("output_rate") == 0:
+            # Sweeps keep no time series; the samples come from the integrator's dense output
+            # and change no step, so the point runs the same with one to animate.
+            params["output_rate"] = Run().output_rate
+            what += f"; output_rate {Run().output_rate:g} Hz for the animation"
         self.form.load(params, reset=True)
         self.tabs.active = 0
         self.status.object = self.status.object + f"<div class='sw-loaded'>loaded {escape(what)}</div>"
