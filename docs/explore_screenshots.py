@@ -63,6 +63,8 @@ def main() -> None:
                 format_value(simulate(alpha=140).summary()["speed_mps"]), timeout=30_000)
             page.locator(".sw-player button").nth(6).click()  # one frame on
             page.locator(".sw-player button").nth(6).click()
+            page.locator(".bk-tab", has_text="design").scroll_into_view_if_needed()
+            page.mouse.wheel(0, -5000)
             time.sleep(1.0)
             page.screenshot(path=DOCS / "explore_design.png")
             _type(page, "kappa", "1.2")
