@@ -24,6 +24,7 @@ from spinewalk.summary import SUMMARY_NAMES, format_value
 
 playwright_api = pytest.importorskip("playwright.sync_api", reason="the test extra installs it")
 expect = playwright_api.expect
+pytestmark = pytest.mark.browser
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 RUN_LIMIT_S = 2.0  # the server's time limit on a run in these tests
