@@ -178,6 +178,8 @@ def _resimulate(search: Search, best: list[dict[str, Any]], out: Path, report: S
     report.files.append(path)
     first = best[0]
     config = make_config(**search.base, **first["params"])
+    if config.run.output_rate == 0:  # the figures need a time series (no measure changes)
+        config = config.replace(output_rate=200.0)
     traj = simulate(config)
     figure = out / "best_run.png"
     trajectory_figure(traj, figure)
@@ -201,7 +203,7 @@ def _resimulate(search: Search, best: list[dict[str, Any]], out: Path, report: S
                   "![multipliers](best_multipliers.png)", ""]
     except GaitError as err:
         lines += [f"No period-1 limit cycle found: {err}", ""]
-    if animate and config.run.output_rate > 0:
+    if animate:
         from ..plots.animation import animate as make_gif
 
         gif = out / "best.gif"
