@@ -90,7 +90,10 @@ def write_report(study, search: Search, out: str | Path, *, animate: bool = True
                               or "the defaults of docs/model.md") + ".", "",
              f"Trials: {counts['complete']} complete ({len(trials)} feasible), "
              f"{counts['fail']} failed (errors, or a dead process's, retried), "
-             f"{counts['running']} running, {counts['waiting']} waiting.", ""]
+             f"{counts['running']} running, {counts['waiting']} waiting.", "",
+             "The figures show the feasible trials only, numbered in order from 0 (the graded "
+             "penalties of the others would only stretch the axes); the tables give the "
+             "study's trial numbers.", ""]
     best = best_trials(study, search)
     lines += _best_table(study, search, best), ""
     if len(trials) >= 2:
