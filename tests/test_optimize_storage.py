@@ -43,6 +43,21 @@ def trials(db: Path) -> list[tuple]:
             for tid, n, state in rows]
 
 
+def retries_of(db: Path) -> dict[int, list[int]]:
+    """Original trial number -> numbers of its retries (Optuna's 'failed_trial' attribute)."""
+    con = sqlite3.connect(db)
+    try:
+        rows = con.execute("SELECT t.number, a.value_json FROM trial_system_attributes a JOIN "
+                           "trials t ON a.trial_id = t.trial_id WHERE a.key = 'failed_trial'"
+                           ).fetchall()
+    finally:
+        con.close()
+    out: dict[int, list[int]] = {}
+    for number, value in rows:
+        out.setdefault(json.loads(value), []).append(number)
+    return out
+
+
 def complete_count(db: Path) -> int:
     try:
         return sum(t[1] == "COMPLETE" for t in trials(db))
@@ -78,12 +93,13 @@ def test_resume_after_sigkill_keeps_every_trial_and_finishes(tmp_path):
         assert by_number[t[0]] == t
     assert sum(t[1] == "COMPLETE" for t in after) == 80
     assert not [t for t in after if t[1] in ("RUNNING", "WAITING")]
+    retried = retries_of(db)
     for t in running:  # failed, and its design retried exactly once, to completion (a trial
         # killed while its parameters were being sampled is retried with those it had)
         assert by_number[t[0]][1] == "FAIL"
-        had = json.loads(t[2]).items()
-        retries = [u for u in after if u[0] != t[0] and had <= json.loads(u[2]).items()]
-        assert len(retries) == 1 and retries[0][1] == "COMPLETE"
+        copies = [by_number[n] for n in retried.get(t[0], [])]
+        assert len(copies) == 1 and copies[0][1] == "COMPLETE"
+        assert json.loads(t[2]).items() <= json.loads(copies[0][2]).items()
     assert json.loads(out.stdout)["n_trials"] == 80
 
 

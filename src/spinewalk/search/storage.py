@@ -101,11 +101,15 @@ def open_storage(url: str | None, stale_after_s: int = STALE_AFTER_S):
 
     kwargs = {"connect_args": {"timeout": SQLITE_TIMEOUT_S}} if url.startswith("sqlite") else {}
     try:
+        import inspect
+
+        # Optuna 4.9 renamed failed_trial_callback to heartbeat_stale_trial_callback.
+        name = ("heartbeat_stale_trial_callback" if "heartbeat_stale_trial_callback" in
+                inspect.signature(RDBStorage).parameters else "failed_trial_callback")
         with _sqlite_setup(url):
             return RDBStorage(url, engine_kwargs=kwargs,
                               heartbeat_interval=heartbeat_s(stale_after_s),
-                              grace_period=stale_after_s,
-                              heartbeat_stale_trial_callback=retry_callback())
+                              grace_period=stale_after_s, **{name: retry_callback()})
     except ImportError as err:
         raise ParameterError(f"cannot open --storage {url}: its database driver is not "
                              f"installed ({err})") from None
