@@ -32,7 +32,7 @@ DEFAULT_STORAGE = "sqlite:///study.db"
 StorageOpt = Annotated[str, typer.Option(
     "--storage", help="where the study lives: sqlite:///FILE.db (embedded, the default), any "
                       "SQLAlchemy URL (postgresql://..., mysql+pymysql://...) or journal:FILE.log "
-                      "(Optuna's journal file); an existing study is continued")]
+                      "(Optuna's journal file) or memory (nothing kept); an existing study is continued")]
 StudyOpt = Annotated[str, typer.Option("--study", help="the study's name in the storage")]
 
 
