@@ -105,8 +105,8 @@ def test_resume_after_sigkill_keeps_every_trial_and_finishes(tmp_path):
 
 def test_two_processes_share_one_study(tmp_path):
     """Two optimize processes started together on one SQLite study both do trials, none twice,
-    and the study ends with the requested count (a few more at most: each asks while
-    complete + running < n)."""
+    and the study ends with the requested count (one more per process at most: near the end
+    each reads the count at every ask, and both may ask at the same moment)."""
     db = tmp_path / "study.db"
     args = cli(*SHORT, "--trials", "40", "--workers", "1", "--storage", f"sqlite:///{db}",
                "--no-progress", "--json")

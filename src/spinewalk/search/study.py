@@ -6,9 +6,9 @@ tasks lazily: about two per worker in flight), each trial one design evaluated i
 derived objectives), and tells each result as it comes back. The study is the storage's: the
 number of trials asked for is the study's total, so rerunning the same call continues it until
 it holds ``n_trials`` complete trials, and several processes on one study share its work (each
-asks only while ``complete + running < n_trials``, the count read at most ``BUDGET_S`` ago:
-a study shared by several processes may end a few trials past ``n_trials``). Dead processes'
-trials are failed and retried (:mod:`.storage`).
+asks only while ``complete + running < n_trials``, the count read at most ``BUDGET_S`` ago and
+at every ask for the last ``EXACT_BELOW``: a shared study may end a trial or two past it).
+Dead processes' trials are failed and retried (:mod:`.storage`).
 
 A study records what it searches in its user attribute ``spinewalk_search`` (the space, the
 objectives and constraints, every fixed parameter, spinewalk's version): rerunning with anything
@@ -40,6 +40,7 @@ SAMPLERS = ("tpe", "cmaes", "nsga2", "random", "grid")
 DEFAULT_STUDY = "spinewalk"
 POLL_S = 1.0  # while other processes' trials run, look again this often
 BUDGET_S = 0.5  # how stale the driver's count of the study's trials may be (see optimize)
+EXACT_BELOW = 16  # ... except near the end: with fewer trials left, it is read at every ask
 
 
 @dataclass(frozen=True)
@@ -326,7 +327,7 @@ def optimize(params: Sequence[str] | Mapping[str, Any] | None = None,
     budget = {"left": 0, "read": -math.inf}
 
     def left() -> int:
-        if budget["left"] <= 0 or time.perf_counter() - budget["read"] > BUDGET_S:
+        if budget["left"] <= EXACT_BELOW or time.perf_counter() - budget["read"] > BUDGET_S:
             budget["left"] = n_trials - count(TrialState.COMPLETE, TrialState.RUNNING)
             budget["read"] = time.perf_counter()
         return budget["left"]
