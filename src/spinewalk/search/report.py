@@ -90,7 +90,10 @@ def write_report(study, search: Search, out: str | Path, *, animate: bool = True
                               or "the defaults of docs/model.md") + ".", "",
              f"Trials: {counts['complete']} complete ({len(trials)} feasible), "
              f"{counts['fail']} failed (errors, or a dead process's, retried), "
-             f"{counts['running']} running, {counts['waiting']} waiting.", ""]
+             f"{counts['running']} running, {counts['waiting']} waiting.", "",
+             "The figures show the feasible trials only, numbered in order from 0 (the graded "
+             "penalties of the others would only stretch the axes); the tables give the "
+             "study's trial numbers.", ""]
     best = best_trials(study, search)
     lines += _best_table(study, search, best), ""
     if len(trials) >= 2:
@@ -178,6 +181,8 @@ def _resimulate(search: Search, best: list[dict[str, Any]], out: Path, report: S
     report.files.append(path)
     first = best[0]
     config = make_config(**search.base, **first["params"])
+    if config.run.output_rate == 0:  # the figures need a time series (no measure changes)
+        config = config.replace(output_rate=200.0)
     traj = simulate(config)
     figure = out / "best_run.png"
     trajectory_figure(traj, figure)
@@ -201,7 +206,7 @@ def _resimulate(search: Search, best: list[dict[str, Any]], out: Path, report: S
                   "![multipliers](best_multipliers.png)", ""]
     except GaitError as err:
         lines += [f"No period-1 limit cycle found: {err}", ""]
-    if animate and config.run.output_rate > 0:
+    if animate:
         from ..plots.animation import animate as make_gif
 
         gif = out / "best.gif"
