@@ -21,6 +21,7 @@ from .gait import GaitView
 from .report import command_line, diff_html, summary_html, to_toml
 from .runner import RunFailed, Runner, RunTimeout
 from .study import SweepView
+from .trials import TrialsView
 from .walker import FPS, TraceView, WalkerView, extra_variables, frame_samples, new_x_range, trace_views
 
 TITLE = "spinewalk explore"
@@ -80,6 +81,7 @@ class Explorer:
         self.gait_table = pn.pane.HTML("", css_classes=["sw-gait-table"], width=400)
         # study
         self.study = SweepView(list(stores or []), self._load_point)
+        self.trials = TrialsView(self._load_point)
         self.rerun()
 
     # ---- runs ------------------------------------------------------------------------------
@@ -239,7 +241,7 @@ class Explorer:
             pn.Column(pn.pane.HTML("<b>summary</b>"), self.summary,
                       pn.Row(self.pin, self.unpin), self.compare,
                       pn.pane.HTML("<b>export</b>"), self.command, self.toml, self.download))
-        study = pn.Column(self.study.panel())
+        study = pn.Column(self.study.panel(), pn.layout.Divider(), self.trials.panel())
         gait = pn.Column(pn.Row(self.gait_button, self.gait_period), self.gait_table,
                          pn.Row(self.gait.circle, self.gait.phase))
         self.tabs = pn.Tabs(("design", design), ("study", study), ("gait", gait),
