@@ -54,6 +54,14 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
             "A_bottom": 0.011581353951849525, "A_rear": 0.0063002588094121376,
             "psi_top": 2.2291170495652914, "psi_front": 3.649911109120623,
             "psi_bottom": 5.170420321095165, "psi_rear": 4.966181329488219}),
+    Preset("paper-fit", "the reading of the paper's unstated choices that comes closest to its "
+           "Fig. 4 (graded agreement 3.80 of 9; docs/reproduction/calibration.md)",
+           "spinewalk optimize over the readings of studies/calibration.py, study fig4-readings, "
+           "trial 344 of 389 complete (TPE, objective paper_agreement)",
+           {"N": 12, "m_l": 0.1675934868048871, "l_c": 0.6536923032569909,
+            "I_l": 0.5842075757153632, "a": 0.046692766670963094, "natural_length": "balance",
+            "prestress": 0.7919304162504165, "cable": "tension_only", "stop_on_lift_off": False,
+            "stall_time": 4.661725168551986}),
 )}
 DEFAULT = "model"
 
