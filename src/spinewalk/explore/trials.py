@@ -8,6 +8,7 @@ with the trial's parameters on top, so the design panel runs exactly the design 
 
 from __future__ import annotations
 
+import html
 from collections.abc import Callable
 from typing import Any
 
@@ -118,4 +119,4 @@ class TrialsView:
 
 
 def _escape(text: str) -> str:
-    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return html.escape(text, quote=False)

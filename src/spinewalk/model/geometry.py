@@ -116,9 +116,12 @@ def _unit_cable_loads(config: Config) -> tuple[np.ndarray, np.ndarray]:
 def self_stress(config: Config) -> np.ndarray:
     """The spine's self-stress at the start: cable tensions, scaled to a largest of 1, that put
     neither a moment nor a net force on either rod (the rods carry it as compression)."""
-    torque, force = _unit_cable_loads(config)
-    loads = np.vstack([torque, force.reshape(4, 4)])  # 6 x 4
-    _, sv, vt = np.linalg.svd(loads)
+    return _self_stress(*_unit_cable_loads(config))
+
+
+def _self_stress(torque: np.ndarray, force: np.ndarray) -> np.ndarray:
+    """:func:`self_stress` from the unit cable loads: the null vector of the 6 x 4 load matrix."""
+    vt = np.linalg.svd(np.vstack([torque, force.reshape(4, 4)]))[2]
     mode = vt[-1]
     return mode / mode[np.argmax(np.abs(mode))]
 
@@ -133,9 +136,9 @@ def start_tensions(config: Config) -> np.ndarray:
     self-stress, which changes no force on any body; the balancing part is the smallest such
     tension vector (least norm, so orthogonal to the self-stress), and ``prestress`` [N] sets how
     much self-stress is added: the tension of its most tensioned cable."""
-    tension = config.spine.prestress * self_stress(config)
+    torque, force = _unit_cable_loads(config)
+    tension = config.spine.prestress * _self_stress(torque, force)
     if config.spine.natural_length == "balance":
-        torque, _ = _unit_cable_loads(config)
         w = config.walker
         gamma = rest_state(config).q[[3, 7]]
         gravity = w.m_l * w.g * w.lc * np.sin(gamma)

@@ -34,7 +34,7 @@ import numpy as np
 import xarray as xr
 
 from ..model.outcomes import Outcome
-from .claims import regions
+from .claims import _index, _neighbours, _speed_grid, regions
 from .paper import PAPER_BEST, PAPER_PEAKS, PAPER_VALLEY
 from .schema import WALKING
 
@@ -52,12 +52,6 @@ def _grid(ds: xr.Dataset, name: str) -> np.ndarray:
     return ds[name].transpose("alpha", "kappa").values
 
 
-def _nearest(ds: xr.Dataset, alpha: float, kappa: float) -> tuple[int, int]:
-    i = int(np.argmin(np.abs(ds["alpha"].values - alpha)))
-    j = int(np.argmin(np.abs(ds["kappa"].values - kappa)))
-    return i, j
-
-
 def _fraction(codes: np.ndarray, outcomes: Iterable[Outcome]) -> float:
     wanted = [o.code for o in outcomes]
     return float(np.isin(codes, wanted).mean()) if codes.size else 0.0
@@ -69,9 +63,8 @@ def extremum_grade(speed: np.ndarray, i: int, j: int, peak: bool) -> float:
     v = speed[i, j]
     if not np.isfinite(v):
         return 0.0
-    block = speed[max(i - 1, 0):i + 2, max(j - 1, 0):j + 2].copy()
-    block[min(i, 1), min(j, 1)] = np.nan  # the cell itself
-    near = block[np.isfinite(block)]
+    near = _neighbours(speed, i, j)
+    near = near[np.isfinite(near)]
     if near.size == 0:
         return 0.5
     margin = v - near.max() if peak else near.min() - v
@@ -83,7 +76,7 @@ def fig4_agreement(ds: xr.Dataset, tip: Iterable[Outcome] = TIP,
     """The graded features of the module doc, each in [0, 1], for a sweep over alpha x kappa
     holding ``outcome``, ``speed_mps`` and ``gait_period``."""
     outcome = _grid(ds, "outcome")
-    speed = np.where(outcome == WALKING, _grid(ds, "speed_mps"), np.nan)
+    speed = _speed_grid(ds)
     period = _grid(ds, "gait_period")
     thirds = regions(ds)
     expected = {"upper-middle": COLLAPSE, "bottom-right": tuple(cessation),
@@ -95,9 +88,9 @@ def fig4_agreement(ds: xr.Dataset, tip: Iterable[Outcome] = TIP,
     out["rest_walking"] = float(np.mean(rest == WALKING)) if rest.size else 0.0
     for name, point, peak in (("peak_135", PAPER_PEAKS[0], True), ("peak_150", PAPER_PEAKS[1], True),
                               ("valley_120", PAPER_VALLEY, False)):
-        out[name] = extremum_grade(speed, *_nearest(ds, *point), peak)
+        out[name] = extremum_grade(speed, *_index(ds, *point), peak)
     for name, point, n in (("gait_best", PAPER_BEST, 1), ("gait_valley", PAPER_VALLEY, 2)):
-        i, j = _nearest(ds, *point)
+        i, j = _index(ds, *point)
         out[name] = float(outcome[i, j] == WALKING and period[i, j] == n)
     return out
 
