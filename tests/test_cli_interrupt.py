@@ -138,3 +138,31 @@ def test_sweep_on_a_dask_local_cluster_interrupt(tmp_path):
                              "--dask-local", "2", "--store", str(store), "--no-progress"],
                             ready=lambda: store.exists())
     _check_one_line(code, lines, str(store))
+
+
+_ORPHAN_COROUTINE = """
+import os, signal, sys
+import typer
+from spinewalk.cli.common import interruptible
+
+async def read_chunk():
+    return 0
+
+try:
+    with interruptible("interrupted: nothing was saved"):
+        pending = read_chunk()  # created, never scheduled: what zarr's sync wrapper leaves
+        os.kill(os.getpid(), signal.SIGINT)
+        signal.pause()
+except typer.Exit as stop:  # what the typer app does with it
+    sys.exit(stop.exit_code)
+"""
+
+
+def test_an_unawaited_coroutine_left_by_the_interrupt_prints_nothing():
+    """CI once got two more stderr lines from ``reproduce``: the Ctrl-C landed inside zarr's
+    synchronous wrapper, and the coroutine it had created was collected unawaited (Python's
+    RuntimeWarning "coroutine ... was never awaited"). The interrupt's one line stays alone."""
+    proc = subprocess.run([sys.executable, "-c", _ORPHAN_COROUTINE], capture_output=True,
+                          text=True, timeout=60)
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    _check_one_line(proc.returncode, lines, "nothing was saved")

@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -92,6 +93,11 @@ _SIGINT = threading.Event()  # set once Ctrl-C arrived: later errors are its con
 
 def _on_sigint(signum: int, frame: Any) -> None:
     _SIGINT.set()
+    # A Ctrl-C that lands inside zarr's synchronous wrapper leaves a coroutine it had created
+    # but not yet scheduled; when it is collected Python warns that it "was never awaited" (two
+    # lines on stderr). It is a consequence of the interrupt, not news.
+    warnings.filterwarnings("ignore", message="coroutine .* was never awaited",
+                            category=RuntimeWarning)
     raise KeyboardInterrupt
 
 
