@@ -38,6 +38,7 @@ from .layout import (
     OBS_TENSION,
     P_R,
     WALKING,
+    Y_DAMP,
     Packed,
 )
 from .walker import (
@@ -86,6 +87,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     fired = np.zeros(N_GUARDS, dtype=np.bool_)
     g_min = np.full(N_GUARDS, np.inf)
     g = np.empty(N_GUARDS)
+    base = np.zeros(y.shape[0])
     lift_off_t = np.nan
     lift_off_wheel = -1
     n_events = 0
@@ -113,12 +115,21 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
         if lift_off_wheel >= 0:  # only the first lift-off is reported
             active[G_LIFT_R] = False
             active[G_LIFT_F] = False
+        # The quadratures (E_damp, each W_j) restart from 0 in every stretch, so that the step
+        # control holds each stretch's integral to rtol, not the run's total so far.
+        for j in range(Y_DAMP, y.shape[0]):
+            base[j] = y[j]
+            y[j] = 0.0
         code, t, h, out_k, ns, nr = integrate_to_event(
             rhs, guards, direction, active, t, y, t_end, h, p, rtol, atol, h_max, t_tol,
             simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps - n_steps)
         n_steps += ns
         n_rhs += nr
+        for j in range(Y_DAMP, y.shape[0]):
+            y[j] += base[j]
         for k in range(k_before, out_k):
+            for j in range(Y_DAMP, y.shape[0]):
+                out_y[k, j] += base[j]
             for j in range(4):
                 out_feet[k, j] = p.data[D_FEET + j]
             if driven:  # the samples lie in this stretch: its W_j bases hold for them
