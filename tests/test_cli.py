@@ -98,7 +98,44 @@ def test_short_help_option_and_rendered_help(command):
 def _click_commands():
     import typer.main
 
-    return typer.main.get_command(app).commands.values()
+    group = typer.main.get_command(app)
+    with group.make_context("spinewalk", ["--help"], resilient_parsing=True) as ctx:
+        return [group.get_command(ctx, name) for name in group.list_commands(ctx)]
+
+
+def test_root_help_lists_each_command_with_its_own_summary():
+    """The root's command list is written from a table (spinewalk.cli.COMMANDS, so that
+    ``spinewalk --help`` imports no command module): it must be, line for line, what click
+    writes from the commands themselves."""
+    import typer.main
+    from typer.core import TyperGroup
+
+    lazy = typer.main.get_command(app)
+    eager = TyperGroup(name="spinewalk", commands={c.name: c for c in _click_commands()})
+    texts = []
+    for group in (lazy, eager):
+        with group.make_context("spinewalk", ["--help"], resilient_parsing=True) as ctx:
+            formatter = ctx.make_formatter()
+            group.format_commands(ctx, formatter)
+            texts.append(formatter.getvalue())
+    assert texts[0] == texts[1]
+    assert len(_click_commands()) == 13
+
+
+def test_root_help_imports_neither_the_model_nor_numpy():
+    """``spinewalk --help`` loads only the CLI's own modules (its start-up budget, 0.4 s, has no
+    room for pydantic and numpy, about 0.15 s together), yet prints every command."""
+    code = ("import sys, contextlib, io\n"
+            "from spinewalk.cli import app\n"
+            "out = io.StringIO()\n"
+            "with contextlib.redirect_stdout(out), contextlib.suppress(SystemExit):\n"
+            "    app(['--help'])\n"
+            "assert 'optimize' in out.getvalue()\n"
+            "print(sorted(m for m in ('numpy', 'pydantic', 'numba', 'spinewalk.model.params')\n"
+            "             if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
 
 
 @pytest.mark.parametrize("command, texts", [

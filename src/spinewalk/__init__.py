@@ -10,23 +10,20 @@ figures on first use (PEP 562).
 """
 
 import importlib
+import sys
+import types
+from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
 
-from .model.geometry import State, natural_lengths, rest_state  # noqa: E402
-from .model.outcomes import Cause, Outcome  # noqa: E402
-from .model.params import (  # noqa: E402
-    Actuation,
-    Config,
-    ParameterError,
-    Run,
-    Spine,
-    Walker,
-    load_toml,
-    make_config,
-)
-from .model.presets import preset  # noqa: E402
-from .simulate import Trajectory, simulate  # noqa: E402  (the function over its module's name)
+# The walker's API, by the module each name lives in: loaded on first use (PEP 562), so that
+# ``import spinewalk.cli`` (the command line's --help) does not load pydantic or numpy.
+_NAMES = {"State": "model.geometry", "natural_lengths": "model.geometry",
+          "rest_state": "model.geometry", "Cause": "model.outcomes", "Outcome": "model.outcomes",
+          "Actuation": "model.params", "Config": "model.params", "ParameterError": "model.params",
+          "Run": "model.params", "Spine": "model.params", "Walker": "model.params",
+          "load_toml": "model.params", "make_config": "model.params", "preset": "model.presets",
+          "Trajectory": "simulate", "simulate": "simulate"}
 
 # Layers beyond the walker: ``sw.gait`` is ``spinewalk.analysis.gait``, ``sw.sweep`` is
 # ``spinewalk.studies.sweep``, ...
@@ -41,7 +38,7 @@ __all__ = ["Actuation", "Cause", "Config", "Outcome", "ParameterError", "Run", "
 
 # Functions of the layers beyond, by the module they live in (a function never shares its
 # module's name: docs/architecture.md).
-_FUNCTIONS = {"optimize": "search.study"}
+_FUNCTIONS = {"optimize": "search.study", **_NAMES}
 
 
 def __getattr__(name: str):
@@ -57,3 +54,23 @@ def __getattr__(name: str):
 
 def __dir__():
     return sorted(set(globals()) | set(_MODULES) | set(_FUNCTIONS))
+
+
+class _Package(types.ModuleType):
+    """``spinewalk.simulate`` is the function, not its module: importing the module
+    spinewalk.simulate (which the import system records on the package) leaves it so."""
+
+    def __setattr__(self, name: str, value) -> None:
+        if not (name == "simulate" and isinstance(value, types.ModuleType)):
+            super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
+
+
+if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
+    from .model.geometry import State, natural_lengths, rest_state
+    from .model.outcomes import Cause, Outcome
+    from .model.params import Actuation, Config, ParameterError, Run, Spine, Walker, load_toml, make_config
+    from .model.presets import preset
+    from .simulate import Trajectory, simulate

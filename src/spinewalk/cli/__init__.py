@@ -10,19 +10,100 @@ report) and ``explore`` (the web app); ``common`` holds what they share.
 
 from __future__ import annotations
 
+import importlib
 from typing import Annotated
 
 import typer
+from typer.core import TyperCommand, TyperGroup
 
-from . import animate, explore, gait, optimize, params, simulate, studies
-
-app = typer.Typer(
-    add_completion=True, no_args_is_help=True, pretty_exceptions_enable=False,
+# Every command: the module that registers it, and the line `spinewalk --help` shows for it. The
+# modules are imported only when their command runs (or its --help is asked for), so that
+# `spinewalk --help` does not load the model's parameters, numpy or the kernel;
+# tests/test_cli.py checks that these lines are the commands' own short help.
+COMMANDS = {
+    "simulate": ("simulate", "Simulate one run (default: the paper's best point, 40 s) and print "
+                             "its summary; --json also echoes every parameter used."),
+    "sweep": ("studies", "Sweep any parameters over a grid; summaries of every point as an "
+                         "xarray Dataset, streamed to a resumable Zarr store, on local processes "
+                         "or a Dask cluster."),
+    "reproduce": ("studies", "Regenerate the paper's Fig. 4-8, an animation and report.md."),
+    "gait": ("gait", "The limit cycle (Newton shooting on the return map at the front "
+                     "touchdown) with its Floquet multipliers, from a simulated guess; finds "
+                     "unstable cycles too."),
+    "continue": ("gait", "Pseudo-arclength continuation of a cycle in one parameter, with fold, "
+                         "period-doubling and Neimark-Sacker detection; optionally the doubled "
+                         "branch and a brute-force diagram."),
+    "basin": ("gait", "Basins of attraction: which gait (cycle, by period and foot gap) or "
+                      "failure each start reaches, over a grid of two start quantities about "
+                      "the paper's Eq."),
+    "modes": ("gait", "Linearised spine modes about the rest shape (wheels in stance) against "
+                      "the gait's step frequency; with --grid, the alpha x kappa resonance "
+                      "study."),
+    "params": ("params", "Every parameter of the model (the names of --set, --config and "
+                         "--grid), with its unit, default, allowed range and description; see "
+                         "docs/model.md for the physics."),
+    "presets": ("params", "The presets of --preset NAME: what each is for, where its values "
+                          "come from and every parameter it sets (all others keep "
+                          "docs/model.md's defaults)."),
+    "animate": ("animate", "Animate one run (default: the paper's best point, 40 s; shown: its "
+                           "last 3 s): wheels, rods and the four cables coloured by tension "
+                           "(blue: a linear cable pushing)."),
+    "optimize": ("optimize", "Search designs with Optuna (resumable, parallel, "
+                             "multi-objective)."),
+    "explore": ("explore", "A local web app: every parameter with live re-simulation, the "
+                           "walker animated with its traces, sweep stores as clickable maps, "
+                           "the limit cycle on demand, compare and export."),
+    "study": ("optimize", "Work with a recorded optimisation study."),
+}
+SHORT_HELP_GIVEN = frozenset({"reproduce", "optimize"})  # registered with short_help=: not cut
+# The settings every command's help and errors are built with (the root's, for the commands).
+APP_SETTINGS = dict(
+    pretty_exceptions_enable=False,
     # Plain help text: rich markup would read the units "[deg]", "[s]" as tags and drop them.
     rich_markup_mode=None,
+)
+
+
+def load_commands(module: str) -> dict:
+    """The click commands that ``cli.<module>`` registers, by name."""
+    sub = typer.Typer(**APP_SETTINGS)
+    sub.callback()(lambda: None)  # (a group even for a single command)
+    importlib.import_module(f".{module}", __name__).register(sub)
+    return typer.main.get_command(sub).commands
+
+
+class LazyGroup(TyperGroup):
+    """The root group: lists the commands from COMMANDS and imports a command's module when
+    the command is looked up to run (click's lazily loaded subcommands)."""
+
+    _loaded: dict = {}
+
+    def list_commands(self, ctx) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx, cmd_name: str):
+        if cmd_name not in COMMANDS:
+            return None
+        module = COMMANDS[cmd_name][0]
+        if module not in self._loaded:
+            self._loaded[module] = load_commands(module)
+        return self._loaded[module][cmd_name]
+
+    def format_commands(self, ctx, formatter) -> None:
+        # Shortened as click shortens a command's own help for this list.
+        limit = formatter.width - 6 - max(map(len, COMMANDS))
+        rows = [(name, TyperCommand(name, **{"short_help" if name in SHORT_HELP_GIVEN else "help":
+                                             line}).get_short_help_str(limit))
+                for name, (_, line) in COMMANDS.items()]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
+app = typer.Typer(
+    cls=LazyGroup, add_completion=True, no_args_is_help=True,
     context_settings={"help_option_names": ["-h", "--help"]},
     help="Passive dynamic walking of a combined rimless wheel with a tensegrity spine: simulate, "
-         "sweep, analyse.")
+         "sweep, analyse.", **APP_SETTINGS)
 
 
 def _print_version(value: bool) -> None:
@@ -40,15 +121,6 @@ def _root(
         help="print the version and exit")] = False,
 ) -> None:
     """Passive dynamic walking of a combined rimless wheel with a tensegrity spine."""
-
-
-simulate.register(app)
-studies.register(app)
-gait.register(app)
-params.register(app)
-animate.register(app)
-optimize.register(app)
-explore.register(app)
 
 
 def main() -> None:  # pragma: no cover - console entry point
