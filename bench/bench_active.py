@@ -4,7 +4,8 @@
 
 Times (wall clock, after warm-up, interleaved repeats, median and minimum) the paper's default
 40 s run, passive and with each controller at an amplitude that keeps the walker walking for the
-whole 40 s (docs/model.md, "Actuated spine"), in the two modes of bench/bench_walker.py: the
+whole 40 s (docs/model.md, "Actuated spine"; the case "hinge" drives the hinge torques instead
+of the cables), in the two modes of bench/bench_walker.py: the
 default run (200 Hz time series built, summary) and the sweeps' run (output_rate=0, summary).
 An actuated run evaluates the strokes (a sine and a cosine, the ramp) at every right-hand side,
 integrates one more state per driven cable (its actuator's work) and stops at the sign changes
@@ -29,6 +30,8 @@ CASES = {
     "passive": {},
     "sine": {"controller": "sine", "A_bottom": 0.005, "A_top": 0.002, "psi_top": 1.0, "f": 2.2},
     "phase": {"controller": "phase", "A_bottom": 0.005, "A_top": 0.002, "psi_top": 1.0},
+    # The hinge torques instead of the strokes (docs/model.md, "Hinge torques").
+    "hinge": {"controller": "phase", "T_rear": 0.2, "T_front": 0.1, "psi_T_rear": 1.0},
 }
 MAX_RATIO = 1.5  # an actuated run may cost at most this many passive runs
 

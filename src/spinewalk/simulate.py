@@ -31,7 +31,7 @@ UNITS = {"time": "s", "theta": "rad", "gamma": "rad", "dtheta": "rad/s", "dgamma
          "gravity_energy": "J", "elastic_energy": "J", "total_energy": "J",
          "damping_loss": "J", "impact_loss": "J", "stroke": "m", "stroke_rate": "m/s",
          "actuator_force": "N", "actuator_power": "W", "actuator_work": "J",
-         "actuator_net_work": "J"}
+         "actuator_net_work": "J", "hinge_torque": "N m", "hinge_power": "W"}
 
 
 @dataclass(frozen=True)
@@ -55,10 +55,10 @@ class RawRun:
     n_rhs: int
 
 
-# Bytes the buffers of one run take: the kernel's time series (time, up to 13 states, 4 feet, W+)
-# and, when the Trajectory's time series is built from them, its 27 observables and 48 columns of
+# Bytes the buffers of one run take: the kernel's time series (time, up to 15 states, 4 feet, W+)
+# and, when the Trajectory's time series is built from them, its 31 observables and 52 columns of
 # the Dataset.
-_BYTES_PER_SAMPLE = 8 * (1 + K.NY_MAX + 4 + 1 + K.N_OBS + 48)
+_BYTES_PER_SAMPLE = 8 * (1 + K.NY_MAX + 4 + 1 + K.N_OBS + 52)
 _BYTES_PER_EVENT = 8 * K.EV_COLS
 _EVENTS_PER_S = 200  # event buffer size; more touchdowns per second than this is chattering
 # Runs below this size are not checked against the free memory (reading it costs ~50 us a run).
@@ -181,14 +181,14 @@ class Trajectory:
 
     @property
     def actuator_work(self) -> tuple[float, float]:
-        """(W+, W_net) over the run [J]: the positive and the net work of the cable actuators
-        (0, 0 for a run whose actuators cannot do work)."""
+        """(W+, W_net) over the run [J]: the positive and the net work of the actuators, cables
+        and hinges (0, 0 for a run whose actuators cannot do work)."""
         y, data = self.raw.y_final, self.raw.data_final
-        cables = list(self.config.actuation.driven_cables)
-        if len(y) == K.NY or not cables:
+        driven = list(self.config.actuation.driven_actuators)
+        if len(y) == K.NY or not driven:
             return 0.0, 0.0
-        work = y[K.Y_WORK:]  # W_j of the driven cables, in cable order
-        base = data[K.D_WORK_BASE + np.array(cables)]
+        work = y[K.Y_WORK:]  # W_j of the driven actuators, in actuator order
+        base = data[K.D_WORK_BASE + np.array(driven)]
         positive = data[K.D_WORK_POS] + np.maximum(work - base, 0.0).sum()
         return float(positive), float(work.sum())
 
@@ -316,7 +316,7 @@ class Trajectory:
         p0 = pack(self.config)
         obs = K.observe(t, y, feet, p0) if len(t) else np.zeros((0, K.N_OBS))
         work = raw.out_work
-        work_net = y[:, K.Y_WORK:].sum(axis=1)  # zeros without driven cables
+        work_net = y[:, K.Y_WORK:].sum(axis=1)  # zeros without driven actuators
         # Impact losses accumulated up to each sample.
         ev_t = raw.events[:, K.EV_T]
         cum = np.concatenate([[0.0], np.cumsum(raw.events[:, K.EV_KE_LOSS])])
@@ -347,6 +347,8 @@ class Trajectory:
             "actuator_power": (("time", "cable"), obs[:, K.OBS_POWER:K.OBS_POWER + 4]),
             "actuator_work": ("time", work),
             "actuator_net_work": ("time", work_net),
+            "hinge_torque": (tw, obs[:, K.OBS_TORQUE:K.OBS_TORQUE + 2]),
+            "hinge_power": (tw, obs[:, K.OBS_HINGE_POWER:K.OBS_HINGE_POWER + 2]),
         }
         import xarray as xr
 

@@ -58,9 +58,9 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
                  "NaN: none)", float, True),
     SummaryField("impact_loss_J", "f8", math.nan, "J", "energy lost in impacts", float),
     SummaryField("damping_loss_J", "f8", math.nan, "J", "energy dissipated in the cables", float),
-    SummaryField("actuator_work_J", "f8", math.nan, "J", "positive work of the cable actuators "
-                 "over the run, sum_j of the integral of max(P_j, 0) (0: passive)", float),
-    SummaryField("actuator_net_work_J", "f8", math.nan, "J", "net work of the cable actuators "
+    SummaryField("actuator_work_J", "f8", math.nan, "J", "positive work of the actuators (cables, "
+                 "hinges) over the run, sum_j of the integral of max(P_j, 0) (0: passive)", float),
+    SummaryField("actuator_net_work_J", "f8", math.nan, "J", "net work of the actuators (cables, hinges) "
                  "over the run, sum_j of the integral of P_j", float),
     SummaryField("cot", "f8", math.nan, "1", "mechanical cost of transport W+ / (M g Dx) over "
                  "the last 10 front steps (0: passive)", float, True),

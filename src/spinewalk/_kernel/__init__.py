@@ -24,7 +24,7 @@ _LAZY = {
     "observe": "run", "simulate_kernel": "run",
     "cable": "walker", "cable_lengths": "walker", "cable_tension": "walker",
     "kinetic_gravity": "walker", "mechanics_driven": "walker", "ramp": "walker",
-    "strokes": "walker",
+    "strokes": "walker", "actuators": "walker", "hinge_power": "walker",
     "elastic_energy": "walker", "energy": "walker", "ground_reaction": "walker",
     "half_kinematics": "walker", "mechanics": "walker", "mechanics_full": "walker",
     "point": "walker", "rhs": "walker",

@@ -8,12 +8,13 @@ State ``y`` (reduced coordinates: each half's stance foot is fixed and lives in 
 
 ``E_damp`` is the energy dissipated by the cables so far (a quadrature carried along so that the
 energy balance is a check of the integrator). A run whose actuators can do work (a controller
-with a nonzero amplitude) carries one more quadrature per driven cable (nonzero amplitude), in
-cable order: its actuator's net work W_j = int P_j dt, a smooth integrand (``P_WORK_INDEX`` says
-where; at most ``NY_MAX`` components). The positive
+with a nonzero amplitude) carries one more quadrature per driven actuator (nonzero amplitude), in
+actuator order (the four cables in cable order, then the rear and front hinges): its net work
+W_j = int P_j dt, a smooth integrand (``P_WORK_INDEX`` says where; at most ``NY_MAX``
+components). The positive
 work sum_j int max(P_j, 0) dt is accumulated from them by the run loop between the located sign
-changes of each P_j (guards ``G_CLIP`` and ``G_STROKE_TURN``; run-state ``D_WORK_*``), so no kink
-enters the integration. A
+changes of each P_j (guards ``G_CLIP`` and ``G_STROKE_TURN`` of the cables, ``G_HINGE_TORQUE`` and
+``G_HINGE_TURN`` of the hinges; run-state ``D_WORK_*``), so no kink enters the integration. A
 run that cannot do work leaves them out: they would be identically zero, and the integrator's
 error norm is a mean over the state, so carrying them would change the passive walker's steps.
 """
@@ -57,8 +58,19 @@ P_AMP = 23  # 4 amplitudes
 P_PSI = 27  # 4 phases
 P_SIN_PSI = 31  # 4 values sin(psi_j), so that a stroke costs one sine and cosine for all cables
 P_COS_PSI = 35  # 4 values cos(psi_j)
-P_WORK_INDEX = 39  # 4 values: index in y of cable j's W_j, or -1 (not driven: no work carried)
-P_SIZE = 43
+# 6 values, in actuator order (4 cables, then the rear and front hinges): index in y of actuator
+# j's W_j, or -1 (not driven: no work carried)
+P_WORK_INDEX = 39
+# The hinge-torque actuators between each rod and its wheel (docs/model.md, "Hinge torques"): per
+# half (rear, front) the torque amplitude [N m], its phase [rad], and sin/cos of the phase.
+P_TORQUE = 45  # 2 amplitudes
+P_PSI_T = 47  # 2 phases
+P_SIN_PSI_T = 49  # 2 values sin(psi_T)
+P_COS_PSI_T = 51  # 2 values cos(psi_T)
+P_SIZE = 53
+N_CABLES = 4
+N_ACTUATORS = 6  # the 4 cable actuators, then the 2 hinge torques (rear, front)
+HINGE = 4  # actuator index of the rear hinge (the front one is HINGE + 1)
 
 # Run-state array
 D_FEET = 0  # x_r, z_r, x_f, z_f of the stance feet [m]
@@ -67,8 +79,8 @@ D_LAST_STEP = 4  # time of each wheel's last forward step (rear, front) [s], for
 # two events no P_j changes sign (its sign changes are guards), so W+ at any time is
 # D_WORK_POS + sum_j max(W_j - D_WORK_BASE_j, 0).
 D_WORK_POS = 6  # [J]
-D_WORK_BASE = 7  # 4 values [J]
-D_SIZE = 11
+D_WORK_BASE = 7  # 6 values [J], in actuator order
+D_SIZE = 13
 
 CABLE_LINEAR = 0.0
 CABLE_TENSION_ONLY = 1.0
@@ -82,7 +94,7 @@ CONTROLLERS = ("none", "sine", "phase")
 NY = 9
 Y_DAMP = 8  # E_damp, the energy the cables dissipated [J]
 Y_WORK = 9  # first W_j = int P_j dt, a driven actuator's net work [J] (driven runs only)
-NY_MAX = 13  # a driven state has NY < len(y) <= NY_MAX components
+NY_MAX = NY + N_ACTUATORS  # a driven state has NY < len(y) <= NY_MAX components
 REAR = 0
 FRONT = 1
 
@@ -110,9 +122,14 @@ G_CLIP = 19  # 19..22
 # these events (D_WORK_*). Watching the two factors apart locates a short lobe of P_j between a
 # zero of each, which one guard on P_j would miss when a step spans both.
 G_STROKE_TURN = 23  # 23..26
-N_GUARDS = 27
+# The same for the hinge torques (rear, front), watched either way for the driven hinges (nonzero
+# amplitude): the hinge power tau_i (dgamma_i/dt - dtheta_i/dt) changes sign where the torque
+# tau_i = 0 (G_HINGE_TORQUE) or the rod's rate relative to its wheel is 0 (G_HINGE_TURN).
+G_HINGE_TORQUE = 27  # 27..28
+G_HINGE_TURN = 29  # 29..30
+N_GUARDS = 31
 GUARD_DIRECTION = np.array([1, 1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1,
-                            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0])
+                            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0])
 # A cable switching again this soon after its last switch is chattering (sliding along D = l_n):
 # its guard is then switched off until the next touchdown, and the step-size control takes over.
 CHATTER_S = 1e-6
@@ -157,4 +174,6 @@ OBS_KINETIC, OBS_GRAVITY, OBS_ELASTIC = 12, 13, 14  # energies [J]
 OBS_STROKE = 15  # 4 columns, actuator strokes u_j [m]
 OBS_STROKE_RATE = 19  # 4 columns, du_j/dt [m/s]
 OBS_POWER = 23  # 4 columns, actuator powers P_j = -F_j du_j/dt [W]
-N_OBS = 27
+OBS_TORQUE = 27  # 2 columns (rear, front), hinge torques tau_i on the rods [N m]
+OBS_HINGE_POWER = 29  # 2 columns (rear, front), hinge powers tau_i (dgamma_i - dtheta_i) [W]
+N_OBS = 31

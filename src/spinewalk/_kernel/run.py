@@ -28,6 +28,7 @@ from .layout import (
     N_OBS,
     OBS_ELASTIC,
     OBS_GRAVITY,
+    OBS_HINGE_POWER,
     OBS_HUB,
     OBS_KINETIC,
     OBS_NORMAL,
@@ -36,19 +37,21 @@ from .layout import (
     OBS_STROKE_RATE,
     OBS_TANGENTIAL,
     OBS_TENSION,
+    OBS_TORQUE,
     P_R,
     WALKING,
     Packed,
 )
 from .walker import (
+    actuators,
     carries_work,
     close_work,
     energy,
     ground_reaction,
+    hinge_power,
     mechanics_driven,
     positive_work,
     rhs,
-    strokes,
 )
 from .witness import _violated, guards, judge, judge_new_stance, judge_touchdown, watch_switches
 
@@ -183,7 +186,8 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
 def observe(ts, ys, feet, p_in):
     """Observables at each sample (time ``ts[i]``, state ``ys[i]``), columns ``layout.OBS_*``:
     tensions (4), normal (2) and tangential (2) ground forces, hubs (4), energies (3), actuator
-    strokes (4), stroke rates (4) and powers P_j = -F_j du_j/dt (4).
+    strokes (4), stroke rates (4) and powers P_j = -F_j du_j/dt (4), hinge torques (2) and hinge
+    powers tau_i (dgamma_i/dt - dtheta_i/dt) (2).
 
     ``p_in`` is a Packed; each sample's feet replace its data's (on a copy)."""
     n = ys.shape[0]
@@ -193,14 +197,16 @@ def observe(ts, ys, feet, p_in):
         y = ys[i]
         for j in range(4):
             p.data[D_FEET + j] = feet[i, j]
-        u, du = strokes(ts[i], y, p)
-        acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du)
+        u, du, tau = actuators(ts[i], y, p)
+        acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du, tau)
         for j in range(4):
             out[i, OBS_TENSION + j] = tension[j]
             out[i, OBS_STROKE + j] = u[j]
             out[i, OBS_STROKE_RATE + j] = du[j]
             out[i, OBS_POWER + j] = -tension[j] * du[j]
         for h in range(2):
+            out[i, OBS_TORQUE + h] = tau[h]
+            out[i, OBS_HINGE_POWER + h] = hinge_power(y, tau, h)
             normal, tangential = ground_reaction(y, p, h, acc, force_r if h == 0 else force_f)
             out[i, OBS_NORMAL + h] = normal
             out[i, OBS_TANGENTIAL + h] = tangential

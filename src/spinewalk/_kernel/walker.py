@@ -1,5 +1,6 @@
-"""Stance dynamics of the walker: kinematics, cable actuators, cables, Lagrange equations, ground
-reactions, energy (paper Eq. 1-15; docs/model.md, "Actuated spine" for the strokes)."""
+"""Stance dynamics of the walker: kinematics, cable and hinge actuators, cables, Lagrange equations,
+ground reactions, energy (paper Eq. 1-15; docs/model.md, "Actuated spine" for the strokes and
+the hinge torques)."""
 
 import numpy as np
 from numba import njit
@@ -13,6 +14,9 @@ from .layout import (
     D_WORK_BASE,
     D_WORK_POS,
     FRONT,
+    HINGE,
+    N_ACTUATORS,
+    N_CABLES,
     NY,
     NY_MAX,
     P_A,
@@ -22,6 +26,7 @@ from .layout import (
     P_CABLE,
     P_CONTROL,
     P_COS_PSI,
+    P_COS_PSI_T,
     P_FREQ,
     P_G,
     P_I,
@@ -35,7 +40,9 @@ from .layout import (
     P_PHI,
     P_R,
     P_SIN_PSI,
+    P_SIN_PSI_T,
     P_T_RAMP,
+    P_TORQUE,
     P_WORK_INDEX,
     REAR,
     Y_DAMP,
@@ -104,17 +111,27 @@ def ramp(t, t_ramp):
 def strokes(t, y, p):
     """The actuator strokes u_j [m] and their rates du_j/dt [m/s], in cable order (docs/model.md,
     "Actuated spine"): ``sine`` A_j sin(2 pi f t + psi_j), ``phase`` A_j sin(2 pi s + psi_j) with the
-    gait phase s = (theta_f - (phi - alpha0)) / (2 alpha0), both times the ramp r(t).
+    gait phase s = (theta_f - (phi - alpha0)) / (2 alpha0), both times the ramp r(t)."""
+    u, du, tau = actuators(t, y, p)
+    return u, du
 
-    Complex-step safe: the phase controller's strokes follow y (theta_f, dtheta_f), so the
-    variational Jacobian sees them. A zero amplitude gives exactly +0.0, and every stroke ends in
-    ``+ 0.0``, which turns a -0.0 (e.g. r = 0 at t = 0) into +0.0: then D - l_n - u and
-    dD/dt - du/dt are D - l_n and dD/dt to the bit, and a zero-amplitude walker is the passive one
-    exactly."""
+
+@njit(cache=True)
+def actuators(t, y, p):
+    """What the controller sets at (t, y): the strokes u_j [m] and rates du_j/dt [m/s] in cable
+    order (:func:`strokes`), and the hinge torques (tau_r, tau_f) [N m] on the rods from their
+    wheels, r(t) T_i sin(arg + psi_T,i) with the strokes' clock ``arg`` (docs/model.md, "Hinge
+    torques").
+
+    Complex-step safe: the phase controller's strokes and torques follow y (theta_f, dtheta_f), so
+    the variational Jacobian sees them. A zero amplitude gives exactly +0.0, and every stroke and
+    torque ends in ``+ 0.0``, which turns a -0.0 (e.g. r = 0 at t = 0) into +0.0: then
+    D - l_n - u, dD/dt - du/dt and Q + tau are D - l_n, dD/dt and Q to the bit, and a
+    zero-amplitude walker is the passive one exactly."""
     zero = 0.0 * y[2] + 0.0  # 0 of y's type (float, or complex under complex steps)
     control = p.model[P_CONTROL]
     if control == CONTROL_NONE:
-        return (zero, zero, zero, zero), (zero, zero, zero, zero)
+        return (zero, zero, zero, zero), (zero, zero, zero, zero), (zero, zero)
     r, dr = ramp(t, p.model[P_T_RAMP])
     if control == CONTROL_SINE:
         w = TWO_PI * p.model[P_FREQ]
@@ -131,7 +148,17 @@ def strokes(t, y, p):
     u1, du1 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 1], m[P_SIN_PSI + 1], m[P_COS_PSI + 1], zero)
     u2, du2 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 2], m[P_SIN_PSI + 2], m[P_COS_PSI + 2], zero)
     u3, du3 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 3], m[P_SIN_PSI + 3], m[P_COS_PSI + 3], zero)
-    return (u0, u1, u2, u3), (du0, du1, du2, du3)
+    tr = _torque(sa, ca, r, m[P_TORQUE], m[P_SIN_PSI_T], m[P_COS_PSI_T], zero)
+    tf = _torque(sa, ca, r, m[P_TORQUE + 1], m[P_SIN_PSI_T + 1], m[P_COS_PSI_T + 1], zero)
+    return (u0, u1, u2, u3), (du0, du1, du2, du3), (tr, tf)
+
+
+@njit(cache=True)
+def _torque(sa, ca, r, T, sin_psi, cos_psi, zero):
+    """tau = r T sin(arg + psi) from sin(arg), cos(arg); exactly +0 for T = 0."""
+    if T == 0.0:
+        return zero
+    return r * T * (sa * cos_psi + ca * sin_psi) + 0.0
 
 
 @njit(cache=True)
@@ -179,14 +206,19 @@ def mechanics(t, y, p):
 @njit(cache=True)
 def mechanics_full(t, y, p):
     """:func:`mechanics`, plus each cable's stretch D - l_n - u and stretch rate dD/dt - du/dt,
-    with the controller's strokes u at (t, y)."""
-    u, du = strokes(t, y, p)
-    return mechanics_driven(y, p, u, du)
+    with the controller's strokes u and hinge torques at (t, y)."""
+    u, du, tau = actuators(t, y, p)
+    return mechanics_driven(y, p, u, du, tau)
 
 
 @njit(cache=True)
-def mechanics_driven(y, p, u, du):
-    """:func:`mechanics_full` with given strokes ``u`` [m] and rates ``du`` [m/s] (cable order)."""
+def mechanics_driven(y, p, u, du, tau):
+    """:func:`mechanics_full` with given strokes ``u`` [m] and rates ``du`` [m/s] (cable order)
+    and hinge torques ``tau`` = (tau_r, tau_f) [N m] on the rods from their wheels.
+
+    A hinge torque is internal to its half: virtual work tau (d gamma - d theta), so it adds
+    +tau to Q_gamma and -tau to Q_theta (docs/model.md, "Hinge torques"); a couple adds no force,
+    so the ground reaction takes it through the accelerations only."""
     k = p.model[P_K]
     c = p.model[P_C]
     mode = p.model[P_CABLE]
@@ -224,10 +256,11 @@ def mechanics_driven(y, p, u, du):
     Ffx = fTfx + fAfx
     Ffz = fTfz + fAfz
     # Generalized forces J^T F (paper Eq. 8-10): hub motion via theta, rod points via gamma.
-    Qthr = R * (Frx * ctr - Frz * str_)
-    Qgar = L * (fTrx * cgr - fTrz * sgr) + a * (fArx * cgr - fArz * sgr)
-    Qthf = R * (Ffx * ctf - Ffz * stf)
-    Qgaf = L * (fTfx * cgf - fTfz * sgf) + a * (fAfx * cgf - fAfz * sgf)
+    # Hinge torques: -tau on the wheel's angle, +tau on the rod's.
+    Qthr = R * (Frx * ctr - Frz * str_) - tau[0]
+    Qgar = L * (fTrx * cgr - fTrz * sgr) + a * (fArx * cgr - fArz * sgr) + tau[0]
+    Qthf = R * (Ffx * ctf - Ffz * stf) - tau[1]
+    Qgaf = L * (fTfx * cgf - fTfz * sgf) + a * (fAfx * cgf - fAfz * sgf) + tau[1]
 
     m = p.model[P_M]
     ml = p.model[P_ML]
@@ -284,9 +317,10 @@ def ground_reaction(y, p, half, acc, force):
 @njit(cache=True)
 def rhs(t, y, p, dydt):
     """dy/dt: the rates, accelerations and dissipated power; for a driven state (``carries_work``)
-    also each driven actuator's power P_j = -F_j du_j/dt (docs/model.md, "Actuated spine")."""
-    u, du = strokes(t, y, p)
-    acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du)
+    also each driven actuator's power: P_j = -F_j du_j/dt of a cable, and
+    tau_i (dgamma_i/dt - dtheta_i/dt) of a hinge (docs/model.md, "Actuated spine")."""
+    u, du, tau = actuators(t, y, p)
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du, tau)
     dydt[0] = y[4]
     dydt[1] = y[5]
     dydt[2] = y[6]
@@ -297,10 +331,21 @@ def rhs(t, y, p, dydt):
     dydt[7] = acc[3]
     dydt[Y_DAMP] = power
     if carries_work(y):
-        for j in range(4):
+        for j in range(N_CABLES):
             k = int(p.model[P_WORK_INDEX + j])
             if k >= 0:
                 dydt[k] = -tension[j] * du[j]
+        for h in range(2):
+            k = int(p.model[P_WORK_INDEX + HINGE + h])
+            if k >= 0:
+                dydt[k] = hinge_power(y, tau, h)
+
+
+@njit(cache=True)
+def hinge_power(y, tau, half):
+    """Power of ``half``'s hinge torque [W]: tau (dgamma/dt - dtheta/dt), the torque on the rod
+    times the rod's rate relative to its wheel."""
+    return tau[half] * (y[5 + 2 * half] - y[4 + 2 * half])
 
 
 @njit(cache=True)
@@ -318,7 +363,7 @@ def positive_work(y, p):
     if not carries_work(y):
         return 0.0
     out = p.data[D_WORK_POS]
-    for j in range(4):
+    for j in range(N_ACTUATORS):
         k = int(p.model[P_WORK_INDEX + j])
         if k >= 0:
             out += max(y[k] - p.data[D_WORK_BASE + j], 0.0)
@@ -332,7 +377,7 @@ def close_work(y, p):
     if not carries_work(y):
         return
     p.data[D_WORK_POS] = positive_work(y, p)
-    for j in range(4):
+    for j in range(N_ACTUATORS):
         k = int(p.model[P_WORK_INDEX + j])
         if k >= 0:
             p.data[D_WORK_BASE + j] = y[k]

@@ -16,6 +16,8 @@ from .layout import (
     G_CLIP,
     G_COLLAPSE,
     G_FALL_R,
+    G_HINGE_TORQUE,
+    G_HINGE_TURN,
     G_LIFT_F,
     G_LIFT_R,
     G_RUNAWAY,
@@ -25,6 +27,7 @@ from .layout import (
     G_STROKE_TURN,
     G_TOUCH_F,
     G_TOUCH_R,
+    HINGE,
     LIFTED_OFF,
     P_A,
     P_ALPHA0,
@@ -41,7 +44,7 @@ from .layout import (
     STALLED,
     WALKING,
 )
-from .walker import ground_reaction, mechanics_driven, point, strokes
+from .walker import actuators, ground_reaction, mechanics_driven, point
 
 
 @njit(cache=True)
@@ -84,8 +87,8 @@ def guards(t, y, p, g):
     g[G_COLLAPSE + 1] = L * D - Dsr
     g[G_COLLAPSE + 2] = Dsf - a * D
     g[G_COLLAPSE + 3] = L * D - Dsf
-    u, du = strokes(t, y, p)
-    acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du)
+    u, du, tau = actuators(t, y, p)
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du, tau)
     g[G_LIFT_R] = ground_reaction(y, p, REAR, acc, force_r)[0]
     g[G_LIFT_F] = ground_reaction(y, p, FRONT, acc, force_f)[0]
     fastest = 0.0
@@ -98,6 +101,9 @@ def guards(t, y, p, g):
         g[G_SLACK + j] = stretch[j]
         g[G_CLIP + j] = p.model[P_K] * stretch[j] + p.model[P_C] * rate[j]
         g[G_STROKE_TURN + j] = du[j]
+    for h in range(2):
+        g[G_HINGE_TORQUE + h] = tau[h]
+        g[G_HINGE_TURN + h] = y[5 + 2 * h] - y[4 + 2 * h]
 
 
 @njit(cache=True)
@@ -105,13 +111,18 @@ def watch_switches(active, p, work):
     """Switch on the guards of the switches that exist in this model: the slack/taut and clip
     switches of tension-only cables and, for a run that integrates the actuator work (``work``),
     the zeros of each driven cable's force (G_CLIP, also for linear cables) and stroke rate
-    (G_STROKE_TURN), where its power changes sign (layout, D_WORK_*)."""
+    (G_STROKE_TURN), and of each driven hinge's torque (G_HINGE_TORQUE) and relative rate
+    (G_HINGE_TURN), where its power changes sign (layout, D_WORK_*)."""
     tension_only = p.model[P_CABLE] == CABLE_TENSION_ONLY
     for j in range(4):
         turns = work and p.model[P_WORK_INDEX + j] >= 0.0
         active[G_SLACK + j] = tension_only
         active[G_CLIP + j] = tension_only or turns
         active[G_STROKE_TURN + j] = turns
+    for h in range(2):
+        turns = work and p.model[P_WORK_INDEX + HINGE + h] >= 0.0
+        active[G_HINGE_TORQUE + h] = turns
+        active[G_HINGE_TURN + h] = turns
 
 
 @njit(cache=True)

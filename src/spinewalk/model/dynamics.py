@@ -1,5 +1,5 @@
-"""Functions of the state: energy, actuator strokes, cable tensions, ground reactions,
-accelerations (docs/model.md).
+"""Functions of the state: energy, actuator strokes, hinge torques, cable tensions, ground
+reactions, accelerations (docs/model.md).
 
 They wrap the compiled kernels for users and tests; the simulator calls the kernels directly.
 Each takes the time ``t`` [s] (default 0) at which the controller's strokes are evaluated
@@ -60,13 +60,27 @@ def cable_tensions(state: State, config: Config, t: float = 0.0,
         return np.array(K.mechanics(float(t), y, p)[1])
     u = _four(stroke, "stroke")
     du = _four(stroke_rate, "stroke_rate")
-    return np.array(K.mechanics_driven(y, p, u, du)[1])
+    return np.array(K.mechanics_driven(y, p, u, du, (0.0, 0.0))[1])  # (no hinge in the tensions)
 
 
 def actuator_powers(state: State, config: Config, t: float = 0.0) -> np.ndarray:
     """P_j = -F_j du_j/dt [W], the power each actuator puts into the walker at time t."""
     u, du = strokes(state, config, t)
     return -cable_tensions(state, config, t) * du
+
+
+def hinge_torques(state: State, config: Config, t: float = 0.0) -> np.ndarray:
+    """(tau_r, tau_f): the controller's hinge torques on the rods from their wheels [N m] at time
+    t (docs/model.md, "Hinge torques")."""
+    y, p = _kernel_args(state, config)
+    return np.array(K.actuators(float(t), y, p)[2])
+
+
+def hinge_powers(state: State, config: Config, t: float = 0.0) -> np.ndarray:
+    """tau_i (dgamma_i/dt - dtheta_i/dt) [W], the power each hinge puts into the walker at time t
+    (rear, front)."""
+    rel = state.qdot[[3, 7]] - state.qdot[[2, 6]]
+    return hinge_torques(state, config, t) * rel
 
 
 def _four(values: Sequence[float] | None, name: str) -> tuple[float, float, float, float]:

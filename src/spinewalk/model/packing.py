@@ -44,8 +44,12 @@ def pack(config: Config, state: State | None = None) -> K.Packed:
     p[K.P_PSI:K.P_PSI + 4] = act.phases
     p[K.P_SIN_PSI:K.P_SIN_PSI + 4] = np.sin(act.phases)
     p[K.P_COS_PSI:K.P_COS_PSI + 4] = np.cos(act.phases)
-    p[K.P_WORK_INDEX:K.P_WORK_INDEX + 4] = -1.0
-    for slot, j in enumerate(act.driven_cables):
+    p[K.P_TORQUE:K.P_TORQUE + 2] = act.torques
+    p[K.P_PSI_T:K.P_PSI_T + 2] = act.torque_phases
+    p[K.P_SIN_PSI_T:K.P_SIN_PSI_T + 2] = np.sin(act.torque_phases)
+    p[K.P_COS_PSI_T:K.P_COS_PSI_T + 2] = np.cos(act.torque_phases)
+    p[K.P_WORK_INDEX:K.P_WORK_INDEX + K.N_ACTUATORS] = -1.0
+    for slot, j in enumerate(act.driven_actuators):
         p[K.P_WORK_INDEX + j] = K.NY + slot
     data = np.zeros(K.D_SIZE)
     if state is not None:
@@ -55,8 +59,8 @@ def pack(config: Config, state: State | None = None) -> K.Packed:
 
 def start_vector(config: Config, state: State) -> np.ndarray:
     """The kernels' start state y: ``state``'s reduced coordinates with E_damp = 0, and the work
-    quadrature W_j = 0 of each driven cable (``Actuation.driven_cables``; layout's
-    ``P_WORK_INDEX``)."""
+    quadrature W_j = 0 of each driven actuator, cables then hinges
+    (``Actuation.driven_actuators``; layout's ``P_WORK_INDEX``)."""
     y0 = state.reduced()[0]
-    n = len(config.actuation.driven_cables)
+    n = len(config.actuation.driven_actuators)
     return np.concatenate([y0, np.zeros(n)]) if n else y0

@@ -108,11 +108,15 @@ class Spine(_Checked):
 CABLE_KEYS = ("top", "front", "bottom", "rear")  # cable order: top, front side, bottom, rear side
 AMPLITUDES = tuple(f"A_{c}" for c in CABLE_KEYS)
 PHASES = tuple(f"psi_{c}" for c in CABLE_KEYS)
+HALF_KEYS = ("rear", "front")  # the two halves, in the kernel's order (REAR, FRONT)
+TORQUES = tuple(f"T_{h}" for h in HALF_KEYS)
+TORQUE_PHASES = tuple(f"psi_T_{h}" for h in HALF_KEYS)
 
 
 class Actuation(_Checked):
-    """The spine's cable actuators (docs/model.md, "Actuated spine"): a controller sets each
-    cable's stroke u_j, its natural length becoming l_n,j + u_j."""
+    """The spine's actuators (docs/model.md, "Actuated spine"): a controller sets each cable's
+    stroke u_j, its natural length becoming l_n,j + u_j, and the torque tau_i of each hinge
+    between a rod and its wheel ("Hinge torques")."""
 
     model_config = _STRICT
 
@@ -131,6 +135,12 @@ class Actuation(_Checked):
     psi_front: float = Field(0.0, description="stroke phase of the front side cable [rad]")
     psi_bottom: float = Field(0.0, description="stroke phase of the bottom cable [rad]")
     psi_rear: float = Field(0.0, description="stroke phase of the rear side cable [rad]")
+    T_rear: float = Field(0.0, ge=-1e4, le=1e4, description="torque amplitude of the rear hinge, "
+                          "on the rear rod from the rear wheel [N m] (docs/model.md, Hinge torques)")
+    T_front: float = Field(0.0, ge=-1e4, le=1e4, description="torque amplitude of the front "
+                           "hinge, on the front rod from the front wheel [N m]")
+    psi_T_rear: float = Field(0.0, description="torque phase of the rear hinge [rad]")
+    psi_T_front: float = Field(0.0, description="torque phase of the front hinge [rad]")
     f: float = Field(2.0, le=1e3, description="stroke frequency of the sine controller [Hz]; "
                      "must be > 0 with controller = sine")
     t_ramp: float = Field(2.0, ge=0, le=1e5, description="ramp-in time: strokes grow as "
@@ -138,9 +148,10 @@ class Actuation(_Checked):
 
     @model_validator(mode="after")
     def _controller(self) -> Actuation:
-        if self.controller == "none" and any(self.amplitudes):
-            named = ", ".join(f"{n} = {a:g}" for n, a in zip(AMPLITUDES, self.amplitudes) if a)
-            raise ValueError(f"nonzero stroke amplitudes ({named}) need a controller: set "
+        if self.controller == "none" and (any(self.amplitudes) or any(self.torques)):
+            named = ", ".join(f"{n} = {a:g}" for n, a in zip(AMPLITUDES + TORQUES,
+                                                             self.amplitudes + self.torques) if a)
+            raise ValueError(f"nonzero actuator amplitudes ({named}) need a controller: set "
                              f"controller = sine or phase (docs/model.md, Actuated spine)")
         if self.controller == "sine" and not self.f > 0:
             raise ValueError(f"the sine controller needs a frequency f > 0 Hz; got f = {self.f:g}")
@@ -157,9 +168,33 @@ class Actuation(_Checked):
         return tuple(getattr(self, n) for n in PHASES)
 
     @property
+    def torques(self) -> tuple[float, float]:
+        """T_i [N m] of the hinges, (rear, front)."""
+        return tuple(getattr(self, n) for n in TORQUES)
+
+    @property
+    def torque_phases(self) -> tuple[float, float]:
+        """psi_T,i [rad] of the hinges, (rear, front)."""
+        return tuple(getattr(self, n) for n in TORQUE_PHASES)
+
+    @property
     def driven(self) -> bool:
         """Whether the actuators can do work: a controller with a nonzero amplitude."""
-        return bool(self.driven_cables)
+        return bool(self.driven_actuators)
+
+    @property
+    def driven_hinges(self) -> tuple[int, ...]:
+        """The hinges (0 rear, 1 front) whose torques can do work: nonzero amplitude, with a
+        controller."""
+        if self.controller == "none":
+            return ()
+        return tuple(h for h, T in enumerate(self.torques) if T != 0)
+
+    @property
+    def driven_actuators(self) -> tuple[int, ...]:
+        """The actuators that can do work, in actuator order: cables 0..3, then the hinges 4
+        (rear) and 5 (front) (the kernel's ``layout.HINGE``)."""
+        return self.driven_cables + tuple(4 + h for h in self.driven_hinges)
 
     @property
     def driven_cables(self) -> tuple[int, ...]:
