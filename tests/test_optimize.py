@@ -77,6 +77,29 @@ def test_seed_reproduces_a_study():
     assert first == second
 
 
+@pytest.mark.slow
+def test_seed_reproduces_a_study_on_two_workers():
+    """With a seed and two worker processes the trials go in rounds of two, told in the order
+    asked, so two new studies ask the same designs whichever worker finishes first (the second
+    run's evaluations sleep in the opposite order, to make the finishing order differ)."""
+    runs = [sw.optimize(SPACE, ["speed_mps:max"], n_trials=30, seed=7, workers=2,
+                        base={"t_end": t_end}, evaluator=sleepy_quadratic)
+            for t_end in (40.0, 41.0)]
+    first, second = ([t.params for t in sorted(r.study.trials, key=lambda t: t.number)]
+                     for r in runs)
+    assert len(first) == 30 and first == second  # (without rounds, from trial 19 on they differ)
+
+
+def sleepy_quadratic(base, params, plan):
+    """:func:`quadratic`, after a sleep that depends on the trial's design and on the base's
+    t_end (40: the lower alpha of a round finishes last; 41: first)."""
+    import time
+
+    late = params["alpha"] / 175 if base["t_end"] == 40.0 else 1 - params["alpha"] / 175
+    time.sleep(0.02 + 0.2 * late)
+    return quadratic(base, params, plan)
+
+
 def test_pareto_front_of_two_objectives():
     """For alpha maximised and alpha + k/100 minimised, the front is exactly the non-dominated
     trials (checked by brute force over all trials), found by NSGA-II, the default for two."""

@@ -256,3 +256,29 @@ def test_ctrl_c_fails_and_requeues_the_trials_in_flight(tmp_path):
     out = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert sum(t[1] == "COMPLETE" for t in trials(db)) == 80
+
+
+def test_sqlite_commits_do_not_wait_for_the_disk_but_survive_the_process(tmp_path):
+    """Every connection of a study's SQLite engine runs in WAL mode with synchronous=NORMAL
+    (SQLite's codes: journal_mode 'wal', synchronous 1): a commit does not wait for fsync (the
+    cost of most of a trial before), and a row committed by a process that is then SIGKILLed is
+    still there (SQLite's guarantee for application crashes, checked here on its own)."""
+    from spinewalk.search.storage import open_storage
+
+    db = tmp_path / "s.db"
+    storage = open_storage(f"sqlite:///{db}", 60)
+    with storage.engine.connect() as con:
+        assert con.exec_driver_sql("PRAGMA synchronous").scalar() == 1
+        assert con.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
+    code = ("import os, signal, sqlite3, sys\n"
+            "con = sqlite3.connect(sys.argv[1])\n"
+            "con.execute('PRAGMA synchronous=NORMAL')\n"
+            "con.execute('CREATE TABLE t (x)')\n"
+            "con.execute('INSERT INTO t VALUES (42)')\n"
+            "con.commit()\n"
+            "os.kill(os.getpid(), signal.SIGKILL)\n")
+    killed = tmp_path / "k.db"
+    sqlite3.connect(killed).execute("PRAGMA journal_mode=WAL").close()
+    proc = subprocess.run([sys.executable, "-c", code, str(killed)])
+    assert proc.returncode == -signal.SIGKILL
+    assert sqlite3.connect(killed).execute("SELECT x FROM t").fetchall() == [(42,)]

@@ -107,9 +107,12 @@ def open_storage(url: str | None, stale_after_s: int = STALE_AFTER_S):
         name = ("heartbeat_stale_trial_callback" if "heartbeat_stale_trial_callback" in
                 inspect.signature(RDBStorage).parameters else "failed_trial_callback")
         with _sqlite_setup(url):
-            return RDBStorage(url, engine_kwargs=kwargs,
-                              heartbeat_interval=heartbeat_s(stale_after_s),
-                              grace_period=stale_after_s, **{name: retry_callback()})
+            storage = RDBStorage(url, engine_kwargs=kwargs,
+                                 heartbeat_interval=heartbeat_s(stale_after_s),
+                                 grace_period=stale_after_s, **{name: retry_callback()})
+        if url.startswith("sqlite"):
+            _commit_without_fsync(storage.engine)
+        return storage
     except ImportError as err:
         raise ParameterError(f"cannot open --storage {url}: its database driver is not "
                              f"installed ({err})") from None
@@ -146,6 +149,21 @@ def _sqlite_setup(url: str) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _commit_without_fsync(engine) -> None:
+    """Every connection of an SQLite engine with ``synchronous=NORMAL``: in WAL mode a commit
+    then writes the log without waiting for the disk (fsync only at checkpoints). A commit is
+    still durable when the process dies at any moment (SIGKILL included: SQLite's guarantee
+    for application crashes); only a power cut may lose the last commits. Optuna commits about
+    a dozen times per trial, and each fsync cost ~2.7 ms here, most of a 15 ms run."""
+    from sqlalchemy import event
+
+    def normal(dbapi_connection, _record) -> None:
+        dbapi_connection.execute("PRAGMA synchronous=NORMAL")
+
+    event.listen(engine, "connect", normal)
+    engine.dispose()  # (the connections opened so far, for the tables, did not get it)
 
 
 def retry_callback():

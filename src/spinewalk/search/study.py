@@ -17,6 +17,8 @@ different is refused before anything is written.
 
 from __future__ import annotations
 
+import functools
+import itertools
 import logging
 import math
 import time
@@ -26,7 +28,7 @@ from typing import Any
 
 from .. import __version__
 from ..model.params import ParameterError, make_config
-from ..studies.executors import MAX_TRIES, Task, choose_executor
+from ..studies.executors import MAX_TRIES, InProcess, Task, choose_executor, n_workers_hint
 from ..studies.interrupts import raise_if_interrupt, sigint_held
 from .objectives import Constraint, Objective, Plan, evaluate, make_constraints, make_objectives
 from .space import Dimension, make_space, space_of_record
@@ -384,7 +386,10 @@ def optimize(params: Sequence[str] | Mapping[str, Any] | None = None,
             failed_at_start = count(TrialState.FAIL)
             while count(TrialState.COMPLETE) < n_trials:
                 asked_before = clock["new"]
-                for key in executor.map_blocks(run_trial, tasks(), tell):
+                given_up = (in_rounds(executor, tasks, tell, n_workers_hint(workers, dask_local))
+                            if seed is not None and not isinstance(executor, InProcess) else
+                            executor.map_blocks(run_trial, tasks(), tell))
+                for key in given_up:
                     # Its worker died MAX_TRIES times: the design is given up, not retried.
                     trial = in_flight.pop(key)
                     heart.done(trial._trial_id)
@@ -408,6 +413,24 @@ def optimize(params: Sequence[str] | Mapping[str, Any] | None = None,
                         time.perf_counter() - t0, clock["optuna"], study)
 
 
+def _keep(done: dict, task: Task, result: Any) -> None:
+    done[task.key] = (task, result)
+
+
+def in_rounds(executor, tasks: Callable[[], Any], tell: Callable[[Task, Any], None],
+              size: int):
+    """Trials asked ``size`` at a time and told in the order they were asked once the whole
+    round has finished (a seeded study on several workers): the sampler then sees the same
+    history whatever order the workers finish in, so the study asks the same designs every
+    time. Yields the keys of the tasks given up, as ``map_blocks`` returns them."""
+    while batch := list(itertools.islice(tasks(), size)):
+        done: dict[int, tuple[Task, Any]] = {}
+        given_up = executor.map_blocks(run_trial, batch, functools.partial(_keep, done))
+        for key in sorted(done):
+            tell(*done[key])
+        yield from given_up
+
+
 def resimulate(search: Search, params: Mapping[str, Any], evaluator: Callable | None = None
                ) -> dict[str, Any]:
     """A design evaluated again from scratch in this process (for reports: its values must equal
@@ -417,5 +440,5 @@ def resimulate(search: Search, params: Mapping[str, Any], evaluator: Callable | 
 
 
 __all__ = ["DEFAULT_STUDY", "FINGERPRINT_ATTR", "SAMPLERS", "Search", "SearchResult",
-           "best_trials", "differences", "grid_size", "make_sampler", "make_search",
+           "best_trials", "differences", "grid_size", "in_rounds", "make_sampler", "make_search",
            "open_recorded", "open_study", "optimize", "resimulate", "run_trial"]
