@@ -59,9 +59,10 @@ def test_tension_only_cables_never_push():
 
 def test_energy_balance_of_a_run_that_dissipates_many_times_its_energy():
     """The energy balance (docs/model.md, Energy) closes to 1e-8 of E(0) on a driven run whose
-    cables dissipate 145 J, 12 times E(0), over 40 s. The quadratures restart at every event, so
-    the step control holds each stretch's integral to rtol instead of the total so far: with the
-    total in the error norm this run closed only to 7.9e-8 (measured before the change)."""
+    cables dissipate 145 J, 12 times E(0), over 40 s. A driven run's quadratures restart at
+    every event, so the step control holds each stretch's integral to rtol instead of the total
+    so far: with the total in the error norm this run closed only to 7.9e-8 (measured before the
+    change)."""
     tr = sw.simulate(alpha=158.1662, kappa=0.2031, k=846.3786, c=0.7194, N=15, phi=0.1,
                      controller="phase", t_ramp=0.2678, A_top=-0.0197, psi_top=3.3841,
                      A_front=-0.0094, psi_front=4.1141, A_bottom=0.0019, psi_bottom=4.31,

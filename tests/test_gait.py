@@ -363,3 +363,50 @@ def test_cli_gait_jacobian_option():
     assert var["jacobian_method"] != fd["jacobian_method"]
     bad = runner.invoke(app, ["gait", "--jacobian", "adjoint"])
     assert bad.exit_code == 2 and "--jacobian must be one of" in bad.stderr
+
+
+@pytest.mark.slow
+def test_a_branch_that_lifts_a_foot_is_not_drawn_as_a_gait():
+    """The level walker continued in phi from 0.04 down to 0.025 crosses the slope below which
+    its stance feet stay down (normal force >= 0 from phi ~ 0.0326 down, measured with
+    `spinewalk continue phi --to 0 --preset level-walker --set phi=0.1`). The diagram draws the
+    points with a negative normal force pale grey, labelled as outside the model, and the rest in
+    the branch's colour."""
+    import matplotlib.colors as mcolors
+
+    from spinewalk.analysis.continuation import continuation
+    from spinewalk.model.presets import get_preset
+    from spinewalk.plots.figures import bifurcation_diagram
+
+    params = dict(get_preset("level-walker").params, phi=0.04)
+    branch = continuation(params, "phi", 0.025, max_points=40)
+    forces = np.asarray(branch.min_normal_forces)
+    assert (forces < 0).any() and (forces >= 0).any()
+    fig = bifurcation_diagram([branch])
+    ax = fig.axes[0]
+    grey = mcolors.to_rgba("0.75")
+    drawn = [line for line in ax.lines if len(line.get_xdata()) == 2]
+    pale = [line for line in drawn if mcolors.to_rgba(line.get_color()) == grey]
+    lifted = {float(v) for v, f in zip(branch.values, forces) if f < 0}
+    assert pale and len(pale) < len(drawn)
+    assert all(set(map(float, line.get_xdata())) & lifted for line in pale)
+    assert any("lifts off" in t.get_text() for t in ax.get_legend().get_texts())
+
+
+@pytest.mark.slow
+def test_continuation_in_a_controller_amplitude_follows_the_simulated_gait():
+    """A cycle of the phase controller continues in a stroke amplitude (the level walker's
+    bottom-cable A_bottom from 0.01158 down to 0.0105): at the branch's last point the cycle's
+    speed is the speed a plain 40 s run from Eq. 22 settles to with that amplitude (a stable
+    cycle attracts the run: spectral radius ~0.95, so after ~200 steps the run is within ~1e-5 of
+    it; tolerance 1e-4 m/s)."""
+    from spinewalk.analysis.continuation import continuation
+    from spinewalk.model.presets import get_preset
+
+    params = dict(get_preset("level-walker").params)
+    branch = continuation(params, "A_bottom", 0.0105, max_points=12)
+    end = float(branch.values[-1])
+    assert end == pytest.approx(0.0105, abs=1e-9) and branch.stable[-1]
+    run = sw.simulate(**dict(params, A_bottom=end), output_rate=0).summary()
+    assert run["outcome"] == "walking"
+    assert abs(run["speed_mps"] - branch.speed_mps[-1]) < 1e-4

@@ -118,9 +118,12 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
         if lift_off_wheel >= 0:  # only the first lift-off is reported
             active[G_LIFT_R] = False
             active[G_LIFT_F] = False
-        # The quadratures (E_damp, each W_j) restart from 0 in every stretch, so that the step
-        # control holds each stretch's integral to rtol, not the run's total so far.
-        for j in range(Y_DAMP, y.shape[0]):
+        # A driven run's quadratures (E_damp, each W_j) restart from 0 in every stretch, so that
+        # the step control holds each stretch's integral to rtol, not the run's total so far
+        # (its actuators may pump many times E(0) through the cables). A passive run keeps its
+        # quadrature whole: its steps, and so its numbers, stay those of earlier versions.
+        first = Y_DAMP if driven else y.shape[0]
+        for j in range(first, y.shape[0]):
             base[j] = y[j]
             y[j] = 0.0
         code, t, h, out_k, ns, nr = integrate_to_event(
@@ -128,10 +131,10 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
             simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps - n_steps)
         n_steps += ns
         n_rhs += nr
-        for j in range(Y_DAMP, y.shape[0]):
+        for j in range(first, y.shape[0]):
             y[j] += base[j]
         for k in range(k_before, out_k):
-            for j in range(Y_DAMP, y.shape[0]):
+            for j in range(first, y.shape[0]):
                 out_y[k, j] += base[j]
             for j in range(4):
                 out_feet[k, j] = p.data[D_FEET + j]

@@ -16,11 +16,16 @@ from .section import N_SECTION, SECTION_COORDS, GaitError, rest_gap
 
 # ---- parameters of a continuation --------------------------------------------------------------
 
+_DRIVES = ("top", "front", "bottom", "rear")
 CONTINUABLE = ("m", "I", "R", "L", "m_l", "l_c", "I_l", "g", "phi", "alpha", "kappa", "a", "k",
-               "c", "mass_ratio")
+               "c", "mass_ratio", *(f"A_{c}" for c in _DRIVES), *(f"psi_{c}" for c in _DRIVES),
+               "T_rear", "T_front", "psi_T_rear", "psi_T_front")
 """Parameters a cycle can be continued in. ``mass_ratio`` is the paper's "proportion of leg weight
 to spine weight" (Fig. 8), m / m_l: it is varied through m_l with m fixed (the rod's inertia
-follows m_l when I_l is left at its uniform-rod default)."""
+follows m_l when I_l is left at its uniform-rod default). The controller's amplitudes and phases
+(docs/model.md, Actuated spine) continue a cycle of the ``phase`` controller, which keeps the
+walker autonomous; ``f`` belongs to the time-driven ``sine`` controller, which has no return
+map, and ``t_ramp`` only shapes the start."""
 
 
 def param_value(config: Config, name: str) -> float:

@@ -142,7 +142,9 @@ def check_continuation(params: dict[str, Any], param: str, to: float, ds: float,
 
 def continue_(
     param: Annotated[str, typer.Argument(help="parameter to continue in: docs/model.md name "
-                                              "(alpha, kappa, k, c, phi, m_l, ...) or mass_ratio")],
+                                              "(alpha, kappa, k, c, phi, m_l, ...), mass_ratio, or "
+                                              "an amplitude or phase of the phase controller "
+                                              "(A_bottom, psi_top, T_rear, ...)")],
     to: Annotated[float, typer.Option("--to", help="continue towards this value (in the "
                                                    "parameter's unit, see spinewalk params)")],
     alpha: AlphaOpt = None,

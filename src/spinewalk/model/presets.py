@@ -54,6 +54,17 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
             "A_bottom": 0.011581353951849525, "A_rear": 0.0063002588094121376,
             "psi_top": 2.2291170495652914, "psi_front": 3.649911109120623,
             "psi_bottom": 5.170420321095165, "psi_rear": 4.966181329488219}),
+    Preset("level-walker-hinge", "walks on level ground (phi = 0) driven by a torque between "
+           "each rod and its wheel (docs/model.md, Hinge torques), phase controller: 0.606 m/s "
+           "at a mechanical cost of transport of 0.043, period-1, stable, no foot lifts off "
+           "(docs/active.md, hinge torques against cable strokes)",
+           "spinewalk optimize, study level-ground-hinge-no-lift-off in docs/active/hinge.db, "
+           "trial 724 (NSGA-II over N, the spine's shape and the two torques; docs/active.md "
+           "has the command)",
+           {"phi": 0.0, "N": 24, "alpha": 148.6225005210509, "kappa": 0.6612422660650978,
+            "controller": "phase", "t_ramp": 0.3,
+            "T_rear": 0.9668831649204801, "T_front": 0.09351962058807572,
+            "psi_T_rear": 5.688167065605118, "psi_T_front": 4.926305450238038}),
     Preset("paper-fit", "the reading of the paper's unstated choices that comes closest to its "
            "Fig. 4 (graded agreement 3.80 of 9; docs/reproduction/calibration.md)",
            "spinewalk optimize over the readings of studies/calibration.py, study fig4-readings, "

@@ -104,15 +104,24 @@ def bifurcation_diagram(branches, brute=None, coordinate: str = "dtheta_f", ax=N
         values = np.asarray(branch.values)
         stable = branch.stable
         ys = np.array([o[:, j] for o in branch.orbits])  # (points, period)
+        # A cycle on which a stance foot would be pulled up (normal force < 0) is outside the
+        # pinned-foot model: drawn pale, not as a gait.
+        lifted = np.asarray(branch.min_normal_forces, dtype=float) < 0
+        if lifted.shape != (len(branch),):  # (a branch made without them)
+            lifted = np.zeros(len(branch), dtype=bool)
         cuts = sorted(set(branch.segments) | {len(branch)})
         for a, b in zip(cuts[:-1], cuts[1:]):
             for i in range(a, b - 1):
                 style = "-" if stable[i] and stable[i + 1] else "--"
+                shade = "0.75" if lifted[i] or lifted[i + 1] else color
                 for k in range(ys.shape[1]):
-                    ax.plot(values[i:i + 2], ys[i:i + 2, k], style, color=color, lw=1.4)
+                    ax.plot(values[i:i + 2], ys[i:i + 2, k], style, color=shade, lw=1.4)
         ax.plot([], [], "-", color=color, label=f"period-{branch.period} branch (stable)")
         if not np.all(stable):
             ax.plot([], [], "--", color=color, label=f"period-{branch.period} branch (unstable)")
+        if lifted.any():
+            ax.plot([], [], "-", color="0.75", label="a stance foot lifts off (normal force "
+                                                     "< 0): outside the model")
         for bif in branch.bifurcations:
             marker, _ = BIFURCATION_MARKERS.get(bif.kind, ("o", bif.kind))
             ax.plot([bif.value], [bif.fixed_point[j]], marker, color="k", ms=7, mfc="none")
