@@ -189,15 +189,15 @@ def test_cli_simulate_interrupted_exits_130_not_a_crash():
 
 
 def test_output_estimate_counts_samples_and_events():
-    """The estimate is linear: 8 bytes per float, 94 floats per time-series sample (time, up to 13
-    states, 4 feet, W+; 27 observables and 48 Dataset columns) and 35 per event record."""
-    assert simulate_module.output_bytes(1, 0) == 8 * 94
+    """The estimate is linear: 8 bytes per float, 104 floats per time-series sample (time, up to
+    15 states, 4 feet, W+; 31 observables and 52 Dataset columns) and 35 per event record."""
+    assert simulate_module.output_bytes(1, 0) == 8 * 104
     assert simulate_module.output_bytes(0, 1) == 8 * 35
-    assert simulate_module.output_bytes(1000, 10) == 1000 * 8 * 94 + 10 * 8 * 35
+    assert simulate_module.output_bytes(1000, 10) == 1000 * 8 * 104 + 10 * 8 * 35
 
 
 def test_a_run_too_big_for_memory_is_refused_before_it_starts(monkeypatch):
-    """With 8 GiB available, a 1000 s run at 100 kHz (1e8 samples, ~70 GiB) is refused with a
+    """With 8 GiB available, a 1000 s run at 100 kHz (1e8 samples, ~78 GiB) is refused with a
     ParameterError naming the estimate and the limit (half of what is available)."""
     monkeypatch.setattr(simulate_module, "available_memory", lambda: 8 * 2 ** 30)
     t0 = time.monotonic()
@@ -205,7 +205,7 @@ def test_a_run_too_big_for_memory_is_refused_before_it_starts(monkeypatch):
         sw.simulate(t_end=1000, output_rate=100000)
     assert time.monotonic() - t0 < 1.0  # refused up front, nothing allocated
     msg = str(info.value)
-    assert "70.1 GiB" in msg and "limit of 4 GiB" in msg and "8 GiB available" in msg
+    assert "77.5 GiB" in msg and "limit of 4 GiB" in msg and "8 GiB available" in msg
 
 
 def test_the_largest_allowed_run_at_the_highest_rate_is_refused_on_this_machine():
