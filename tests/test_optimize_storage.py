@@ -58,11 +58,15 @@ def retries_of(db: Path) -> dict[int, list[int]]:
     return out
 
 
-def complete_count(db: Path) -> int:
+def complete_count(db: Path, state: str = "COMPLETE") -> int:
     try:
-        return sum(t[1] == "COMPLETE" for t in trials(db))
+        return sum(t[1] == state for t in trials(db))
     except sqlite3.Error:
         return 0
+
+
+def running_count(db: Path) -> int:
+    return complete_count(db, "RUNNING")
 
 
 def test_resume_after_sigkill_keeps_every_trial_and_finishes(tmp_path):
@@ -75,8 +79,11 @@ def test_resume_after_sigkill_keeps_every_trial_and_finishes(tmp_path):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     deadline = time.monotonic() + 240
-    while complete_count(db) < 8 and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.01)
+    # Killed with trials in flight: a seeded study on two workers runs in rounds, and between
+    # two rounds none is running.
+    while not (complete_count(db) >= 8 and running_count(db) > 0) and proc.poll() is None \
+            and time.monotonic() < deadline:
+        time.sleep(0.005)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     before = trials(db)

@@ -166,6 +166,16 @@ def _commit_without_fsync(engine) -> None:
     engine.dispose()  # (the connections opened so far, for the tables, did not get it)
 
 
+def release(storage) -> None:
+    """Close an SQL storage's pooled connections (they reopen on demand): the last connection to
+    an SQLite file closing checkpoints its write-ahead log into the file, so a study that has
+    finished writing leaves the file whole, and a later process that only reads it (a refused
+    rerun, a report) does not rewrite it."""
+    engine = getattr(storage, "engine", None)
+    if engine is not None:
+        engine.dispose()
+
+
 def retry_callback():
     """Optuna's callback that queues a copy of a failed trial (RetryHeartbeatStaleTrialCallback
     since Optuna 4.9, RetryFailedTrialCallback before)."""
@@ -306,4 +316,4 @@ class Heartbeat:
 
 
 __all__ = ["DRIVER_ATTR", "HEARTBEAT_ATTR", "JOURNAL_PREFIX", "MAX_RETRIES", "STALE_AFTER_S", "Heartbeat",
-           "describe", "heartbeat_s", "is_journal", "open_storage", "quiet_optuna"]
+           "describe", "heartbeat_s", "is_journal", "open_storage", "quiet_optuna", "release"]

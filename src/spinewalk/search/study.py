@@ -32,7 +32,7 @@ from ..studies.executors import MAX_TRIES, InProcess, Task, choose_executor, n_w
 from ..studies.interrupts import raise_if_interrupt, sigint_held
 from .objectives import Constraint, Objective, Plan, evaluate, make_constraints, make_objectives
 from .space import Dimension, make_space, space_of_record
-from .storage import STALE_AFTER_S, Heartbeat, describe, open_storage
+from .storage import STALE_AFTER_S, Heartbeat, describe, open_storage, release
 
 log = logging.getLogger(__name__)
 
@@ -406,6 +406,7 @@ def optimize(params: Sequence[str] | Mapping[str, Any] | None = None,
             heart.fail_now(study, list(in_flight.values()))
             raise
     complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    release(store)
     feasible = sum(bool(t.user_attrs.get("spinewalk", {}).get("feasible")) for t in complete)
     return SearchResult(study_name, describe(storage), search, sampler_name,
                         best_trials(study, search), len(complete), feasible,
