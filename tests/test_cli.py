@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -288,3 +289,25 @@ def test_params_lists_every_parameter_with_unit_default_and_range():
     one = CliRunner().invoke(app, ["params", "phi", "--json"])
     assert [r["name"] for r in json.loads(one.stdout)] == ["phi"]
     assert CliRunner().invoke(app, ["params", "nope"]).exit_code == 2
+
+
+def test_the_console_script_ends_at_once_with_its_files_whole_and_its_exit_codes(tmp_path):
+    """``spinewalk`` ends its process without the interpreter's teardown (cli.main): what the
+    command wrote must still be whole (a netCDF file xarray reads back with every sample, a CSV
+    with its last line, the JSON on stdout), and the exit codes stay 0 and 2 (bad input)."""
+    script = Path(sys.executable).with_name("spinewalk")
+    if not script.exists():
+        pytest.skip("the console script is not installed in this environment")
+    nc, csv = tmp_path / "run.nc", tmp_path / "run.csv"
+    for out in (nc, csv):
+        done = subprocess.run([str(script), "simulate", "--t-end", "2", "--out", str(out),
+                               "--json"], capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        assert json.loads(done.stdout)["outcome"] == "walking"
+    with xr.open_dataset(nc) as ds:
+        assert ds.sizes["time"] == 401  # 2 s at the default 200 Hz, both ends
+    rows = csv.read_text().splitlines()
+    assert len(rows) == 402 and rows[-1].count(",") == rows[0].count(",")
+    bad = subprocess.run([str(script), "simulate", "--set", "k=-1"], capture_output=True,
+                         text=True, timeout=300)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1

@@ -10,8 +10,11 @@ report) and ``explore`` (the web app); ``common`` holds what they share.
 
 from __future__ import annotations
 
+import atexit
 import importlib
-from typing import Annotated
+import os
+import sys
+from typing import Annotated, NoReturn
 
 import typer
 from typer.core import TyperCommand, TyperGroup
@@ -123,9 +126,30 @@ def _root(
     """Passive dynamic walking of a combined rimless wheel with a tensegrity spine."""
 
 
-def main() -> None:  # pragma: no cover - console entry point
-    app()
+def main(prog_name: str | None = None) -> NoReturn:  # the console entry point
+    """Run the command line and end the process at once when it is done.
+
+    A normal interpreter exit tears down every module and object, which with numba's compiled
+    libraries loaded takes about 0.2 s, a quarter of `spinewalk simulate`'s start-to-end time.
+    The command has closed its files, pools and stores by then; what a normal exit still does
+    first (the atexit handlers: logging, multiprocessing, finalizers) is done here, the streams
+    are flushed, and the process exits with the command's code."""
+    try:
+        app(prog_name=prog_name)
+        code = 0
+    except SystemExit as stop:
+        code = stop.code
+    if isinstance(code, str):  # sys.exit("message")
+        print(code, file=sys.stderr)
+        code = 1
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (spinewalk ... | head): nothing to say
+            pass
+    os._exit(code or 0)
 
 
 if __name__ == "__main__":  # pragma: no cover
-    app()
+    main()

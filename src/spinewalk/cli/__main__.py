@@ -1,5 +1,5 @@
 """``python -m spinewalk.cli``: the same command line as ``spinewalk``."""
 
-from . import app
+from . import main
 
-app(prog_name="spinewalk")
+main(prog_name="spinewalk")
