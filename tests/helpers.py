@@ -36,3 +36,18 @@ def gif_frames(path) -> tuple[int, tuple[int, int]]:
         last = np.asarray(im.convert("RGB"))
     assert not np.array_equal(first, last), f"{path}: the walker does not move"
     return n, size
+
+
+def assert_driven_balance_closes(traj, tol: float) -> None:
+    """E(t) - E(0) + impact losses + damping losses - W_net = 0 (docs/model.md, Actuated spine)
+    to ``tol`` of E(0) at the end (the summary) and at every time-series sample, while the
+    actuators do work that would break it by far more (1000 tol) if it were left out."""
+    s = traj.summary()
+    assert s["actuator_work_J"] > 0.05 and s["actuator_work_J"] >= s["actuator_net_work_J"]
+    assert abs(s["energy_residual_rel"]) < tol
+    ts = traj.timeseries
+    e = ts["total_energy"].values
+    residual = (e - e[0] + ts["impact_loss"].values + ts["damping_loss"].values
+                - ts["actuator_net_work"].values)
+    assert np.max(np.abs(residual)) / abs(e[0]) < tol
+    assert np.max(np.abs(ts["actuator_net_work"].values)) / abs(e[0]) > 1e3 * tol

@@ -12,6 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 import spinewalk as sw
+from helpers import assert_driven_balance_closes
 from spinewalk import _kernel as K
 from spinewalk import dynamics, geometry
 from spinewalk.analysis import gait
@@ -88,18 +89,8 @@ def test_energy_balance_closes_with_actuation(params):
     end and at every sample, while the actuators really do work (W+ > 0.05 J, and W_net(t) far
     above the tolerance)."""
     traj = sw.simulate(t_end=3.0, output_rate=200.0, **params)
-    s = traj.summary()
     assert traj.n_steps(1) >= 3
-    assert s["actuator_work_J"] > 0.05
-    assert s["actuator_work_J"] >= s["actuator_net_work_J"]
-    assert abs(s["energy_residual_rel"]) < BALANCE_TOL
-    ts = traj.timeseries
-    e = ts["total_energy"].values
-    residual = (e - e[0] + ts["impact_loss"].values + ts["damping_loss"].values
-                - ts["actuator_net_work"].values)
-    assert np.max(np.abs(residual)) / abs(e[0]) < BALANCE_TOL
-    # Without the actuators' work the balance would be off by far more than its tolerance.
-    assert np.max(np.abs(ts["actuator_net_work"].values)) / abs(e[0]) > 1e3 * BALANCE_TOL
+    assert_driven_balance_closes(traj, BALANCE_TOL)
 
 
 def test_energy_balance_with_tension_only_cables():

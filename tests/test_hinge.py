@@ -13,6 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 import spinewalk as sw
+from helpers import assert_driven_balance_closes
 from spinewalk import dynamics
 from spinewalk.analysis import gait
 from spinewalk.cli import app
@@ -167,16 +168,8 @@ def test_energy_balance_closes_with_hinge_torques(params):
     (a torque entering the rod and the wheel unequally would do work the balance does not see). It
     closes to 1e-8 of E(0) at the end and at every sample, while the hinges really do work."""
     traj = sw.simulate(t_end=3.0, output_rate=200.0, **params)
-    s = traj.summary()
     assert traj.n_steps(1) >= 2
-    assert s["actuator_work_J"] > 0.05 and s["actuator_work_J"] >= s["actuator_net_work_J"]
-    assert abs(s["energy_residual_rel"]) < BALANCE_TOL
-    ts = traj.timeseries
-    e = ts["total_energy"].values
-    residual = (e - e[0] + ts["impact_loss"].values + ts["damping_loss"].values
-                - ts["actuator_net_work"].values)
-    assert np.max(np.abs(residual)) / abs(e[0]) < BALANCE_TOL
-    assert np.max(np.abs(ts["actuator_net_work"].values)) / abs(e[0]) > 1e3 * BALANCE_TOL
+    assert_driven_balance_closes(traj, BALANCE_TOL)
 
 
 # ---- the work is the integral of the power ------------------------------------------------------
