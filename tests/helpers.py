@@ -51,3 +51,34 @@ def assert_driven_balance_closes(traj, tol: float) -> None:
                 - ts["actuator_net_work"].values)
     assert np.max(np.abs(residual)) / abs(e[0]) < tol
     assert np.max(np.abs(ts["actuator_net_work"].values)) / abs(e[0]) > 1e3 * tol
+
+
+def assert_work_integrates_power(traj, power: np.ndarray, least: float, tight: float) -> None:
+    """The kernel's W+ and W_net time series against an independent quadrature of ``power``
+    (samples x actuators, from a time series of an odd number of samples): over each interval of
+    every other sample free of impacts, the trapezoid rule on the fine samples ("fine") against
+    the rule on the coarse ones ("coarse"). The kernel's work must lie within their difference
+    (the trapezoid's O(h^2) error: fine is about a third of that change away from the exact
+    integral), that difference must be below ``tight`` of the work (the bound is tight), and the
+    work over the compared intervals must exceed ``least`` [J]. The last samples are the summary's
+    actuator_work_J and actuator_net_work_J."""
+    ts = traj.timeseries
+    t = ts["time"].values
+    assert len(t) % 2 == 1
+    impacts = traj.events["time"].values
+    lo, hi = t[:-2:2], t[2::2]
+    smooth = ~np.any((impacts[None, :] > lo[:, None]) & (impacts[None, :] <= hi[:, None]), axis=1)
+    assert smooth.sum() > 0.95 * len(lo) and len(impacts) > 5
+    for integrand, kernel in ((np.maximum(power, 0).sum(axis=1), ts["actuator_work"].values),
+                              (power.sum(axis=1), ts["actuator_net_work"].values)):
+        a, m, b = integrand[:-2:2], integrand[1:-1:2], integrand[2::2]
+        h = hi - lo
+        fine = (0.25 * h * (a + 2 * m + b))[smooth].sum()
+        coarse = (0.5 * h * (a + b))[smooth].sum()
+        integrated = (kernel[2::2] - kernel[:-2:2])[smooth].sum()
+        assert abs(integrated) > least
+        assert abs(integrated - fine) <= abs(fine - coarse), (integrated, fine, coarse)
+        assert abs(fine - coarse) < tight * abs(integrated)
+    s = traj.summary()
+    assert ts["actuator_work"].values[-1] == s["actuator_work_J"]
+    assert ts["actuator_net_work"].values[-1] == s["actuator_net_work_J"]

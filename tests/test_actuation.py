@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 import spinewalk as sw
-from helpers import assert_driven_balance_closes
+from helpers import assert_driven_balance_closes, assert_work_integrates_power
 from spinewalk import _kernel as K
 from spinewalk import dynamics, geometry
 from spinewalk.analysis import gait
@@ -123,25 +123,7 @@ def test_actuator_work_is_the_integral_of_the_power_from_strokes_and_forces():
     np.testing.assert_allclose(ts["stroke_rate"].values, du, rtol=0, atol=1e-13)
     power = -ts["actuator_force"].values * du
     np.testing.assert_allclose(ts["actuator_power"].values, power, rtol=1e-12, atol=1e-12)
-    assert len(t) % 2 == 1  # the 2.5 kHz grid is every other sample, ending at t_end
-
-    impacts = traj.events["time"].values
-    lo, hi = t[:-2:2], t[2::2]  # the 2.5 kHz intervals
-    smooth = ~np.any((impacts[None, :] > lo[:, None]) & (impacts[None, :] <= hi[:, None]), axis=1)
-    assert smooth.sum() > 0.95 * len(lo) and (~smooth).sum() >= len(impacts) > 5
-    for integrand, kernel in ((np.maximum(power, 0).sum(axis=1), ts["actuator_work"].values),
-                              (power.sum(axis=1), ts["actuator_net_work"].values)):
-        a, m, b = integrand[:-2:2], integrand[1:-1:2], integrand[2::2]
-        h = hi - lo
-        fine = (0.25 * h * (a + 2 * m + b))[smooth].sum()
-        coarse = (0.5 * h * (a + b))[smooth].sum()
-        integrated = (kernel[2::2] - kernel[:-2:2])[smooth].sum()
-        assert abs(integrated) > 0.1
-        assert abs(integrated - fine) <= abs(fine - coarse), (integrated, fine, coarse)
-        assert abs(fine - coarse) < 1e-5 * abs(integrated)  # the bound is tight
-    s = traj.summary()
-    assert ts["actuator_work"].values[-1] == s["actuator_work_J"]
-    assert ts["actuator_net_work"].values[-1] == s["actuator_net_work_J"]
+    assert_work_integrates_power(traj, power, least=0.1, tight=1e-5)  # 2.5 kHz against 5
 
 
 def test_phase_controller_strokes_follow_the_front_wheel():

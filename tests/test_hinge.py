@@ -13,7 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 import spinewalk as sw
-from helpers import assert_driven_balance_closes
+from helpers import assert_driven_balance_closes, assert_work_integrates_power
 from spinewalk import dynamics
 from spinewalk.analysis import gait
 from spinewalk.cli import app
@@ -194,25 +194,7 @@ def test_hinge_work_is_the_integral_of_torque_times_relative_rate():
     power = tau * rel
     np.testing.assert_allclose(ts["hinge_power"].values, power, rtol=1e-12, atol=1e-12)
     assert np.any(power > 0) and np.any(power < 0)  # both signs: max(P, 0) has kinks
-    assert len(t) % 2 == 1
-
-    impacts = traj.events["time"].values
-    lo, hi = t[:-2:2], t[2::2]
-    smooth = ~np.any((impacts[None, :] > lo[:, None]) & (impacts[None, :] <= hi[:, None]), axis=1)
-    assert smooth.sum() > 0.95 * len(lo) and len(impacts) > 5
-    for integrand, kernel in ((np.maximum(power, 0).sum(axis=1), ts["actuator_work"].values),
-                              (power.sum(axis=1), ts["actuator_net_work"].values)):
-        a, m, b = integrand[:-2:2], integrand[1:-1:2], integrand[2::2]
-        h = hi - lo
-        fine = (0.25 * h * (a + 2 * m + b))[smooth].sum()
-        coarse = (0.5 * h * (a + b))[smooth].sum()
-        integrated = (kernel[2::2] - kernel[:-2:2])[smooth].sum()
-        assert abs(integrated) > 0.05
-        assert abs(integrated - fine) <= abs(fine - coarse), (integrated, fine, coarse)
-        assert abs(fine - coarse) < 1e-4 * abs(integrated)  # the bound is tight
-    s = traj.summary()
-    assert ts["actuator_work"].values[-1] == s["actuator_work_J"]
-    assert ts["actuator_net_work"].values[-1] == s["actuator_net_work_J"]
+    assert_work_integrates_power(traj, power, least=0.05, tight=1e-4)
 
 
 # ---- parameters and their errors ----------------------------------------------------------------
