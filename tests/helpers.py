@@ -82,3 +82,22 @@ def assert_work_integrates_power(traj, power: np.ndarray, least: float, tight: f
     s = traj.summary()
     assert ts["actuator_work"].values[-1] == s["actuator_work_J"]
     assert ts["actuator_net_work"].values[-1] == s["actuator_net_work_J"]
+
+
+def assert_driven_cycle_jacobian_is_exact(config):
+    """The limit cycle of a driven ``config``: its variational Jacobian agrees with central
+    differences within their own error (FD at h against 2h), and differs from the passive
+    cycle's by far more than that (the drive really changes the cycle). Returns the cycle."""
+    from spinewalk.analysis import gait
+    from spinewalk.model.params import make_config
+
+    c = gait.limit_cycle(config)
+    rmap = gait.ReturnMap(c.config, c.gap_m)
+    assert rmap.config.actuation.t_ramp == 0.0
+    Jh = gait.map_jacobian(rmap, c.fixed_point, gait.FD_STEP)
+    J2h = gait.map_jacobian(rmap, c.fixed_point, 2 * gait.FD_STEP)
+    diff, fd_err = float(np.max(np.abs(c.jacobian - Jh))), float(np.max(np.abs(Jh - J2h)))
+    assert diff <= fd_err and diff < 1e-6, (diff, fd_err)
+    passive = gait.limit_cycle(make_config(t_end=config.run.t_end))
+    assert np.max(np.abs(c.jacobian - passive.jacobian)) > 1e3 * fd_err
+    return c

@@ -12,7 +12,11 @@ import pytest
 from typer.testing import CliRunner
 
 import spinewalk as sw
-from helpers import assert_driven_balance_closes, assert_work_integrates_power
+from helpers import (
+    assert_driven_balance_closes,
+    assert_driven_cycle_jacobian_is_exact,
+    assert_work_integrates_power,
+)
 from spinewalk import _kernel as K
 from spinewalk import dynamics, geometry
 from spinewalk.analysis import gait
@@ -323,16 +327,9 @@ def test_phase_controller_limit_cycle_and_exact_jacobian():
     through the strokes' dependence on theta_f, dtheta_f) agrees with central differences of the
     map within their own error (h^2 truncation: abs(J(h) - J(2h)), docs/gait.md), ~3e-7 here. The
     controller really changes the cycle: its Jacobian differs from the passive one by >> that."""
-    config = sw.make_config(controller="phase", A_bottom=0.005, t_end=20.0)
-    c = gait.limit_cycle(config)
-    rmap = gait.ReturnMap(c.config, c.gap_m)
-    assert c.stable and rmap.config.actuation.t_ramp == 0.0
-    Jh = gait.map_jacobian(rmap, c.fixed_point, gait.FD_STEP)
-    J2h = gait.map_jacobian(rmap, c.fixed_point, 2 * gait.FD_STEP)
-    diff, fd_err = float(np.max(np.abs(c.jacobian - Jh))), float(np.max(np.abs(Jh - J2h)))
-    assert diff <= fd_err and diff < 1e-6, (diff, fd_err)
-    passive = gait.limit_cycle(sw.make_config(t_end=20.0))
-    assert np.max(np.abs(c.jacobian - passive.jacobian)) > 1e3 * fd_err
+    c = assert_driven_cycle_jacobian_is_exact(
+        sw.make_config(controller="phase", A_bottom=0.005, t_end=20.0))
+    assert c.stable
     # A run started on the cycle (no ramp) stays on it: the fixed point returns after 10 steps.
     traj = sw.simulate(c.config.replace(t_end=6.0, output_rate=0, t_ramp=0.0), state=c.state)
     assert np.max(np.abs(traj.poincare()[-1, :7] - c.fixed_point)) < 1e-8

@@ -13,9 +13,12 @@ import pytest
 from typer.testing import CliRunner
 
 import spinewalk as sw
-from helpers import assert_driven_balance_closes, assert_work_integrates_power
+from helpers import (
+    assert_driven_balance_closes,
+    assert_driven_cycle_jacobian_is_exact,
+    assert_work_integrates_power,
+)
 from spinewalk import dynamics
-from spinewalk.analysis import gait
 from spinewalk.cli import app
 
 SHORT = dict(t_end=4.0, output_rate=100.0)
@@ -253,13 +256,5 @@ def test_phase_hinge_drive_limit_cycle_and_exact_jacobian():
     steps through the torques' dependence on theta_f) agrees with central differences of the map
     within their own error (h^2 truncation: abs(J(h) - J(2h)), docs/gait.md). The drive really
     changes the cycle: its Jacobian differs from the passive one by far more than that."""
-    config = sw.make_config(controller="phase", T_rear=0.2, psi_T_rear=1.0, t_end=20.0)
-    c = gait.limit_cycle(config)
-    rmap = gait.ReturnMap(c.config, c.gap_m)
-    assert rmap.config.actuation.t_ramp == 0.0
-    Jh = gait.map_jacobian(rmap, c.fixed_point, gait.FD_STEP)
-    J2h = gait.map_jacobian(rmap, c.fixed_point, 2 * gait.FD_STEP)
-    diff, fd_err = float(np.max(np.abs(c.jacobian - Jh))), float(np.max(np.abs(Jh - J2h)))
-    assert diff <= fd_err and diff < 1e-6, (diff, fd_err)
-    passive = gait.limit_cycle(sw.make_config(t_end=20.0))
-    assert np.max(np.abs(c.jacobian - passive.jacobian)) > 1e3 * fd_err
+    assert_driven_cycle_jacobian_is_exact(
+        sw.make_config(controller="phase", T_rear=0.2, psi_T_rear=1.0, t_end=20.0))
