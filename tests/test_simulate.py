@@ -89,6 +89,46 @@ def test_stall_timeout_when_no_forward_step():
     assert traj.t_final == pytest.approx(0.5, abs=1e-9)
 
 
+def _forward_step_times(traj, wheel: str):
+    ev = traj.events
+    forward = (ev["direction"].values == 1) & (ev["wheel"].values == wheel)
+    return ev["time"].values[forward]
+
+
+def test_stall_speed_ends_a_decaying_walk_at_its_first_slow_step():
+    """On level ground nothing pays for the impact losses, so the wheels' steps take longer and
+    longer until one rolls back. With stall_speed v a step's mean speed is below v as soon as it
+    has lasted step_length / v (a hub moves one chord 2 R sin(pi/N) per step), so the run ends
+    then, on the first wheel whose step outlasts it, as a clock guard located to 1e-9 s."""
+    free = sw.simulate(phi=0.0, output_rate=0)
+    assert free.cause in (Cause.BACK_REAR, Cause.BACK_FRONT)
+    v = 0.6  # m/s: between the mean speeds of the second and third steps (0.77, 0.51 m/s)
+    limit = free.config.walker.step_length / v
+    ends = {}
+    for wheel, cause in (("rear", Cause.SLOW_REAR), ("front", Cause.SLOW_FRONT)):
+        starts = np.r_[0.0, _forward_step_times(free, wheel)]
+        durations = np.diff(starts)
+        assert np.all(np.diff(durations[1:]) > 0)  # the full steps slow down: the speed decays
+        first_slow = int(np.argmax(durations > limit))
+        assert durations[first_slow] > limit
+        ends[cause] = starts[first_slow] + limit
+    cause, t_stop = min(ends.items(), key=lambda kv: kv[1])
+    slow = sw.simulate(phi=0.0, output_rate=0, stall_speed=v)
+    assert slow.outcome is Outcome.STALLED and slow.cause is cause
+    assert slow.t_final == pytest.approx(t_stop, abs=1e-9)
+    assert slow.t_final < free.t_final
+
+
+def test_stall_speed_off_or_never_reached_changes_nothing():
+    """stall_speed = 0 (the default) is off; a threshold no step falls under arms a guard that
+    never fires and leaves the run the same to the last bit."""
+    plain = sw.simulate(t_end=5, output_rate=50)
+    armed = sw.simulate(t_end=5, output_rate=50, stall_speed=1e-6)
+    assert armed.outcome is plain.outcome and armed.cause is plain.cause
+    assert np.array_equal(armed.raw.out_y, plain.raw.out_y)
+    assert np.array_equal(armed.raw.events, plain.raw.events)
+
+
 def test_lift_off_reported_and_optionally_terminal():
     """On a steep slope a normal force turns negative: the first time is reported while the run goes
     on, and stop_on_lift_off ends the run at that same time, where the normal force is 0."""

@@ -58,7 +58,10 @@ P_PSI = 27  # 4 phases
 P_SIN_PSI = 31  # 4 values sin(psi_j), so that a stroke costs one sine and cosine for all cables
 P_COS_PSI = 35  # 4 values cos(psi_j)
 P_WORK_INDEX = 39  # 4 values: index in y of cable j's W_j, or -1 (not driven: no work carried)
-P_SIZE = 43
+# Seconds without a forward step after which that step's mean speed is below stall_speed: the
+# step's chord 2 R sin(pi/N) / stall_speed, or inf when stall_speed = 0 (off: the guard never falls).
+P_SLOW_TIME = 43
+P_SIZE = 44
 
 # Run-state array
 D_FEET = 0  # x_r, z_r, x_f, z_f of the stance feet [m]
@@ -110,9 +113,10 @@ G_CLIP = 19  # 19..22
 # these events (D_WORK_*). Watching the two factors apart locates a short lobe of P_j between a
 # zero of each, which one guard on P_j would miss when a step spans both.
 G_STROKE_TURN = 23  # 23..26
-N_GUARDS = 27
+G_SLOW_R, G_SLOW_F = 27, 28  # time left before a step's mean speed is below stall_speed, falling
+N_GUARDS = 29
 GUARD_DIRECTION = np.array([1, 1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1,
-                            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0])
+                            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -1, -1])
 # A cable switching again this soon after its last switch is chattering (sliding along D = l_n):
 # its guard is then switched off until the next touchdown, and the step-size control takes over.
 CHATTER_S = 1e-6

@@ -20,6 +20,8 @@ from .layout import (
     G_LIFT_R,
     G_RUNAWAY,
     G_SLACK,
+    G_SLOW_F,
+    G_SLOW_R,
     G_STALL_F,
     G_STALL_R,
     G_STROKE_TURN,
@@ -35,6 +37,7 @@ from .layout import (
     P_PHI,
     P_R,
     P_RATE_MAX,
+    P_SLOW_TIME,
     P_STALL_TIME,
     P_WORK_INDEX,
     REAR,
@@ -94,6 +97,8 @@ def guards(t, y, p, g):
     g[G_RUNAWAY] = p.model[P_RATE_MAX] - fastest
     g[G_STALL_R] = p.data[D_LAST_STEP + 0] + p.model[P_STALL_TIME] - t
     g[G_STALL_F] = p.data[D_LAST_STEP + 1] + p.model[P_STALL_TIME] - t
+    g[G_SLOW_R] = p.data[D_LAST_STEP + 0] + p.model[P_SLOW_TIME] - t
+    g[G_SLOW_F] = p.data[D_LAST_STEP + 1] + p.model[P_SLOW_TIME] - t
     for j in range(4):
         g[G_SLACK + j] = stretch[j]
         g[G_CLIP + j] = p.model[P_K] * stretch[j] + p.model[P_C] * rate[j]
@@ -126,7 +131,8 @@ def _violated(g):
 @njit(cache=True)
 def judge(crossed, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off):
     """The run's fate from the guards in ``crossed``, in priority order: fall and collapse,
-    runaway, lift-off (recorded once; terminal only on request), stall. Touchdowns are not here:
+    runaway, lift-off (recorded once; terminal only on request), stall, then a step too slow
+    (the mean speed of the step under way below stall_speed). Touchdowns are not here:
     they are resets. Returns (outcome, cause, lift_off_t, lift_off_wheel)."""
     for i in range(G_FALL_R, G_COLLAPSE + 4):
         if crossed[i] and outcome == WALKING:
@@ -146,6 +152,10 @@ def judge(crossed, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_o
         if crossed[G_STALL_R + h] and outcome == WALKING:
             outcome = STALLED
             cause = G_STALL_R + h
+    for h in range(2):
+        if crossed[G_SLOW_R + h] and outcome == WALKING:
+            outcome = STALLED
+            cause = G_SLOW_R + h
     return outcome, cause, lift_off_t, lift_off_wheel
 
 

@@ -19,7 +19,7 @@ class Outcome(enum.StrEnum):
     WALKING = "walking"  # reached t_end still stepping forward
     FELL = "fell"  # a rod's top reached the ground
     COLLAPSED = "collapsed"  # the rods no longer cross between their cable points
-    STALLED = "stalled"  # a backward touchdown, or no forward step for stall_time
+    STALLED = "stalled"  # a backward touchdown, no forward step for stall_time, or too slow
     LIFTED_OFF = "lifted_off"  # a normal force turned negative (only with stop_on_lift_off)
     DIVERGED = "diverged"  # non-finite or runaway state, or the integrator failed
 
@@ -76,6 +76,8 @@ class Cause(enum.IntEnum):
     RUNAWAY = K.G_RUNAWAY, "an angular rate exceeded rate_max"
     STALL_REAR = K.G_STALL_R, "rear wheel made no forward step for stall_time"
     STALL_FRONT = K.G_STALL_F, "front wheel made no forward step for stall_time"
+    SLOW_REAR = K.G_SLOW_R, "rear wheel's step slower on average than stall_speed"
+    SLOW_FRONT = K.G_SLOW_F, "front wheel's step slower on average than stall_speed"
 
 
 #: The texts by code, in the order of the kernel codes before this module existed (-1, -2, -3,

@@ -36,6 +36,7 @@ def pack(config: Config, state: State | None = None) -> K.Packed:
     p[K.P_CABLE] = K.CABLE_TENSION_ONLY if s.cable == "tension_only" else K.CABLE_LINEAR
     p[K.P_LN:K.P_LN + 4] = natural_lengths(config)
     p[K.P_STALL_TIME] = r.stall_time
+    p[K.P_SLOW_TIME] = w.step_length / r.stall_speed if r.stall_speed > 0 else np.inf
     p[K.P_RATE_MAX] = r.rate_max
     p[K.P_CONTROL] = K.CONTROLLERS.index(act.controller)
     p[K.P_FREQ] = act.f

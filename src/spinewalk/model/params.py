@@ -189,6 +189,9 @@ class Run(_Checked):
                                 "many seconds of each other fire together [s]")
     stall_time: float = Field(5.0, gt=0, description="a wheel with no forward step for this long "
                               "has stalled [s]")
+    stall_speed: float = Field(0.0, ge=0, description="a wheel whose step under way is slower "
+                               "on average than this has stalled: no forward step for "
+                               "2 R sin(pi/N) / stall_speed; 0: off [m/s]")
     rate_max: float = Field(1e3, gt=0, description="an angular rate above this is runaway "
                             "(diverged) [rad/s]")
     stop_on_lift_off: bool = Field(False, description="end the run when a stance foot's normal "

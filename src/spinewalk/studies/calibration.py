@@ -2,7 +2,8 @@
 reproduces its Fig. 4 (docs/reproduction/calibration.md).
 
 A *reading* is a set of values for the parameters the paper does not give (N, the rod's mass and
-inertia, the lower cable point, the cables' natural lengths and law, what counts as each failure).
+inertia, the lower cable point, the cables' natural lengths and law, what counts as each failure:
+tipping with or without a foot lifting off, cessation as no step for a time or a step too slow).
 :data:`READINGS` is the search space a careful reader could defend, in ``spinewalk optimize
 --param`` syntax; :func:`fig4_measures` runs the paper's full Fig. 4 grid (alpha 90..175 deg x
 kappa 1/15..14/15, 252 runs of 40 s) for one reading and grades it with
@@ -37,8 +38,11 @@ READINGS: dict[str, str] = {
     "cable": "linear,tension_only",
     # "Tip forward or backward": a rod's top on the ground only, or also a foot lifting off.
     "stop_on_lift_off": "false,true",
-    # "Cessation of locomotion": no forward step for this long [s].
+    # "Cessation of locomotion": no forward step for this long [s],
     "stall_time": "0.5:5",
+    # or a step slower on average than this [m/s] (0: off): up to 57 % of the slowest
+    # walking cell of the model's Fig. 4 (0.70 m/s; median 0.83).
+    "stall_speed": "0:0.4",
 }
 
 
