@@ -152,6 +152,16 @@ def test_failure_regions_are_thirds_of_the_grid():
     assert verdicts["failures, bottom-right of Fig. 4(b)"] == "differs"
 
 
+def test_a_foot_lifting_off_counts_as_tipping():
+    """The issue's reading of "tip forward or backward" includes a stance foot lifting off (the
+    outcome lifted_off, with stop_on_lift_off): in the bottom-left third it agrees with the
+    paper as a fall does, as in the graded agreement (studies/agreement.py, TIP)."""
+    lifted = S.OUTCOMES.index("lifted_off")
+    ds = _grid(np.ones((3, 3)), [[lifted, 0, 0], [0, 0, 0], [0, 0, 0]])
+    claim = {c.topic: c for c in R.claim_failures(ds)}["failures, bottom-left of Fig. 4(b)"]
+    assert claim.verdict == "agrees" and "'fell' or 'lifted_off'" in claim.ours
+
+
 def test_claims_do_not_depend_on_the_order_of_the_datasets_dimensions():
     """A claim is a fact about the cells, not about how the Dataset orders its dimensions: the
     same grid stored as (kappa, alpha) gives the same claims as (alpha, kappa). The

@@ -34,14 +34,11 @@ import numpy as np
 import xarray as xr
 
 from ..model.outcomes import Outcome
-from .claims import _index, _neighbours, _speed_grid, regions
+from .claims import CESSATION, COLLAPSE, TIP, _index, _neighbours, _speed_grid, regions
 from .paper import PAPER_BEST, PAPER_PEAKS, PAPER_VALLEY
 from .schema import WALKING
 
 SPEED_SCALE = 0.01  # m/s: a neighbour 1 cm/s faster than a "peak" brings its grade to 0.27
-TIP = (Outcome.FELL, Outcome.LIFTED_OFF)
-CESSATION = (Outcome.STALLED,)
-COLLAPSE = (Outcome.COLLAPSED,)
 FAILURE_THIRDS = {"collapse_upper_middle": "upper-middle", "stop_bottom_right": "bottom-right",
                   "tip_bottom_left": "bottom-left"}
 FEATURES = (*FAILURE_THIRDS, "rest_walking", "peak_135", "peak_150", "valley_120", "gait_best",

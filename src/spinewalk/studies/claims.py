@@ -19,6 +19,14 @@ from ..simulate import Trajectory
 from .paper import PAPER_BEST, PAPER_PEAKS, PAPER_VALLEY, TRACE_SECONDS, Claim, pct
 from .schema import WALKING, labels
 
+#: What counts as each failure of Fig. 4(b) (docs/model.md, Outcomes): tipping is a rod's top on
+#: the ground or, in a reading with ``stop_on_lift_off``, a stance foot lifting off; cessation is
+#: ``stalled`` (a backward touchdown, no step for ``stall_time``, a step slower than
+#: ``stall_speed``).
+TIP = (Outcome.FELL, Outcome.LIFTED_OFF)
+CESSATION = (Outcome.STALLED,)
+COLLAPSE = (Outcome.COLLAPSED,)
+
 
 def _speed_grid(ds: xr.Dataset) -> np.ndarray:
     return ds["speed_mps"].where(ds["outcome"] == WALKING).transpose("alpha", "kappa").values
@@ -133,23 +141,25 @@ def _region_text(ds: xr.Dataset, sl: tuple[slice, slice]) -> tuple[str, dict[int
 def claim_failures(ds: xr.Dataset) -> list[Claim]:
     """The paper's three failure regions and causes, against the outcomes in those thirds."""
     reg = regions(ds)
-    cases = [("upper-middle", Outcome.COLLAPSED, "the spine collapses: the cables' tension is "
+    cases = [("upper-middle", COLLAPSE, "the spine collapses: the cables' tension is "
               "too small to hold it"),
-             ("bottom-right", Outcome.STALLED, "walking stops: the spine dissipates too much "
+             ("bottom-right", CESSATION, "walking stops: the spine dissipates too much "
               "energy"),
-             ("bottom-left", Outcome.FELL, "it tips forward or backward: the spine's centre of "
+             ("bottom-left", TIP, "it tips forward or backward: the spine's centre of "
               "mass is too high")]
     claims = []
     collapsed = Outcome.COLLAPSED.code
     for name, expected, cause in cases:
         text, tally = _region_text(ds, reg[name])
         n = sum(tally.values())
-        hit = tally.get(expected.code, 0)
-        where = [r for r, sl in reg.items() if _region_text(ds, sl)[1].get(expected.code, 0)]
+        hit = sum(tally.get(o.code, 0) for o in expected)
+        where = [r for r, sl in reg.items()
+                 if any(_region_text(ds, sl)[1].get(o.code, 0) for o in expected)]
+        what = " or ".join(f"'{o}'" for o in expected)
         ours = f"{name} third ({text})"
-        ours += (f"; '{expected}' occurs in the {', '.join(where)} third(s)" if where
-                 else f"; '{expected}' occurs nowhere on the grid")
-        if expected is Outcome.COLLAPSED and np.any(ds["outcome"].values == collapsed):
+        ours += (f"; {what} occurs in the {', '.join(where)} third(s)" if where
+                 else f"; {what} occurs nowhere on the grid")
+        if expected == COLLAPSE and np.any(ds["outcome"].values == collapsed):
             cause_text = _causes_of(ds, collapsed)
             ours += f"; collapse causes on the grid: {cause_text}"
         verdict = "agrees" if hit > n / 2 else ("partly" if hit or where else "differs")
@@ -341,7 +351,8 @@ VERDICT_RULES = (
     "fastest (slowest) quarter of walking cells, partly when one of the two holds. The best / "
     "worst cells agree when ours are the paper's cells. A failure region (the grid cut in thirds "
     "of alpha and of kappa) agrees when the paper's outcome is the majority there, partly when "
-    "it occurs there or elsewhere. Gait claims compare gait periods (the smallest n with a "
+    "it occurs there or elsewhere; tipping is 'fell' or, with stop_on_lift_off, 'lifted_off'. "
+    "Gait claims compare gait periods (the smallest n with a "
     "repeating Poincare state, docs/model.md) at the paper's cell and at ours: agrees when both "
     "match, partly when one does. The phase of gamma_f agrees within 0.1 step periods at both "
     "points (partly: 0.25 at one). The valley's tension agrees when its largest |tension| is "
