@@ -54,14 +54,16 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
             "A_bottom": 0.011581353951849525, "A_rear": 0.0063002588094121376,
             "psi_top": 2.2291170495652914, "psi_front": 3.649911109120623,
             "psi_bottom": 5.170420321095165, "psi_rear": 4.966181329488219}),
-    Preset("paper-fit", "the reading of the paper's unstated choices that comes closest to its "
-           "Fig. 4 (graded agreement 3.80 of 9; docs/reproduction/calibration.md)",
-           "spinewalk optimize over the readings of studies/calibration.py, study fig4-readings, "
-           "trial 344 of 389 complete (TPE, objective paper_agreement)",
-           {"N": 12, "m_l": 0.1675934868048871, "l_c": 0.6536923032569909,
-            "I_l": 0.5842075757153632, "a": 0.046692766670963094, "natural_length": "balance",
-            "prestress": 0.7919304162504165, "cable": "tension_only", "stop_on_lift_off": False,
-            "stall_time": 4.661725168551986}),
+    Preset("paper-fit", "the reading of the paper's unstated choices that agrees with the most "
+           "of its claims: 5 of 14 (graded Fig. 4 agreement 4.38 of 9; "
+           "docs/reproduction/calibration.md)",
+           "spinewalk optimize over the readings of studies/calibration.py, study "
+           "fig4-readings-random, trial 3 (random sampler, seed 12; objective paper_agreement); "
+           "of the best 8 of 679 readings by score, the one with the most claims agreeing",
+           {"N": 9, "m_l": 0.3906443002779563, "l_c": 1.493193424473982,
+            "I_l": 0.011699252355827831, "a": 0.08663372127250653, "natural_length": "balance",
+            "prestress": 18.525954789093838, "cable": "tension_only", "stop_on_lift_off": True,
+            "stall_time": 3.7963431416387756}),
 )}
 DEFAULT = "model"
 
