@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import shlex
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -383,6 +385,9 @@ def main() -> None:
              "(`--trials`: the complete readings it holds).", "", *args.note, ""]
     for info in infos:
         lines += ["```bash", command_of(info), "```", ""]
+    lines += ["This report (its `reproduce` runs resume their stores):", "", "```bash",
+              shlex.join([".venv/bin/python", "bench/calibration_report.py", *sys.argv[1:]]),
+              "```", ""]
     args.out.write_text("\n".join(lines))
     print(f"wrote {args.out}")
 
