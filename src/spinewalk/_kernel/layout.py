@@ -67,7 +67,10 @@ P_TORQUE = 45  # 2 amplitudes
 P_PSI_T = 47  # 2 phases
 P_SIN_PSI_T = 49  # 2 values sin(psi_T)
 P_COS_PSI_T = 51  # 2 values cos(psi_T)
-P_SIZE = 53
+# Seconds without a forward step after which that step's mean speed is below stall_speed: the
+# step's chord 2 R sin(pi/N) / stall_speed, or inf when stall_speed = 0 (off: the guard never falls).
+P_SLOW_TIME = 53
+P_SIZE = 54
 N_CABLES = 4
 N_ACTUATORS = 6  # the 4 cable actuators, then the 2 hinge torques (rear, front)
 HINGE = 4  # actuator index of the rear hinge (the front one is HINGE + 1)
@@ -127,9 +130,10 @@ G_STROKE_TURN = 23  # 23..26
 # tau_i = 0 (G_HINGE_TORQUE) or the rod's rate relative to its wheel is 0 (G_HINGE_TURN).
 G_HINGE_TORQUE = 27  # 27..28
 G_HINGE_TURN = 29  # 29..30
-N_GUARDS = 31
+G_SLOW_R, G_SLOW_F = 31, 32  # time left before a step's mean speed is below stall_speed, falling
+N_GUARDS = 33
 GUARD_DIRECTION = np.array([1, 1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1,
-                            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0])
+                            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -1, -1])
 # A cable switching again this soon after its last switch is chattering (sliding along D = l_n):
 # its guard is then switched off until the next touchdown, and the step-size control takes over.
 CHATTER_S = 1e-6
