@@ -289,3 +289,25 @@ def test_sqlite_commits_do_not_wait_for_the_disk_but_survive_the_process(tmp_pat
     proc = subprocess.run([sys.executable, "-c", code, str(killed)])
     assert proc.returncode == -signal.SIGKILL
     assert sqlite3.connect(killed).execute("SELECT x FROM t").fetchall() == [(42,)]
+
+
+def test_opening_a_study_never_opens_the_database_file_itself(tmp_path, monkeypatch):
+    """The setup lock of a new SQLite study is taken on the file's directory. Closing any
+    descriptor of the database file would drop every POSIX lock this process's SQLite
+    connections hold on it (SQLite's "How To Corrupt An SQLite Database File", 2.2): with the
+    lock on the file itself, two processes sharing a study corrupted it ("database disk image
+    is malformed") within 90 s. Checked here: nothing in Python opens the .db path."""
+    import builtins
+
+    from spinewalk.search.storage import open_storage
+
+    db = tmp_path / "s.db"
+    opened = []
+    real_open, real_os_open = builtins.open, os.open
+    monkeypatch.setattr(builtins, "open", lambda f, *a, **k: (opened.append(str(f)),
+                                                               real_open(f, *a, **k))[1])
+    monkeypatch.setattr(os, "open", lambda f, *a, **k: (opened.append(str(f)),
+                                                        real_os_open(f, *a, **k))[1])
+    open_storage(f"sqlite:///{db}", 60)
+    assert str(db) not in opened and str(tmp_path) in opened  # (the directory's lock)
+    assert sqlite3.connect(db).execute("PRAGMA integrity_check").fetchone() == ("ok",)

@@ -124,7 +124,7 @@ def open_storage(url: str | None, stale_after_s: int = STALE_AFTER_S):
 @contextlib.contextmanager
 def _sqlite_setup(url: str) -> Iterator[None]:
     """For an SQLite file: one process at a time makes Optuna's tables (two processes starting
-    on a new file would both try; an flock on the file, which SQLite's own fcntl locks ignore),
+    on a new file would both try; an flock on the file's directory),
     and the file in write-ahead-log mode (persistent, in the file): readers no longer wait for
     writers, which makes Optuna's many small transactions several times faster with a TPE
     sampler reading the trials (docs/optimize.md). WAL needs every process on one machine (no
@@ -138,17 +138,24 @@ def _sqlite_setup(url: str) -> Iterator[None]:
     if not path or path == ":memory:":
         yield
         return
-    con = sqlite3.connect(path, timeout=SQLITE_TIMEOUT_S)
+    # The lock is on the file's directory, never on the database file itself: closing any
+    # descriptor of the database file drops every POSIX lock this process's SQLite connections
+    # hold on it (SQLite's "How To Corrupt An SQLite Database File", 2.2), and two processes
+    # sharing a study then corrupted it within a minute.
+    folder = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
     try:
-        con.execute("PRAGMA journal_mode=WAL")
-    finally:
-        con.close()
-    with open(path, "rb") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
+        fcntl.flock(folder, fcntl.LOCK_EX)
         try:
+            con = sqlite3.connect(path, timeout=SQLITE_TIMEOUT_S)
+            try:
+                con.execute("PRAGMA journal_mode=WAL")
+            finally:
+                con.close()
             yield
         finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
+            fcntl.flock(folder, fcntl.LOCK_UN)
+    finally:
+        os.close(folder)
 
 
 def _commit_without_fsync(engine) -> None:
