@@ -16,7 +16,7 @@ import panel as pn
 from panel.io.document import unlocked
 
 from ..model.params import Config, ParameterError, Run
-from .form import DesignForm
+from .form import PRIMARY, DesignForm
 from .gait import GaitView
 from .report import command_line, diff_html, summary_html, to_toml
 from .runner import RunFailed, Runner, RunTimeout
@@ -56,7 +56,7 @@ class Explorer:
         self.player.param.watch(self._frame, "value")
         self.clock = pn.pane.HTML("", css_classes=["sw-time"])
         # compare
-        self.pin = pn.widgets.Button(name="pin this design", button_type="primary",
+        self.pin = pn.widgets.Button(name="pin this design", **PRIMARY,
                                      css_classes=["sw-pin"])
         self.unpin = pn.widgets.Button(name="unpin", css_classes=["sw-unpin"])
         self.pin.on_click(self._pin)
@@ -74,7 +74,7 @@ class Explorer:
         # gait
         self.gait = GaitView()
         self.gait_button = pn.widgets.Button(name="find the limit cycle of this design",
-                                             button_type="primary", css_classes=["sw-gait-run"])
+                                             **PRIMARY, css_classes=["sw-gait-run"])
         self.gait_button.on_click(self._find_cycle)
         self.gait_period = pn.widgets.IntInput(name="period [front steps]", value=1, start=1,
                                                end=10, width=150)

@@ -20,6 +20,11 @@ from ..cli.params import describe
 from ..model.params import FIELDS, SECTIONS, Config, ParameterError, make_config, parse_value
 from ..model.presets import DEFAULT, PRESETS, get_preset
 
+# A primary button's style: Panel 1.5+ names it `color` (its old `button_type` warns that it
+# goes away in 2.0); Panel 1.4, the lowest supported, knows only `button_type`.
+PRIMARY = ({"color": "primary"} if "color" in pn.widgets.Button.param
+           else {"button_type": "primary"})
+
 _NAMED = re.compile(r"'(\w+)'")
 SLIDER_POINTS = 200  # a slider's steps over its range, rounded to a power of ten
 

@@ -17,6 +17,8 @@ from bokeh.models import ColumnDataSource, HoverTool, TapTool
 from bokeh.plotting import figure
 from panel.io.document import unlocked
 
+from .form import PRIMARY
+
 FEASIBLE, INFEASIBLE = "#1f77b4", "#bbbbbb"
 
 
@@ -53,7 +55,7 @@ class TrialsView:
                                             css_classes=["sw-opt-storage"])
         self.name = pn.widgets.TextInput(name="study name", value="spinewalk", width=200,
                                          css_classes=["sw-opt-name"])
-        self.load = pn.widgets.Button(name="open study", button_type="primary",
+        self.load = pn.widgets.Button(name="open study", **PRIMARY,
                                       css_classes=["sw-opt-open"])
         self.message = pn.pane.HTML("", css_classes=["sw-opt-msg"], width=600)
         self.plots = pn.Row()
