@@ -90,6 +90,11 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     fired = np.zeros(N_GUARDS, dtype=np.bool_)
     g_min = np.full(N_GUARDS, np.inf)
     g = np.empty(N_GUARDS)
+    # A driven run's quadratures (E_damp, each W_j) restart from 0 in every stretch, so that the
+    # step control holds each stretch's integral to rtol, not the run's total so far (its
+    # actuators may pump many times E(0) through the cables). A passive run keeps its quadrature
+    # whole: its steps, and so its numbers, stay those of earlier versions.
+    first = Y_DAMP if driven else y.shape[0]
     base = np.zeros(y.shape[0])
     lift_off_t = np.nan
     lift_off_wheel = -1
@@ -118,11 +123,6 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
         if lift_off_wheel >= 0:  # only the first lift-off is reported
             active[G_LIFT_R] = False
             active[G_LIFT_F] = False
-        # A driven run's quadratures (E_damp, each W_j) restart from 0 in every stretch, so that
-        # the step control holds each stretch's integral to rtol, not the run's total so far
-        # (its actuators may pump many times E(0) through the cables). A passive run keeps its
-        # quadrature whole: its steps, and so its numbers, stay those of earlier versions.
-        first = Y_DAMP if driven else y.shape[0]
         for j in range(first, y.shape[0]):
             base[j] = y[j]
             y[j] = 0.0

@@ -11,6 +11,7 @@ report) and ``explore`` (the web app); ``common`` holds what they share.
 from __future__ import annotations
 
 import atexit
+import functools
 import importlib
 import os
 import sys
@@ -67,8 +68,9 @@ APP_SETTINGS = dict(
 )
 
 
+@functools.cache
 def load_commands(module: str) -> dict:
-    """The click commands that ``cli.<module>`` registers, by name."""
+    """The click commands that ``cli.<module>`` registers, by name (built once a process)."""
     sub = typer.Typer(**APP_SETTINGS)
     sub.callback()(lambda: None)  # (a group even for a single command)
     importlib.import_module(f".{module}", __name__).register(sub)
@@ -79,24 +81,19 @@ class LazyGroup(TyperGroup):
     """The root group: lists the commands from COMMANDS and imports a command's module when
     the command is looked up to run (click's lazily loaded subcommands)."""
 
-    _loaded: dict = {}
-
     def list_commands(self, ctx) -> list[str]:
         return list(COMMANDS)
 
     def get_command(self, ctx, cmd_name: str):
         if cmd_name not in COMMANDS:
             return None
-        module = COMMANDS[cmd_name][0]
-        if module not in self._loaded:
-            self._loaded[module] = load_commands(module)
-        return self._loaded[module][cmd_name]
+        return load_commands(COMMANDS[cmd_name][0])[cmd_name]
 
     def format_commands(self, ctx, formatter) -> None:
         # Shortened as click shortens a command's own help for this list.
         limit = formatter.width - 6 - max(map(len, COMMANDS))
-        rows = [(name, TyperCommand(name, **{"short_help" if name in SHORT_HELP_GIVEN else "help":
-                                             line}).get_short_help_str(limit))
+        rows = [(name, TyperCommand(name, help=line, short_help=line if name in SHORT_HELP_GIVEN
+                                    else None).get_short_help_str(limit))
                 for name, (_, line) in COMMANDS.items()]
         with formatter.section("Commands"):
             formatter.write_dl(rows)

@@ -186,9 +186,7 @@ class Actuation(_Checked):
     def driven_hinges(self) -> tuple[int, ...]:
         """The hinges (0 rear, 1 front) whose torques can do work: nonzero amplitude, with a
         controller."""
-        if self.controller == "none":
-            return ()
-        return tuple(h for h, T in enumerate(self.torques) if T != 0)
+        return self._nonzero(self.torques)
 
     @property
     def driven_actuators(self) -> tuple[int, ...]:
@@ -200,9 +198,12 @@ class Actuation(_Checked):
     def driven_cables(self) -> tuple[int, ...]:
         """The cables (0..3, cable order) whose actuators can do work: nonzero amplitude, with a
         controller."""
+        return self._nonzero(self.amplitudes)
+
+    def _nonzero(self, amplitudes: tuple[float, ...]) -> tuple[int, ...]:
         if self.controller == "none":
             return ()
-        return tuple(j for j, a in enumerate(self.amplitudes) if a != 0)
+        return tuple(i for i, a in enumerate(amplitudes) if a != 0)
 
 
 class Run(_Checked):
