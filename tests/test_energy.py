@@ -31,19 +31,19 @@ def test_default_run_energy_balance(default_run):
     assert float(np.max(np.abs(residual))) / abs(float(ts["total_energy"][0])) < 1e-8
 
 
-# Linear cables are smooth between impacts: the balance closes to the integrator's accuracy.
-# Tension-only cables switch (slack/taut, clipped damping); the switches are located, but where a
-# cable chatters along D = l_n its guard is turned off and the step control alone handles the
-# kinks: measured worst case 7e-8 over 150 random spines (docs/model.md), so 2e-7 here.
-BALANCE_TOL = {"linear": 1e-8, "tension_only": 2e-7}
+# Linear cables are smooth between impacts; tension-only cables switch laws at located guards and
+# follow one locked law between them (docs/model.md, "Tension-only cables: locked laws"), so every
+# step integrates a smooth right-hand side and the balance closes to the integrator's accuracy
+# for both (the worst of 59 passive tension-only 40 s runs in bench/energy_scan.py: 2.3e-9).
+BALANCE_TOL = {"linear": 1e-8, "tension_only": 1e-8}
 
 
 @settings(max_examples=15, deadline=None, derandomize=True)
 @given(alpha=st.floats(60, 175), kappa=st.floats(0.1, 0.95), k=st.floats(50, 3000),
        c=st.floats(0, 20), cable=st.sampled_from(["linear", "tension_only"]))
 def test_energy_balance_closes_for_any_spine(alpha, kappa, k, c, cable):
-    """The energy balance closes for random spines, to 1e-8 for linear cables and to 2e-7 for
-    tension-only ones (docs/model.md: their switches degrade it to about 1e-7)."""
+    """The energy balance closes to 1e-8 of E(0) for random spines, with linear and with
+    tension-only cables."""
     traj = sw.simulate(alpha=alpha, kappa=kappa, k=k, c=c, cable=cable, t_end=2.0,
                        output_rate=0)
     assert abs(traj.summary()["energy_residual_rel"]) < BALANCE_TOL[cable]
@@ -55,6 +55,24 @@ def test_tension_only_cables_never_push():
     tension = traj.timeseries["tension"].values
     assert tension.min() >= 0.0
     assert tension.max() > 1.0  # and they do pull
+
+
+def test_a_long_tension_only_walk_closes_its_energy_balance():
+    """A 40 s walk with tension-only cables (alpha 120, kappa 0.5: 370 changes between zero and
+    nonzero tension at 10 kHz sampling, over 92 front steps) closes its balance to 1e-8 of E(0),
+    as a linear run does. Before the laws were locked between
+    switches it closed to 5.7e-7 (each step over a switch mixed both laws in its stages); the
+    alarmed-step scan also matters here: the driven run below located the later of two roots of
+    one long step without it (1.1e-6)."""
+    walk = sw.simulate(alpha=120, kappa=0.5, cable="tension_only", output_rate=0)
+    assert walk.outcome == sw.Outcome.WALKING
+    assert abs(walk.energy_balance["residual_rel"]) < 1e-8
+    driven = sw.simulate(alpha=143.7197, kappa=0.1567, k=616.818, c=4.8223, N=9,
+                         cable="tension_only", controller="phase", t_ramp=0.3779,
+                         A_top=0.0083, psi_top=4.5528, A_front=-0.0196, psi_front=1.9109,
+                         A_bottom=0.0226, psi_bottom=0.7551, A_rear=0.0272, psi_rear=2.6841,
+                         output_rate=0)
+    assert abs(driven.energy_balance["residual_rel"]) < 1e-8
 
 
 def test_energy_balance_of_a_run_that_dissipates_many_times_its_energy():

@@ -6,7 +6,9 @@ failure codes. The walker is not involved: the rhs and guards here are the tests
 
 One model function covers every problem, so that numba compiles the integrator only once:
 ``y' = A y + b + (q y0^2, 0)`` for a 2-state y, with ``A = p[0:4]`` (row major), ``b = p[4:6]``,
-``q = p[10]``. Exponential decay, the harmonic oscillator and a falling ball are affine (q = 0);
+``q = p[10]``; ``p[11] = 1`` raises the integrator's alarm after every step (the walker raises it
+when a locked cable law fails at a stage), so that each step is scanned. Exponential decay, the
+harmonic oscillator and a falling ball are affine (q = 0);
 ``y0' = y0^2`` (A = 0, q = 1) blows up at ``t = 1/y0(0)``. There is one guard function,
 ``g = [y0 - p[6], y1 - p[7], t - p[8], t - p[9]]``: level crossings of each state and two clock
 guards whose roots are known exactly.
@@ -21,7 +23,7 @@ from numba import njit
 from spinewalk._kernel import integrator as H
 from spinewalk._kernel.integrator import integrate_to_event
 
-N_P = 11
+N_P = 12
 N_G = 4
 
 
@@ -29,6 +31,11 @@ N_G = 4
 def model_rhs(t, y, p, out):
     out[0] = p[0] * y[0] + p[1] * y[1] + p[4] + p[10] * y[0] * y[0]
     out[1] = p[2] * y[0] + p[3] * y[1] + p[5]
+
+
+@njit
+def alarm(p):
+    return p[11] != 0.0
 
 
 @njit
@@ -61,7 +68,7 @@ def make_runner(rhs):
         steps = 0
         while True:
             code, t, h, out_k, ns, nr = integrate_to_event(
-                rhs, level_guards, direction, active, t, y, t_end, h, p, rtol, atol, h_max,
+                rhs, level_guards, alarm, direction, active, t, y, t_end, h, p, rtol, atol, h_max,
                 t_tol, simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps - steps)
             steps += ns
             if code != H.EVENT:
@@ -81,9 +88,10 @@ run_model = make_runner(model_rhs)
 
 
 def params(A=((0.0, 0.0), (0.0, 0.0)), b=(0.0, 0.0), levels=(0.0, 0.0), clocks=(1e9, 1e9),
-           square=0.0):
+           square=0.0, alarmed=False):
     p = np.zeros(N_P)
     p[10] = square
+    p[11] = float(alarmed)
     p[0:4] = np.ravel(A)
     p[4:6] = b
     p[6:8] = levels
@@ -350,3 +358,39 @@ def test_a_guard_starting_at_zero_does_not_fire_there():
                   rtol=1e-12, atol=1e-12, max_events=1)
     assert r["code"] == H.EVENT
     assert r["t"] == pytest.approx(np.pi / OMEGA, abs=2e-12)
+
+
+def test_an_alarmed_step_locates_a_crossing_that_returns_within_it():
+    """x = cos(2 t) rises above the level 0.999 only for |t - k pi| < acos(0.999) / 2 = 22 ms
+    around each maximum. At rtol 1e-8 the steps are ~0.3 s: a step spans such an excursion, and
+    where both its ends lie below the level there is no sign change, so a plain step misses it
+    (it sees 3 of the 10 maxima in 10 pi s). An alarmed step is checked at 8 points of its dense
+    output, ~37 ms apart, closer than the excursion's 45 ms: every one of the 10 is found, each
+    event a true root (x = level, rising, at k pi - 22 ms to t_tol)."""
+    level = 0.999
+    half_width = math.acos(level) / OMEGA
+    common = dict(levels=(level, 0.0), A=((0.0, 1.0), (-OMEGA ** 2, 0.0)))
+    start = oscillator_exact(0.3)  # past the first maximum
+    kwargs = dict(t0=0.3, direction=(H.RISING, 0, 1, 1), active=(True, False, False, False),
+                  rtol=1e-8, atol=1e-8, max_events=20)
+    plain = integrate(params(**common), start, 10 * np.pi, **kwargs)
+    scanned = integrate(params(**common, alarmed=True), start, 10 * np.pi, **kwargs)
+    assert len(plain["ev_t"]) < 10
+    np.testing.assert_allclose(scanned["ev_t"], np.pi * np.arange(1, 11) - half_width, atol=1e-9)
+    np.testing.assert_allclose(scanned["ev_y"][:, 0], level, atol=1e-8)
+    assert np.all(scanned["ev_y"][:, 1] > 0)
+
+
+def test_a_locked_guard_fires_when_it_leaves_zero_downwards():
+    """LOCKED is FALLING, and also fires for a guard that starts exactly at 0 and goes negative
+    (a locked cable whose switch state sits on its boundary): started on x = 0 with dx/dt = -w,
+    a LOCKED guard on x fires at once (within t_tol of the start), a FALLING one only at the next
+    falling crossing, 2 pi / w later; from x = 0 going up, LOCKED waits for the fall at pi / w."""
+    kwargs = dict(active=(True, False, False, False), rtol=1e-12, atol=1e-12, max_events=1)
+    down = (0.0, -OMEGA)
+    locked = integrate(OSCILLATOR, down, 5.0, direction=(H.LOCKED, 0, 1, 1), **kwargs)
+    falling = integrate(OSCILLATOR, down, 5.0, direction=(H.FALLING, 0, 1, 1), **kwargs)
+    up = integrate(OSCILLATOR, (0.0, OMEGA), 5.0, direction=(H.LOCKED, 0, 1, 1), **kwargs)
+    assert locked["code"] == H.EVENT and 0.0 < locked["t"] <= 1e-11
+    assert falling["t"] == pytest.approx(2 * np.pi / OMEGA, abs=2e-12)
+    assert up["t"] == pytest.approx(np.pi / OMEGA, abs=2e-12)

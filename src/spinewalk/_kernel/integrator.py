@@ -8,7 +8,12 @@ reset map, the end of the run) is the caller's business: this module knows nothi
 Calling convention of the model functions (all numba-compiled):
 
 - ``rhs(t, y, p, dydt)`` writes the derivative into ``dydt``;
-- ``guards(t, y, p, g)`` writes the guard values into ``g``.
+- ``guards(t, y, p, g)`` writes the guard values into ``g``;
+- ``alarm(p)`` says whether the stages evaluated since its last call saw a reason to look inside
+  the step (the walker: a locked cable law that no longer held at a stage) and resets it. An
+  accepted step with an alarm is scanned at ``SCAN_POINTS`` points of its dense output, so that
+  the first crossing in it is the one located, also where the guard comes back before the step's
+  end.
 
 ``p`` is opaque here: whatever the model functions take, passed through untouched (the walker
 passes ``layout.Packed(model, data)``, whose run-state array the caller may change between calls,
@@ -40,6 +45,9 @@ INTERRUPTED = 4  # SIGINT (Ctrl-C) arrived: stopped after an accepted step, y is
 RISING = 1
 FALLING = -1
 EITHER = 0
+LOCKED = 2  # falling, or leaving exactly 0 downwards: a guard that must stay > 0
+
+SCAN_POINTS = 8  # pieces of an alarmed step whose ends are checked for the first crossing
 
 
 @njit(cache=True, inline='always')
@@ -156,12 +164,15 @@ def _crossed(g0, g1, direction):
         return g0 < 0.0 and g1 >= 0.0
     if direction == FALLING:
         return g0 > 0.0 and g1 <= 0.0
+    if direction == LOCKED:
+        return (g0 > 0.0 and g1 <= 0.0) or (g0 == 0.0 and g1 < 0.0)
     return (g0 < 0.0 and g1 >= 0.0) or (g0 > 0.0 and g1 <= 0.0)
 
 
 @njit(cache=True, inline='always')
-def _locate(guards, k, t0, h, y0, F, p, ga, gb, g_work, y_work, t_tol):
-    """Root of guard k on the dense output in [t0, t0 + h], bracketed by ga = g(t0) and gb = g(t1).
+def _locate(guards, k, t0, h, y0, F, p, xa, xb, ga, gb, g_work, y_work, t_tol):
+    """Root of guard k on the dense output of the step [t0, t0 + h], bracketed by the fractions
+    xa < xb of the step with ga = g(xa) and gb = g(xb).
 
     Illinois (modified regula falsi) with a bisection safeguard, stopped when the bracket is
     narrower than t_tol seconds. Returns the right end of the final bracket as a fraction of the
@@ -170,8 +181,6 @@ def _locate(guards, k, t0, h, y0, F, p, ga, gb, g_work, y_work, t_tol):
     could then lie ~1e-16 on the side the guard has not crossed (a restart there would find the
     same crossing again).
     """
-    xa = 0.0
-    xb = 1.0
     fa = ga
     fb = gb
     side = 0
@@ -203,7 +212,7 @@ def _locate(guards, k, t0, h, y0, F, p, ga, gb, g_work, y_work, t_tol):
 
 
 @njit(cache=True, inline='always')  # inlined: passing the model's functions on to a call defeats caching
-def integrate_to_event(rhs, guards, direction, active, t, y, t_end, h, p, rtol, atol, h_max,
+def integrate_to_event(rhs, guards, alarm, direction, active, t, y, t_end, h, p, rtol, atol, h_max,
                        t_tol, simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps):
     """Integrate from (t, y) until t_end or the first active guard crossing, whichever comes first.
 
@@ -239,6 +248,8 @@ def integrate_to_event(rhs, guards, direction, active, t, y, t_end, h, p, rtol, 
     ynew = np.empty(n)
     g0 = np.empty(ng)
     g1 = np.empty(ng)
+    g_a = np.empty(ng)
+    g_b = np.empty(ng)
     g_work = np.empty(ng)
     roots = np.empty(ng)
     for i in range(ng):
@@ -270,6 +281,7 @@ def integrate_to_event(rhs, guards, direction, active, t, y, t_end, h, p, rtol, 
             if t + step >= t_end:
                 step = t_end - t
                 last = True
+            alarm(p)  # only this attempt's stages count
             rk_step(rhs, t, y, f0, step, p, K, ytmp, ynew)
             n_rhs += N_STAGES
             err = error_norm(K, step, y, ynew, rtol, atol)
@@ -290,6 +302,7 @@ def integrate_to_event(rhs, guards, direction, active, t, y, t_end, h, p, rtol, 
             rejected = True
         n_steps += 1
         t_new = t_end if last else t + step
+        alarmed = alarm(p)
 
         guards(t_new, ynew, p, g1)
         any_cross = False
@@ -297,9 +310,36 @@ def integrate_to_event(rhs, guards, direction, active, t, y, t_end, h, p, rtol, 
             if active[i] and _crossed(g0[i], g1[i], direction[i]):
                 any_cross = True
         need_output = out_k < out_times.shape[0] and out_times[out_k] <= t_new
-        if any_cross or need_output:
+        if any_cross or need_output or alarmed:
             dense_prepare(rhs, t, y, ynew, step, p, K, ytmp, F)
             n_rhs += N_STAGES_EXTENDED - N_STAGES - 1
+
+        # The piece [xa, xb] of the step in which to locate: the whole step, or for an alarmed
+        # step the first of SCAN_POINTS pieces at whose ends an active guard has crossed.
+        xa = 0.0
+        xb = 1.0
+        for i in range(ng):
+            g_a[i] = g0[i]
+            g_b[i] = g1[i]
+        if alarmed:
+            for m in range(1, SCAN_POINTS + 1):
+                xb = m / SCAN_POINTS
+                if m == SCAN_POINTS:
+                    for i in range(ng):
+                        g_b[i] = g1[i]
+                else:
+                    dense_eval(F, y, xb, ytmp)
+                    guards(t + xb * step, ytmp, p, g_b)
+                piece = False
+                for i in range(ng):
+                    if active[i] and _crossed(g_a[i], g_b[i], direction[i]):
+                        piece = True
+                if piece:
+                    any_cross = True
+                    break
+                xa = xb
+                for i in range(ng):
+                    g_a[i] = g_b[i]
 
         t_stop = t_new
         x_stop = 1.0
@@ -310,8 +350,8 @@ def integrate_to_event(rhs, guards, direction, active, t, y, t_end, h, p, rtol, 
             x_first = np.inf
             for i in range(ng):
                 roots[i] = np.inf
-                if active[i] and _crossed(g0[i], g1[i], direction[i]):
-                    roots[i] = _locate(guards, i, t, step, y, F, p, g0[i], g1[i],
+                if active[i] and _crossed(g_a[i], g_b[i], direction[i]):
+                    roots[i] = _locate(guards, i, t, step, y, F, p, xa, xb, g_a[i], g_b[i],
                                        g_work, ytmp, t_tol)
                     x_first = min(x_first, roots[i])
             x_stop = x_first

@@ -83,10 +83,27 @@ D_LAST_STEP = 4  # time of each wheel's last forward step (rear, front) [s], for
 # D_WORK_POS + sum_j max(W_j - D_WORK_BASE_j, 0).
 D_WORK_POS = 6  # [J]
 D_WORK_BASE = 7  # 6 values [J], in actuator order
-D_SIZE = 13
+# Each tension-only cable's locked regime, in cable order (docs/model.md, The integrator): between
+# two events the run integrates one smooth force law per cable, slack (F = 0), taut (F = k s +
+# c ds/dt, whatever its sign) or clipped (taut but F = 0), and the cable's guards are signed so that
+# they fall through 0 where the law stops holding; at that event the regime changes (witness.
+# relock). FREE (0, what a new run-state array holds) evaluates max(F, 0) at every call instead:
+# the gait analysis' flow, the observables, and a cable whose switches chatter.
+D_REGIME = 13  # 4 values
+# Set (1) by the dynamics when a locked cable's law no longer holds at the state it is evaluated
+# at; the integrator reads and clears it around each step (walker.stage_alarm), and scans a step
+# whose stages saw one for the first crossing inside it.
+D_ALARM = 17
+D_SIZE = 18
 
 CABLE_LINEAR = 0.0
 CABLE_TENSION_ONLY = 1.0
+
+# Regimes of a tension-only cable (D_REGIME).
+REGIME_FREE = 0.0
+REGIME_SLACK = 1.0
+REGIME_TAUT = 2.0
+REGIME_CLIPPED = 3.0
 
 # Controller codes (P_CONTROL), in the order of Actuation.controller's choices.
 CONTROL_NONE = 0.0
@@ -113,9 +130,12 @@ G_COLLAPSE = 6  # 6..9: the X crossing leaves (a, L) on a rod, falling
 G_LIFT_R, G_LIFT_F = 10, 11  # normal force, falling
 G_RUNAWAY = 12  # rate margin, falling
 G_STALL_R, G_STALL_F = 13, 14  # time left before a stall, falling
-# Switches of tension-only cables, watched either way and for those cables only: the force jumps
-# (by c dD/dt) when a cable turns taut (G_SLACK: stretch D - l_n) and kinks where damping would
-# make a taut cable push (G_CLIP: k (D - l_n) + c dD/dt). The integrator steps to each switch.
+# Switches of tension-only cables, watched for those cables only: the force jumps (by c dD/dt)
+# when a cable turns taut (G_SLACK: stretch D - l_n) and kinks where damping would make a taut
+# cable push (G_CLIP: k (D - l_n) + c dD/dt). The integrator steps to each switch. In a locked
+# regime (D_REGIME) both are signed to be > 0 while the regime's law holds and are watched with
+# direction LOCKED (falling, a start at exactly 0 included); free, they are raw and watched
+# either way.
 G_SLACK = 15  # 15..18
 G_CLIP = 19  # 19..22
 # Turning points of each actuator's stroke, du_j/dt = 0, watched either way in driven runs (for the

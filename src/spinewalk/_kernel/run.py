@@ -15,6 +15,7 @@ from .layout import (
     CHATTER_S,
     D_FEET,
     D_LAST_STEP,
+    D_REGIME,
     DIVERGED,
     EV_COLS,
     EV_T,
@@ -22,6 +23,7 @@ from .layout import (
     G_LIFT_F,
     G_LIFT_R,
     G_SLACK,
+    G_STROKE_TURN,
     G_TOUCH_R,
     GUARD_DIRECTION,
     N_GUARDS,
@@ -39,6 +41,7 @@ from .layout import (
     OBS_TENSION,
     OBS_TORQUE,
     P_R,
+    REGIME_FREE,
     WALKING,
     Y_DAMP,
     Packed,
@@ -53,8 +56,18 @@ from .walker import (
     mechanics_driven,
     positive_work,
     rhs,
+    stage_alarm,
 )
-from .witness import _violated, guards, judge, judge_new_stance, judge_touchdown, watch_switches
+from .witness import (
+    _violated,
+    free_cable,
+    guards,
+    judge,
+    judge_new_stance,
+    judge_touchdown,
+    relock,
+    watch_switches,
+)
 
 
 @njit(cache=True)
@@ -86,6 +99,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
     active = np.ones(N_GUARDS, dtype=np.bool_)
     driven = carries_work(y)  # the positive work is integrated: watch its kinks
     watch_switches(active, p, driven)
+    relock(t0, y, p, direction, True)
     last_switch = np.full(N_GUARDS, -np.inf)
     fired = np.zeros(N_GUARDS, dtype=np.bool_)
     g_min = np.full(N_GUARDS, np.inf)
@@ -127,7 +141,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
             base[j] = y[j]
             y[j] = 0.0
         code, t, h, out_k, ns, nr = integrate_to_event(
-            rhs, guards, direction, active, t, y, t_end, h, p, rtol, atol, h_max, t_tol,
+            rhs, guards, stage_alarm, direction, active, t, y, t_end, h, p, rtol, atol, h_max, t_tol,
             simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps - n_steps)
         n_steps += ns
         n_rhs += nr
@@ -163,7 +177,10 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
             if fired[j]:
                 if t - last_switch[j] < CHATTER_S:
                     active[j] = False
+                    if j < G_STROKE_TURN:  # a cable's switch: its force law follows its state
+                        free_cable(p, direction, (j - G_SLACK) % 4)
                 last_switch[j] = t
+        relock(t, y, p, direction, False)
         # Touchdowns: each wheel takes its own impulse; simultaneous ones both happen.
         reset = False
         for h_ in range(2):
@@ -185,6 +202,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
         if outcome != WALKING:
             break
         if reset:
+            relock(t, y, p, direction, True)
             outcome, cause, lift_off_t, lift_off_wheel = judge_new_stance(
                 t, y, p, g, g_min, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
             if outcome != WALKING:
@@ -207,6 +225,8 @@ def observe(ts, ys, feet, p_in):
     n = ys.shape[0]
     out = np.empty((n, N_OBS))
     p = Packed(p_in.model, p_in.data.copy())
+    for j in range(4):  # each sample's cables follow its state (it lies inside a regime's stretch)
+        p.data[D_REGIME + j] = REGIME_FREE
     for i in range(n):
         y = ys[i]
         for j in range(4):

@@ -10,7 +10,9 @@ from .layout import (
     CABLE_TENSION_ONLY,
     CONTROL_NONE,
     CONTROL_SINE,
+    D_ALARM,
     D_FEET,
+    D_REGIME,
     D_WORK_BASE,
     D_WORK_POS,
     FRONT,
@@ -45,6 +47,9 @@ from .layout import (
     P_TORQUE,
     P_WORK_INDEX,
     REAR,
+    REGIME_FREE,
+    REGIME_SLACK,
+    REGIME_TAUT,
     Y_DAMP,
 )
 
@@ -74,14 +79,20 @@ def point(y, p, half, s):
 
 
 @njit(cache=True)
-def cable_tension(stretch, Ddot, k, c, mode):
+def cable_tension(stretch, Ddot, k, c, mode, regime):
     """Paper Eq. 14 with the actuated natural length l = l_n + u: F = k (D - l) + c (dD/dt - du/dt)
     from ``stretch`` = D - l and ``Ddot`` = dD/dt - du/dt; tension-only cables neither push nor damp
-    when slack.
+    when slack. A tension-only cable in a locked ``regime`` (layout.D_REGIME) follows that regime's
+    law whatever the state: slack and clipped give 0, taut the linear force; REGIME_FREE applies
+    max(F, 0) and the slack rule here.
 
     Comparisons look at ``.real`` so that the function also takes complex arguments (complex-step
     derivatives, ``_kernel.variational``); for floats it is the same function."""
     if mode == CABLE_TENSION_ONLY:
+        if regime == REGIME_TAUT:
+            return k * stretch + c * Ddot
+        if regime != REGIME_FREE:
+            return 0.0
         if stretch.real <= 0.0:
             return 0.0
         F = k * stretch + c * Ddot
@@ -173,9 +184,11 @@ def _stroke(sa, ca, rate, r, dr, A, sin_psi, cos_psi, zero):
 
 
 @njit(cache=True)
-def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, u, du, k, c, mode):
-    """One cable from P to Q (paper Eq. 11-15) with natural length ln + u (stroke u, rate du):
-    (tension, ux, uz, dissipated power, stretch D - ln - u, stretch rate dD/dt - du/dt)."""
+def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, u, du, k, c, mode, regime):
+    """One cable from P to Q (paper Eq. 11-15) with natural length ln + u (stroke u, rate du) in
+    ``regime`` (:func:`cable_tension`): (tension, ux, uz, dissipated power, stretch D - ln - u,
+    stretch rate dD/dt - du/dt). The dissipated power is (F - k s) ds/dt: c (ds/dt)^2 taut,
+    -k s ds/dt clipped (the elastic energy a clipped cable gives up without doing work), 0 slack."""
     dx = xq - xp
     dz = zq - zp
     D = np.sqrt(dx * dx + dz * dz)
@@ -183,8 +196,9 @@ def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, u, du, k, c, mode):
     uz = dz / D
     Ddot = (vxq - vxp) * ux + (vzq - vzp) * uz - du
     stretch = D - ln - u
-    F = cable_tension(stretch, Ddot, k, c, mode)
-    if mode == CABLE_TENSION_ONLY and stretch.real <= 0.0:
+    F = cable_tension(stretch, Ddot, k, c, mode, regime)
+    if mode == CABLE_TENSION_ONLY and (regime == REGIME_SLACK
+                                       or (regime == REGIME_FREE and stretch.real <= 0.0)):
         power = 0.0
     else:
         power = (F - k * stretch) * Ddot  # c Ddot^2 for a linear cable
@@ -238,10 +252,12 @@ def mechanics_driven(y, p, u, du, tau):
     Afvx, Afvz = hvxf + a * nuf * cgf, hvzf - a * nuf * sgf
     Tfx, Tfz = hxf + L * sgf, hzf + L * cgf
     Tfvx, Tfvz = hvxf + L * nuf * cgf, hvzf - L * nuf * sgf
-    F1, u1x, u1z, w1, s1, r1 = cable(Tfx, Tfz, Tfvx, Tfvz, Trx, Trz, Trvx, Trvz, p.model[P_LN], u[0], du[0], k, c, mode)
-    F2, u2x, u2z, w2, s2, r2 = cable(Trx, Trz, Trvx, Trvz, Afx, Afz, Afvx, Afvz, p.model[P_LN + 1], u[1], du[1], k, c, mode)
-    F3, u3x, u3z, w3, s3, r3 = cable(Afx, Afz, Afvx, Afvz, Arx, Arz, Arvx, Arvz, p.model[P_LN + 2], u[2], du[2], k, c, mode)
-    F4, u4x, u4z, w4, s4, r4 = cable(Arx, Arz, Arvx, Arvz, Tfx, Tfz, Tfvx, Tfvz, p.model[P_LN + 3], u[3], du[3], k, c, mode)
+    F1, u1x, u1z, w1, s1, r1 = cable(Tfx, Tfz, Tfvx, Tfvz, Trx, Trz, Trvx, Trvz, p.model[P_LN], u[0], du[0], k, c, mode, p.data[D_REGIME])
+    F2, u2x, u2z, w2, s2, r2 = cable(Trx, Trz, Trvx, Trvz, Afx, Afz, Afvx, Afvz, p.model[P_LN + 1], u[1], du[1], k, c, mode, p.data[D_REGIME + 1])
+    F3, u3x, u3z, w3, s3, r3 = cable(Afx, Afz, Afvx, Afvz, Arx, Arz, Arvx, Arvz, p.model[P_LN + 2], u[2], du[2], k, c, mode, p.data[D_REGIME + 2])
+    F4, u4x, u4z, w4, s4, r4 = cable(Arx, Arz, Arvx, Arvz, Tfx, Tfz, Tfvx, Tfvz, p.model[P_LN + 3], u[3], du[3], k, c, mode, p.data[D_REGIME + 3])
+    if mode == CABLE_TENSION_ONLY:
+        _watch_laws(p, (s1, s2, s3, s4), (r1, r2, r3, r4), k, c)
     # Each cable pulls its first end towards the second (+F u) and the second back (-F u).
     fTrx = -F1 * u1x + F2 * u2x
     fTrz = -F1 * u1z + F2 * u2z
@@ -273,6 +289,35 @@ def mechanics_driven(y, p, u, du, tau):
     af_th, af_ga = _half_acc(y[2], y[3], y[6], y[7], stf, sgf, Qthf, Qgaf, M11, M22, ml * R * lc, Mt * g * R, ml * g * lc)
     return ((ar_th, ar_ga, af_th, af_ga), (F1, F2, F3, F4), (Frx, Frz), (Ffx, Ffz),
             w1 + w2 + w3 + w4, (s1, s2, s3, s4), (r1, r2, r3, r4))
+
+
+@njit(cache=True)
+def _watch_laws(p, stretch, rate, k, c):
+    """Raise the run state's alarm (layout.D_ALARM) if a locked cable's law does not hold here:
+    a slack cable stretched, a taut one pushing or short, a clipped one pulling or short."""
+    for j in range(4):
+        regime = p.data[D_REGIME + j]
+        if regime == REGIME_FREE:
+            continue
+        s = stretch[j].real
+        force = k * s + c * rate[j].real
+        if regime == REGIME_SLACK:
+            broken = s > 0.0
+        elif regime == REGIME_TAUT:
+            broken = s < 0.0 or force < 0.0
+        else:
+            broken = s < 0.0 or force > 0.0
+        if broken:
+            p.data[D_ALARM] = 1.0
+
+
+@njit(cache=True)
+def stage_alarm(p):
+    """Whether a locked cable's law failed at a state evaluated since the last call (the
+    integrator's ``alarm``); clears it."""
+    raised = p.data[D_ALARM] != 0.0
+    p.data[D_ALARM] = 0.0
+    return raised
 
 
 @njit(cache=True)

@@ -3,11 +3,13 @@
 import numpy as np
 from numba import njit
 
+from .integrator import EITHER, LOCKED
 from .layout import (
     CABLE_TENSION_ONLY,
     COLLAPSED,
     D_FEET,
     D_LAST_STEP,
+    D_REGIME,
     DIVERGED,
     FELL,
     FRONT,
@@ -44,6 +46,10 @@ from .layout import (
     P_STALL_TIME,
     P_WORK_INDEX,
     REAR,
+    REGIME_CLIPPED,
+    REGIME_FREE,
+    REGIME_SLACK,
+    REGIME_TAUT,
     STALLED,
     WALKING,
 )
@@ -103,8 +109,18 @@ def guards(t, y, p, g):
     g[G_SLOW_R] = p.data[D_LAST_STEP + 0] + p.model[P_SLOW_TIME] - t
     g[G_SLOW_F] = p.data[D_LAST_STEP + 1] + p.model[P_SLOW_TIME] - t
     for j in range(4):
-        g[G_SLACK + j] = stretch[j]
-        g[G_CLIP + j] = p.model[P_K] * stretch[j] + p.model[P_C] * rate[j]
+        s = stretch[j]
+        force = p.model[P_K] * s + p.model[P_C] * rate[j]
+        regime = p.data[D_REGIME + j]
+        if regime == REGIME_SLACK:  # locked: > 0 while the law holds (layout, G_SLACK)
+            g[G_SLACK + j] = -s
+            g[G_CLIP + j] = 1.0
+        elif regime == REGIME_CLIPPED:
+            g[G_SLACK + j] = s
+            g[G_CLIP + j] = -force
+        else:  # taut, or free (raw)
+            g[G_SLACK + j] = s
+            g[G_CLIP + j] = force
         g[G_STROKE_TURN + j] = du[j]
     for h in range(2):
         g[G_HINGE_TORQUE + h] = tau[h]
@@ -128,6 +144,47 @@ def watch_switches(active, p, work):
         turns = work and p.model[P_WORK_INDEX + HINGE + h] >= 0.0
         active[G_HINGE_TORQUE + h] = turns
         active[G_HINGE_TURN + h] = turns
+
+
+@njit(cache=True)
+def _regime(prev, s, force):
+    """The regime of a tension-only cable at stretch ``s`` and linear force ``force`` = k s + c
+    ds/dt, coming from ``prev`` (REGIME_FREE: none, classify). A value exactly 0 leaves the
+    regime it was reached from: the guard that fired has crossed to it."""
+    slack = s < 0.0 if prev == REGIME_SLACK else s <= 0.0
+    if slack:
+        return REGIME_SLACK
+    clipped = force <= 0.0 if prev == REGIME_TAUT or prev == REGIME_FREE else force < 0.0
+    return REGIME_CLIPPED if clipped else REGIME_TAUT
+
+
+@njit(cache=True)
+def relock(t, y, p, direction, fresh):
+    """Lock each tension-only cable's regime at (t, y) (layout.D_REGIME): ``fresh`` (the start, a
+    reset) classifies every cable from its state; otherwise (any other event) each locked cable
+    moves to the regime it has crossed into, and a free (chattering) cable stays free. The cables'
+    guards are then watched as LOCKED."""
+    if p.model[P_CABLE] != CABLE_TENSION_ONLY:
+        return
+    u, du, tau = actuators(t, y, p)
+    stretch, rate = mechanics_driven(y, p, u, du, tau)[5:]
+    for j in range(4):
+        prev = p.data[D_REGIME + j]
+        if prev == REGIME_FREE and not fresh:
+            continue
+        force = p.model[P_K] * stretch[j] + p.model[P_C] * rate[j]
+        p.data[D_REGIME + j] = _regime(REGIME_FREE if fresh else prev, stretch[j], force)
+        direction[G_SLACK + j] = LOCKED
+        direction[G_CLIP + j] = LOCKED
+
+
+@njit(cache=True)
+def free_cable(p, direction, j):
+    """Let cable j's force law follow its state again (REGIME_FREE: its switches chatter, and its
+    guards are off until the next reset), its guards raw and watched either way."""
+    p.data[D_REGIME + j] = REGIME_FREE
+    direction[G_SLACK + j] = EITHER
+    direction[G_CLIP + j] = EITHER
 
 
 @njit(cache=True)
