@@ -46,6 +46,13 @@ def level_guards(t, y, p, g):
     g[3] = t - p[9]
 
 
+@njit
+def level_guard(k, t, y, p):
+    g = np.empty(N_G)
+    level_guards(t, y, p, g)
+    return g[k]
+
+
 def make_runner(rhs):
     """A compiled loop that calls integrate_to_event until t_end, recording every event (the
     caller's side of the contract: restart from the event state with the suggested step)."""
@@ -68,8 +75,8 @@ def make_runner(rhs):
         steps = 0
         while True:
             code, t, h, out_k, ns, nr = integrate_to_event(
-                rhs, level_guards, alarm, direction, active, t, y, t_end, h, p, rtol, atol, h_max,
-                t_tol, simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps - steps)
+                rhs, level_guards, level_guard, alarm, direction, active, t, y, t_end, h, p, rtol,
+                atol, h_max, t_tol, simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps - steps)
             steps += ns
             if code != H.EVENT:
                 break

@@ -8,7 +8,8 @@ reset map, the end of the run) is the caller's business: this module knows nothi
 Calling convention of the model functions (all numba-compiled):
 
 - ``rhs(t, y, p, dydt)`` writes the derivative into ``dydt``;
-- ``guards(t, y, p, g)`` writes the guard values into ``g``;
+- ``guards(t, y, p, g)`` writes the guard values into ``g``, and ``guard(k, t, y, p)`` returns
+  guard k alone, the same number (the root search needs one guard at a time);
 - ``alarm(p)`` says whether the stages evaluated since its last call saw a reason to look inside
   the step (the walker: a locked cable law that no longer held at a stage) and resets it. An
   accepted step with an alarm is scanned at ``SCAN_POINTS`` points of its dense output, so that
@@ -170,7 +171,7 @@ def _crossed(g0, g1, direction):
 
 
 @njit(cache=True, inline='always')
-def _locate(guards, k, t0, h, y0, F, p, xa, xb, ga, gb, g_work, y_work, t_tol):
+def _locate(guard, k, t0, h, y0, F, p, xa, xb, ga, gb, y_work, t_tol):
     """Root of guard k on the dense output of the step [t0, t0 + h], bracketed by the fractions
     xa < xb of the step with ga = g(xa) and gb = g(xb).
 
@@ -192,8 +193,7 @@ def _locate(guards, k, t0, h, y0, F, p, xa, xb, ga, gb, g_work, y_work, t_tol):
         if not (xa < x < xb):
             x = 0.5 * (xa + xb)
         dense_eval(F, y0, x, y_work)
-        guards(t0 + x * h, y_work, p, g_work)
-        fx = g_work[k]
+        fx = guard(k, t0 + x * h, y_work, p)
         if fx == 0.0:
             return x
         if (fx > 0.0) == (fb > 0.0):
@@ -212,7 +212,7 @@ def _locate(guards, k, t0, h, y0, F, p, xa, xb, ga, gb, g_work, y_work, t_tol):
 
 
 @njit(cache=True, inline='always')  # inlined: passing the model's functions on to a call defeats caching
-def integrate_to_event(rhs, guards, alarm, direction, active, t, y, t_end, h, p, rtol, atol, h_max,
+def integrate_to_event(rhs, guards, guard, alarm, direction, active, t, y, t_end, h, p, rtol, atol, h_max,
                        t_tol, simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps):
     """Integrate from (t, y) until t_end or the first active guard crossing, whichever comes first.
 
@@ -250,7 +250,6 @@ def integrate_to_event(rhs, guards, alarm, direction, active, t, y, t_end, h, p,
     g1 = np.empty(ng)
     g_a = np.empty(ng)
     g_b = np.empty(ng)
-    g_work = np.empty(ng)
     roots = np.empty(ng)
     for i in range(ng):
         fired[i] = False
@@ -351,8 +350,8 @@ def integrate_to_event(rhs, guards, alarm, direction, active, t, y, t_end, h, p,
             for i in range(ng):
                 roots[i] = np.inf
                 if active[i] and _crossed(g_a[i], g_b[i], direction[i]):
-                    roots[i] = _locate(guards, i, t, step, y, F, p, xa, xb, g_a[i], g_b[i],
-                                       g_work, ytmp, t_tol)
+                    roots[i] = _locate(guard, i, t, step, y, F, p, xa, xb, g_a[i], g_b[i],
+                                       ytmp, t_tol)
                     x_first = min(x_first, roots[i])
             x_stop = x_first
             for i in range(ng):

@@ -61,6 +61,7 @@ from .walker import (
 from .witness import (
     _violated,
     free_cable,
+    guard,
     guards,
     judge,
     judge_new_stance,
@@ -141,7 +142,7 @@ def simulate_kernel(p_in, y0, t0, t_end, rtol, atol, h_max, t_tol, simultaneous_
             base[j] = y[j]
             y[j] = 0.0
         code, t, h, out_k, ns, nr = integrate_to_event(
-            rhs, guards, stage_alarm, direction, active, t, y, t_end, h, p, rtol, atol, h_max, t_tol,
+            rhs, guards, guard, stage_alarm, direction, active, t, y, t_end, h, p, rtol, atol, h_max, t_tol,
             simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps - n_steps)
         n_steps += ns
         n_rhs += nr

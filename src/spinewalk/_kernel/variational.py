@@ -61,7 +61,7 @@ from .layout import (
     Packed,
 )
 from .walker import cable_lengths, mechanics_full, rhs, stage_alarm, strokes
-from .witness import guards, judge, judge_new_stance, judge_touchdown, watch_switches
+from .witness import guard, guards, judge, judge_new_stance, judge_touchdown, watch_switches
 
 NV = 8  # coordinates the sensitivity covers: y[0:8] (the damping quadrature y[8] feeds nothing)
 N_AUG = NY + NV * NV
@@ -338,7 +338,7 @@ def flow_map(p_model, feet0, y0, with_jacobian, n_front, t_end, rtol, atol, h_ma
             active[G_LIFT_R] = False
             active[G_LIFT_F] = False
         code, t, h, _, ns, nr = integrate_to_event(
-            aug_rhs, guards, stage_alarm, direction, active, t, Y, t_end, h, p, rtol, atol, h_max, t_tol,
+            aug_rhs, guards, guard, stage_alarm, direction, active, t, Y, t_end, h, p, rtol, atol, h_max, t_tol,
             simultaneous_s, out_times, out_y, 0, g_min, fired, max_steps - n_steps)
         n_steps += ns
         n_rhs += nr
@@ -434,7 +434,7 @@ def _border_rule(Y, p, t, with_jacobian, rtol, atol, h_max, t_tol, simultaneous_
     active = np.zeros(N_GUARDS, dtype=np.bool_)
     active[G_TOUCH_R] = True
     code, t, h, _, ns, nr = integrate_to_event(
-        aug_rhs, guards, stage_alarm, direction, active, t, Y, t + ext_angle / Y[4], 0.0, p, rtol, atol,
+        aug_rhs, guards, guard, stage_alarm, direction, active, t, Y, t + ext_angle / Y[4], 0.0, p, rtol, atol,
         h_max, t_tol, simultaneous_s, out_times, out_y, 0, g_min, fired, 100000)
     if code == hybrid.INTERRUPTED:
         return CAUSE_INTERRUPTED, t, False, n_events
@@ -454,7 +454,7 @@ def _border_rule(Y, p, t, with_jacobian, rtol, atol, h_max, t_tol, simultaneous_
     back = direction.copy()
     back[G_BACK_F] = hybrid.FALLING
     code, s, h, _, ns, nr = integrate_to_event(
-        aug_rhs_backward, guards, stage_alarm, back, active, -t, Y, -t_front + (t - t_front), 0.0,
+        aug_rhs_backward, guards, guard, stage_alarm, back, active, -t, Y, -t_front + (t - t_front), 0.0,
         p, rtol, atol, h_max, t_tol, simultaneous_s, out_times, out_y, 0, g_min, fired, 100000)
     if code == hybrid.INTERRUPTED:
         return CAUSE_INTERRUPTED, t, False, n_events

@@ -33,6 +33,7 @@ from .layout import (
     G_TOUCH_R,
     HINGE,
     LIFTED_OFF,
+    N_GUARDS,
     P_A,
     P_ALPHA0,
     P_C,
@@ -109,18 +110,7 @@ def guards(t, y, p, g):
     g[G_SLOW_R] = p.data[D_LAST_STEP + 0] + p.model[P_SLOW_TIME] - t
     g[G_SLOW_F] = p.data[D_LAST_STEP + 1] + p.model[P_SLOW_TIME] - t
     for j in range(4):
-        s = stretch[j]
-        force = p.model[P_K] * s + p.model[P_C] * rate[j]
-        regime = p.data[D_REGIME + j]
-        if regime == REGIME_SLACK:  # locked: > 0 while the law holds (layout, G_SLACK)
-            g[G_SLACK + j] = -s
-            g[G_CLIP + j] = 1.0
-        elif regime == REGIME_CLIPPED:
-            g[G_SLACK + j] = s
-            g[G_CLIP + j] = -force
-        else:  # taut, or free (raw)
-            g[G_SLACK + j] = s
-            g[G_CLIP + j] = force
+        g[G_SLACK + j], g[G_CLIP + j] = _cable_guards(stretch[j], rate[j], p, j)
         g[G_STROKE_TURN + j] = du[j]
     for h in range(2):
         g[G_HINGE_TORQUE + h] = tau[h]
@@ -144,6 +134,43 @@ def watch_switches(active, p, work):
         turns = work and p.model[P_WORK_INDEX + HINGE + h] >= 0.0
         active[G_HINGE_TORQUE + h] = turns
         active[G_HINGE_TURN + h] = turns
+
+
+@njit(cache=True)
+def _cable_guards(s, rate, p, j):
+    """Cable j's slack and clip guards from its stretch ``s`` and stretch rate: raw (s and the
+    linear force k s + c ds/dt) for a free cable, signed by its locked regime to be > 0 while the
+    regime's law holds (layout, G_SLACK)."""
+    force = p.model[P_K] * s + p.model[P_C] * rate
+    regime = p.data[D_REGIME + j]
+    if regime == REGIME_SLACK:
+        return -s, 1.0
+    if regime == REGIME_CLIPPED:
+        return s, -force
+    return s, force  # taut, or free
+
+
+@njit(cache=True)
+def guard(k, t, y, p):
+    """Guard k alone: the number ``guards`` writes to g[k], computed from no more than it needs
+    (the integrator's root search calls it; the actuator guards, located most often in driven
+    runs, need only the controller, the cable guards no ground reaction)."""
+    if G_STROKE_TURN <= k < G_STROKE_TURN + 4:
+        return actuators(t, y, p)[1][k - G_STROKE_TURN]
+    if G_HINGE_TORQUE <= k < G_HINGE_TORQUE + 2:
+        return actuators(t, y, p)[2][k - G_HINGE_TORQUE]
+    if G_HINGE_TURN <= k < G_HINGE_TURN + 2:
+        h = k - G_HINGE_TURN
+        return y[5 + 2 * h] - y[4 + 2 * h]
+    if G_SLACK <= k < G_STROKE_TURN:
+        u, du, tau = actuators(t, y, p)
+        stretch, rate = mechanics_driven(y, p, u, du, tau)[5:]
+        j = (k - G_SLACK) % 4
+        slack, clip = _cable_guards(stretch[j], rate[j], p, j)
+        return slack if k < G_CLIP else clip
+    g = np.empty(N_GUARDS)
+    guards(t, y, p, g)
+    return g[k]
 
 
 @njit(cache=True)
