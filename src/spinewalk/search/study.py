@@ -261,6 +261,23 @@ def best_trials(study, search: Search) -> list[dict[str, Any]]:
 # ---- the driver ---------------------------------------------------------------------------------
 
 
+def tell_study(study, trial, values: Sequence[float] | None = None, state=None) -> None:
+    """``study.tell(trial, values, state=state)`` without reading the told trial back.
+
+    ``Study.tell`` returns a copy of the finished trial, which it reads again from the storage:
+    with SQL storages a query per table of the trial (six), about a tenth of a trial's Optuna
+    work; the driver never uses it. Optuna's own ``Study.optimize`` tells through the same
+    ``_tell_with_warning`` (its checks, the sampler's ``after_trial``, the state and values
+    stored), which this calls; where an Optuna version lacks it, ``study.tell``.
+    """
+    try:
+        from optuna.study._tell import _tell_with_warning
+    except ImportError:  # pragma: no cover - another Optuna layout
+        study.tell(trial, values, state=state)
+        return
+    _tell_with_warning(study=study, trial=trial, value_or_values=values, state=state)
+
+
 def run_trial(evaluator: Callable, base: dict, params: dict, plan: Plan) -> dict[str, Any]:
     """One trial in a worker: ``evaluator(base, params, plan)``, an exception as ``{"error"}``."""
     try:
@@ -363,10 +380,10 @@ def optimize(params: Sequence[str] | Mapping[str, Any] | None = None,
             if "error" in result:
                 log.warning("trial %d failed: %s", trial.number, result["error"])
                 trial.set_user_attr("spinewalk", {"error": result["error"]})
-                study.tell(trial, state=TrialState.FAIL)
+                tell_study(study, trial, state=TrialState.FAIL)
             else:
                 trial.set_user_attr("spinewalk", result)
-                study.tell(trial, result["values"])
+                tell_study(study, trial, result["values"])
                 clock["new"] += 1
         except RuntimeError as err:
             # The grid sampler calls study.stop() once the grid is done, which Optuna refuses
