@@ -106,8 +106,11 @@ def open_storage(url: str | None, stale_after_s: int = STALE_AFTER_S):
         # Optuna 4.9 renamed failed_trial_callback to heartbeat_stale_trial_callback.
         name = ("heartbeat_stale_trial_callback" if "heartbeat_stale_trial_callback" in
                 inspect.signature(RDBStorage).parameters else "failed_trial_callback")
-        with _sqlite_setup(url):
-            storage = RDBStorage(url, engine_kwargs=kwargs,
+        with _sqlite_setup(url) as new_file:
+            # A file made just now gets Optuna's tables at its current schema: checking that
+            # schema against Optuna's migrations again loads every migration script (~40 ms
+            # of a new study's CPU). Existing files (older Optuna schemas) are still checked.
+            storage = RDBStorage(url, engine_kwargs=kwargs, skip_compatibility_check=new_file,
                                  heartbeat_interval=heartbeat_s(stale_after_s),
                                  grace_period=stale_after_s, **{name: retry_callback()})
         if url.startswith("sqlite"):
@@ -122,9 +125,10 @@ def open_storage(url: str | None, stale_after_s: int = STALE_AFTER_S):
 
 
 @contextlib.contextmanager
-def _sqlite_setup(url: str) -> Iterator[None]:
+def _sqlite_setup(url: str) -> Iterator[bool]:
     """For an SQLite file: one process at a time makes Optuna's tables (two processes starting
-    on a new file would both try; an flock on the file's directory),
+    on a new file would both try; an flock on the file's directory; yields whether the file is
+    new: absent when the lock was taken),
     and the file in write-ahead-log mode (persistent, in the file): readers no longer wait for
     writers, which makes Optuna's many small transactions several times faster with a TPE
     sampler reading the trials (docs/optimize.md). WAL needs every process on one machine (no
@@ -136,7 +140,7 @@ def _sqlite_setup(url: str) -> Iterator[None]:
 
     path = make_url(url).database if url.startswith("sqlite") else None
     if not path or path == ":memory:":
-        yield
+        yield False
         return
     # The lock is on the file's directory, never on the database file itself: closing any
     # descriptor of the database file drops every POSIX lock this process's SQLite connections
@@ -146,12 +150,13 @@ def _sqlite_setup(url: str) -> Iterator[None]:
     try:
         fcntl.flock(folder, fcntl.LOCK_EX)
         try:
+            new = not os.path.exists(path)
             con = sqlite3.connect(path, timeout=SQLITE_TIMEOUT_S)
             try:
                 con.execute("PRAGMA journal_mode=WAL")
             finally:
                 con.close()
-            yield
+            yield new
         finally:
             fcntl.flock(folder, fcntl.LOCK_UN)
     finally:
