@@ -18,6 +18,7 @@ different is refused before anything is written.
 from __future__ import annotations
 
 import functools
+import inspect
 import itertools
 import logging
 import math
@@ -270,12 +271,25 @@ def tell_study(study, trial, values: Sequence[float] | None = None, state=None) 
     ``_tell_with_warning`` (its checks, the sampler's ``after_trial``, the state and values
     stored), which this calls; where an Optuna version lacks it, ``study.tell``.
     """
-    try:
-        from optuna.study._tell import _tell_with_warning
-    except ImportError:  # pragma: no cover - another Optuna layout
+    tell = _private_tell()
+    if tell is None:  # pragma: no cover - another Optuna layout
         study.tell(trial, values, state=state)
         return
-    _tell_with_warning(study=study, trial=trial, value_or_values=values, state=state)
+    tell(study=study, trial=trial, value_or_values=values, state=state)
+
+
+@functools.cache
+def _private_tell():
+    """Optuna's ``_tell_with_warning`` where it has the keywords :func:`tell_study` passes, else
+    None (it is private: another version may move or change it)."""
+    try:
+        from optuna.study._tell import _tell_with_warning
+    except ImportError:  # pragma: no cover
+        return None
+    names = inspect.signature(_tell_with_warning).parameters
+    if not {"study", "trial", "value_or_values", "state"} <= set(names):
+        return None  # pragma: no cover
+    return _tell_with_warning
 
 
 def run_trial(evaluator: Callable, base: dict, params: dict, plan: Plan) -> dict[str, Any]:
