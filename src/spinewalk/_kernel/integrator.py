@@ -317,10 +317,13 @@ def integrate_to_event(rhs, guards, guard, alarm, direction, active, t, y, t_end
         # step the first of SCAN_POINTS pieces at whose ends an active guard has crossed.
         xa = 0.0
         xb = 1.0
-        for i in range(ng):
-            g_a[i] = g0[i]
-            g_b[i] = g1[i]
+        ga = g0  # views, not copies: the guards at xa and xb
+        gb = g1
         if alarmed:
+            ga = g_a
+            gb = g_b
+            for i in range(ng):
+                g_a[i] = g0[i]
             for m in range(1, SCAN_POINTS + 1):
                 xb = m / SCAN_POINTS
                 if m == SCAN_POINTS:
@@ -349,8 +352,8 @@ def integrate_to_event(rhs, guards, guard, alarm, direction, active, t, y, t_end
             x_first = np.inf
             for i in range(ng):
                 roots[i] = np.inf
-                if active[i] and _crossed(g_a[i], g_b[i], direction[i]):
-                    roots[i] = _locate(guard, i, t, step, y, F, p, xa, xb, g_a[i], g_b[i],
+                if active[i] and _crossed(ga[i], gb[i], direction[i]):
+                    roots[i] = _locate(guard, i, t, step, y, F, p, xa, xb, ga[i], gb[i],
                                        ytmp, t_tol)
                     x_first = min(x_first, roots[i])
             x_stop = x_first
