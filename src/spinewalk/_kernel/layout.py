@@ -151,9 +151,13 @@ G_STROKE_TURN = 23  # 23..26
 G_HINGE_TORQUE = 27  # 27..28
 G_HINGE_TURN = 29  # 29..30
 G_SLOW_R, G_SLOW_F = 31, 32  # time left before a step's mean speed is below stall_speed, falling
-N_GUARDS = 33
+# The end of the ramp-in, t_ramp - t, falling, watched in driven runs with t_ramp > 0: the ramp's
+# second derivative jumps there (from -pi^2 / (2 t_ramp^2) to 0), so the strokes' accelerations
+# do, and a step across it loses its order; the run steps to it and goes on.
+G_RAMP = 33
+N_GUARDS = 34
 GUARD_DIRECTION = np.array([1, 1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1,
-                            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -1, -1])
+                            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -1, -1, -1])
 # A cable switching again this soon after its last switch is chattering (sliding along D = l_n):
 # its guard is then switched off until the next touchdown, and the step-size control takes over.
 CHATTER_S = 1e-6

@@ -22,6 +22,7 @@ from .layout import (
     G_HINGE_TURN,
     G_LIFT_F,
     G_LIFT_R,
+    G_RAMP,
     G_RUNAWAY,
     G_SLACK,
     G_SLOW_F,
@@ -45,6 +46,7 @@ from .layout import (
     P_RATE_MAX,
     P_SLOW_TIME,
     P_STALL_TIME,
+    P_T_RAMP,
     P_WORK_INDEX,
     REAR,
     REGIME_CLIPPED,
@@ -109,6 +111,7 @@ def guards(t, y, p, g):
     g[G_STALL_F] = p.data[D_LAST_STEP + 1] + p.model[P_STALL_TIME] - t
     g[G_SLOW_R] = p.data[D_LAST_STEP + 0] + p.model[P_SLOW_TIME] - t
     g[G_SLOW_F] = p.data[D_LAST_STEP + 1] + p.model[P_SLOW_TIME] - t
+    g[G_RAMP] = p.model[P_T_RAMP] - t
     for j in range(4):
         g[G_SLACK + j], g[G_CLIP + j] = _cable_guards(stretch[j], rate[j], p, j)
         g[G_STROKE_TURN + j] = du[j]
@@ -123,7 +126,8 @@ def watch_switches(active, p, work):
     switches of tension-only cables and, for a run that integrates the actuator work (``work``),
     the zeros of each driven cable's force (G_CLIP, also for linear cables) and stroke rate
     (G_STROKE_TURN), and of each driven hinge's torque (G_HINGE_TORQUE) and relative rate
-    (G_HINGE_TURN), where its power changes sign (layout, D_WORK_*)."""
+    (G_HINGE_TURN), where its power changes sign (layout, D_WORK_*), and the end of the ramp-in
+    (G_RAMP)."""
     tension_only = p.model[P_CABLE] == CABLE_TENSION_ONLY
     for j in range(4):
         turns = work and p.model[P_WORK_INDEX + j] >= 0.0
@@ -134,6 +138,7 @@ def watch_switches(active, p, work):
         turns = work and p.model[P_WORK_INDEX + HINGE + h] >= 0.0
         active[G_HINGE_TORQUE + h] = turns
         active[G_HINGE_TURN + h] = turns
+    active[G_RAMP] = work and p.model[P_T_RAMP] > 0.0
 
 
 @njit(cache=True)
