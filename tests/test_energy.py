@@ -75,6 +75,22 @@ def test_a_long_tension_only_walk_closes_its_energy_balance():
     assert abs(driven.energy_balance["residual_rel"]) < 1e-8
 
 
+def test_a_step_across_the_end_of_the_ramp_does_not_break_the_balance():
+    """The ramp-in r(t) is C1 at t_ramp but its second derivative jumps there, and a step across
+    it loses its order: this driven tension-only run (a random design of bench/energy_scan.py,
+    t_ramp = 0.959 s, stalls at 1.9 s) lost 2.8e-8 of E(0) in that one step before the end of the
+    ramp was a guard (1.3e-10 at 0.9 s, 2.85e-8 from 1.0 s on), and closes to 1e-9 now."""
+    traj = sw.simulate(
+        alpha=107.07691308599692, kappa=0.20946868636665572, cable="tension_only",
+        k=991.1958124979626, c=0.5821054395211855, controller="phase",
+        t_ramp=0.9588943683582837, N=14, phi=0.0, A_top=-0.02031612716599297,
+        psi_top=1.3399277333594566, A_front=-0.02481655377083192, psi_front=2.9639173544933963,
+        A_bottom=0.005546275622470488, psi_bottom=1.9990593226543196,
+        A_rear=-0.023481020356059028, psi_rear=5.092804167365414, output_rate=0)
+    assert traj.t_final > 1.5  # the run goes well past the ramp's end
+    assert abs(traj.energy_balance["residual_rel"]) < 1e-9
+
+
 def test_energy_balance_of_a_run_that_dissipates_many_times_its_energy():
     """The energy balance (docs/model.md, Energy) closes to 1e-8 of E(0) on a driven run whose
     cables dissipate 145 J, 12 times E(0), over 40 s. A driven run's quadratures restart at
