@@ -1,6 +1,7 @@
 """Energy: conservation without damping or impacts, and the energy balance of a full run."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -104,3 +105,26 @@ def test_energy_balance_of_a_run_that_dissipates_many_times_its_energy():
     balance = tr.energy_balance
     assert balance["damping_loss_J"] > 10 * balance["E0_J"]
     assert abs(balance["residual_rel"]) < 1e-8
+
+
+def test_a_run_that_misses_its_balance_is_integrated_again_tighter():
+    """A driven run that pumps 200 E(0) through its dampers (2546 J dissipated, 2607 J of actuator
+    work in 40 s, a foot pulling on the ground with -166 N: a random design of
+    bench/energy_scan.py) closed its balance to only 1.2e-7 of E(0) at rtol = atol = 1e-10, the
+    quadratures' tolerance on those totals. simulate() integrates such a run again with tolerances
+    10 and then 100 times tighter: it closes to 1e-9, and its config says so. A run that closes
+    at the default keeps it, and a run asked at a looser tolerance is not redone (it asked for
+    speed)."""
+    design = dict(alpha=122.21331285676361, kappa=0.4738706228865768, k=833.361186344311,
+                  c=0.7036041714470853, controller="phase", t_ramp=0.4884617948578516, N=18,
+                  phi=0.1, A_top=-0.013798008322758515, psi_top=5.168907259445179,
+                  A_front=-0.01532733340695616, psi_front=1.9037879442429178,
+                  A_bottom=0.0032290854725575344, psi_bottom=4.106524675682698,
+                  A_rear=0.02280419962845944, psi_rear=5.523053199237607, output_rate=0)
+    pumped = sw.simulate(**design)
+    assert pumped.energy_balance["damping_loss_J"] > 100 * pumped.energy_balance["E0_J"]
+    assert abs(pumped.energy_balance["residual_rel"]) < 1e-9
+    assert pumped.config.run.rtol == pytest.approx(1e-12)
+    assert sw.simulate(output_rate=0).config.run.rtol == 1e-10
+    loose = sw.simulate(**design, rtol=1e-8, atol=1e-8)
+    assert loose.config.run.rtol == 1e-8 and abs(loose.energy_balance["residual_rel"]) > 1e-8

@@ -66,6 +66,13 @@ _UNCHECKED_BYTES = 256 * 2 ** 20
 #: Share of the memory available now that one run's output may take: the rest is left to the
 #: process's other data (and to other programs), so that a run too big is refused, not swapped.
 MEMORY_SHARE = 0.5
+#: A run at the default tolerances (rtol, atol <= 1e-10) whose energy balance misses this fraction
+#: of E(0) is integrated again with both tolerances 10 times tighter, at most twice
+#: (docs/model.md, "The integrator": runs that pump hundreds of E(0) through their dampers).
+BALANCE_REL = 1e-8
+_RETRY_TOLERANCES = 2
+_RETRY_FACTOR = 10.0
+_RETRY_ABOVE_RTOL = 1e-10
 
 
 def available_memory() -> int | None:
@@ -428,4 +435,20 @@ def simulate(walker: Walker | Config | None = None, spine: Spine | None = None,
     else:
         raise ParameterError("state must be a spinewalk.State")
     check_start(start, config)
-    return Trajectory(config, start, run_kernel(config, start))
+    return closing_balance(Trajectory(config, start, run_kernel(config, start)))
+
+
+def closing_balance(traj: Trajectory) -> Trajectory:
+    """``traj``, or where its energy balance misses :data:`BALANCE_REL` of E(0) at the default
+    tolerances or tighter, the same run integrated again with rtol and atol 10 times tighter (at
+    most twice; the last one is returned, its tolerances in ``config.run``). A diverged run, or
+    one at looser tolerances than the default (asked for speed), is returned as it is."""
+    for _ in range(_RETRY_TOLERANCES):
+        r = traj.config.run
+        if (traj.outcome is Outcome.DIVERGED or r.rtol > _RETRY_ABOVE_RTOL
+                or r.atol > _RETRY_ABOVE_RTOL
+                or not abs(traj.energy_balance["residual_rel"]) > BALANCE_REL):
+            return traj
+        tighter = traj.config.replace(rtol=r.rtol / _RETRY_FACTOR, atol=r.atol / _RETRY_FACTOR)
+        traj = Trajectory(tighter, traj.start, run_kernel(tighter, traj.start))
+    return traj
