@@ -5,6 +5,7 @@
     python bench/bench_optimize.py pareto     # speed vs spectral radius, NSGA-II, the front
     python bench/bench_optimize.py overhead   # trials vs the same runs in a sweep; Optuna's cost
     python bench/bench_optimize.py scaling    # 2 workers vs 1
+    python bench/bench_optimize.py share      # Optuna's CPU per trial against the evaluation's
 
 Each prints its numbers and writes one JSON line to ``--results`` (default
 bench/optimize_results.jsonl); the figures go to docs/ (``--figures``). The studies live in
@@ -328,10 +329,35 @@ def scaling(args) -> dict:
     return out
 
 
+def share(args) -> dict:
+    """Optuna's share of a one-worker SQLite study's CPU, per objective: random trials on the
+    Fig. 4 space (``--repeat`` studies of each), the driver's Optuna time per trial against the
+    rest of the process's CPU (the evaluations) per trial."""
+    import spinewalk as sw
+
+    out = {}
+    for objective, n in (("speed_mps:max", 252), ("spectral_radius:min", 60)):
+        rows = []
+        for rep in range(args.repeat):
+            c0 = time.process_time()
+            r = sw.optimize(FIG4_SPACE, [objective], n_trials=n, sampler="random", seed=rep,
+                            storage=f"sqlite:///{args.dir}/share-{rep}-{objective[:5]}.db",
+                            workers=1)
+            evaluation = time.process_time() - c0 - r.optuna_time_s
+            rows.append({"optuna_ms": r.optuna_time_s / n * 1e3,
+                         "evaluation_ms": evaluation / n * 1e3,
+                         "overhead": r.optuna_time_s / evaluation})
+            print(f"{objective:22s} {n} trials: Optuna {rows[-1]['optuna_ms']:.1f} ms a trial, "
+                  f"evaluation {rows[-1]['evaluation_ms']:.1f} ms, overhead "
+                  f"{rows[-1]['overhead']:.0%}")
+        out[objective] = rows
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("what", choices=["fig4", "design", "pareto", "overhead", "scaling"])
+    parser.add_argument("what", choices=["fig4", "design", "pareto", "overhead", "scaling", "share"])
     parser.add_argument("--trials", type=int, default=None)
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--workers", type=int, default=None,
