@@ -47,6 +47,7 @@ from .layout import (
     P_TORQUE,
     P_WORK_INDEX,
     REAR,
+    REGIME_CLIPPED,
     REGIME_FREE,
     REGIME_SLACK,
     REGIME_TAUT,
@@ -257,7 +258,7 @@ def mechanics_driven(y, p, u, du, tau):
     F3, u3x, u3z, w3, s3, r3 = cable(Afx, Afz, Afvx, Afvz, Arx, Arz, Arvx, Arvz, p.model[P_LN + 2], u[2], du[2], k, c, mode, p.data[D_REGIME + 2])
     F4, u4x, u4z, w4, s4, r4 = cable(Arx, Arz, Arvx, Arvz, Tfx, Tfz, Tfvx, Tfvz, p.model[P_LN + 3], u[3], du[3], k, c, mode, p.data[D_REGIME + 3])
     if mode == CABLE_TENSION_ONLY:
-        _watch_laws(p, (s1, s2, s3, s4), (r1, r2, r3, r4), k, c)
+        _watch_laws(p, (s1, s2, s3, s4), (r1, r2, r3, r4))
     # Each cable pulls its first end towards the second (+F u) and the second back (-F u).
     fTrx = -F1 * u1x + F2 * u2x
     fTrz = -F1 * u1z + F2 * u2z
@@ -292,22 +293,28 @@ def mechanics_driven(y, p, u, du, tau):
 
 
 @njit(cache=True)
-def _watch_laws(p, stretch, rate, k, c):
+def cable_guards(s, rate, p, j):
+    """Cable j's slack and clip guards from its stretch ``s`` and stretch rate: raw (s and the
+    linear force k s + c ds/dt) for a free cable, signed by its locked regime to be > 0 while the
+    regime's law holds (layout, G_SLACK; the guards of ``witness``)."""
+    force = p.model[P_K] * s + p.model[P_C] * rate
+    regime = p.data[D_REGIME + j]
+    if regime == REGIME_SLACK:
+        return -s, 1.0
+    if regime == REGIME_CLIPPED:
+        return s, -force
+    return s, force  # taut, or free
+
+
+@njit(cache=True)
+def _watch_laws(p, stretch, rate):
     """Raise the run state's alarm (layout.D_ALARM) if a locked cable's law does not hold here:
-    a slack cable stretched, a taut one pushing or short, a clipped one pulling or short."""
+    one of its guards (:func:`cable_guards`) below 0."""
     for j in range(4):
-        regime = p.data[D_REGIME + j]
-        if regime == REGIME_FREE:
+        if p.data[D_REGIME + j] == REGIME_FREE:
             continue
-        s = stretch[j].real
-        force = k * s + c * rate[j].real
-        if regime == REGIME_SLACK:
-            broken = s > 0.0
-        elif regime == REGIME_TAUT:
-            broken = s < 0.0 or force < 0.0
-        else:
-            broken = s < 0.0 or force > 0.0
-        if broken:
+        slack, clip = cable_guards(stretch[j].real, rate[j].real, p, j)
+        if slack < 0.0 or clip < 0.0:
             p.data[D_ALARM] = 1.0
 
 

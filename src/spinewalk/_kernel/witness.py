@@ -56,7 +56,7 @@ from .layout import (
     STALLED,
     WALKING,
 )
-from .walker import actuators, ground_reaction, mechanics_driven, point
+from .walker import actuators, cable_guards, ground_reaction, mechanics_driven, point
 
 
 @njit(cache=True)
@@ -113,7 +113,7 @@ def guards(t, y, p, g):
     g[G_SLOW_F] = p.data[D_LAST_STEP + 1] + p.model[P_SLOW_TIME] - t
     g[G_RAMP] = p.model[P_T_RAMP] - t
     for j in range(4):
-        g[G_SLACK + j], g[G_CLIP + j] = _cable_guards(stretch[j], rate[j], p, j)
+        g[G_SLACK + j], g[G_CLIP + j] = cable_guards(stretch[j], rate[j], p, j)
         g[G_STROKE_TURN + j] = du[j]
     for h in range(2):
         g[G_HINGE_TORQUE + h] = tau[h]
@@ -142,20 +142,6 @@ def watch_switches(active, p, work):
 
 
 @njit(cache=True)
-def _cable_guards(s, rate, p, j):
-    """Cable j's slack and clip guards from its stretch ``s`` and stretch rate: raw (s and the
-    linear force k s + c ds/dt) for a free cable, signed by its locked regime to be > 0 while the
-    regime's law holds (layout, G_SLACK)."""
-    force = p.model[P_K] * s + p.model[P_C] * rate
-    regime = p.data[D_REGIME + j]
-    if regime == REGIME_SLACK:
-        return -s, 1.0
-    if regime == REGIME_CLIPPED:
-        return s, -force
-    return s, force  # taut, or free
-
-
-@njit(cache=True)
 def guard(k, t, y, p):
     """Guard k alone: the number ``guards`` writes to g[k], computed from no more than it needs
     (the integrator's root search calls it; the actuator guards, located most often in driven
@@ -171,7 +157,7 @@ def guard(k, t, y, p):
         u, du, tau = actuators(t, y, p)
         stretch, rate = mechanics_driven(y, p, u, du, tau)[5:]
         j = (k - G_SLACK) % 4
-        slack, clip = _cable_guards(stretch[j], rate[j], p, j)
+        slack, clip = cable_guards(stretch[j], rate[j], p, j)
         return slack if k < G_CLIP else clip
     g = np.empty(N_GUARDS)
     guards(t, y, p, g)
