@@ -117,9 +117,33 @@ def start_forkserver(ctx) -> None:
         return
     from multiprocessing import forkserver
 
+    _start_resource_tracker_quietly()
     # The server records the main module's path at its start.
     with children_ignore_sigint(), without_main():
         forkserver.ensure_running()
+
+
+def _start_resource_tracker_quietly() -> None:
+    """Start multiprocessing's resource tracker (which the forkserver would start) with its
+    stderr on /dev/null. The tracker reports at exit every semaphore its parent left
+    registered. After a Ctrl-C the driver exits while a pool's manager thread may be between
+    unlinking a queue's semaphore and unregistering it. The tracker then prints a "leaked
+    semaphore" warning and a "No such file or directory" traceback for a semaphore that is
+    already gone: four lines after the one the CLI promises. Seen under load, 1 run in 6 of
+    tests/test_cli_interrupt.py::test_basin_interrupt_in_worker_processes. The tracker's
+    messages are about its own bookkeeping only; the workers keep the driver's stderr."""
+    from multiprocessing import resource_tracker
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        resource_tracker.ensure_running()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
 
 
 def kill_pool(pool: ProcessPoolExecutor) -> None:
