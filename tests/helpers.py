@@ -84,20 +84,70 @@ def assert_work_integrates_power(traj, power: np.ndarray, least: float, tight: f
     assert ts["actuator_net_work"].values[-1] == s["actuator_net_work_J"]
 
 
+#: How much tighter (rtol and atol) the reference map is that measures the map's own error at
+#: the finite-difference points: DOP853's global error is proportional to its tolerance, so a map
+#: 1000 times tighter is ~1000 times closer to the exact one, and the difference is the error.
+TIGHTER_REFERENCE = 1000.0
+
+
+def fd_jacobian_bound(rmap, z, J, h, jacobian_error=0.0):
+    """(diff, bound): diff = max abs(J - FD(h)) of a Jacobian ``J`` of the return map ``rmap`` at
+    ``z`` against its central differences FD(h) (``gait.map_jacobian``), and the bound that diff
+    must respect if J is right, argued from the integrator's tolerances.
+
+    The computed map is P + e, with e the integration error, |e| <= delta at the points the
+    differences use. FD(h) = J + T(h) + N(h): the truncation T(h) ~ h^2 (T(2h) = 4 T(h)) and the
+    noise |N(h)| <= delta / h. So FD(h) - FD(2h) = -3 T(h) + N(h) - N(2h) gives
+    |T(h)| <= (|FD(h) - FD(2h)| + 1.5 delta / h) / 3, and
+    |J - FD(h)| <= |T(h)| + delta / h + jacobian_error
+               <= |FD(h) - FD(2h)| / 3 + 1.5 delta / h + jacobian_error.
+    The bound returned takes the whole |FD(h) - FD(2h)| (three times the truncation estimate: room
+    for the h^4 terms) and measures delta at every point used, as the largest difference between
+    the map and the same map at tolerances ``TIGHTER_REFERENCE`` times tighter. Integrator noise
+    differs from CPU to CPU (libm, fused multiply-adds); the bound follows it, where a bare
+    abs(FD(h) - FD(2h)) stops holding once the noise term dominates (small h)."""
+    from spinewalk.analysis import gait
+
+    r = rmap.base_config.run
+    tight = gait.ReturnMap(rmap.base_config.replace(rtol=r.rtol / TIGHTER_REFERENCE,
+                                                    atol=r.atol / TIGHTER_REFERENCE),
+                           rmap.gap, rmap.period)
+    z = np.asarray(z, dtype=float)
+    fd = {}
+    delta = 0.0
+    for step in (h, 2 * h):
+        cols = []
+        for j, hj in enumerate(gait.fd_steps(z, step)):
+            e = np.zeros_like(z)
+            e[j] = hj
+            plus, minus = rmap(z + e), rmap(z - e)
+            delta = max(delta, float(np.max(np.abs(plus - tight(z + e)))),
+                        float(np.max(np.abs(minus - tight(z - e)))))
+            cols.append((plus - minus) / (2 * hj))
+        fd[step] = np.column_stack(cols)
+    diff = float(np.max(np.abs(J - fd[h])))
+    truncation = float(np.max(np.abs(fd[h] - fd[2 * h])))
+    return diff, truncation + 1.5 * delta / h + jacobian_error
+
+
 def assert_driven_cycle_jacobian_is_exact(config):
     """The limit cycle of a driven ``config``: its variational Jacobian agrees with central
-    differences within their own error (FD at h against 2h), and differs from the passive
-    cycle's by far more than that (the drive really changes the cycle). Returns the cycle."""
+    differences within their own error (:func:`fd_jacobian_bound`, at h = 1e-4 where the h^2
+    truncation dominates the integrator noise, and at the default step), and differs from the
+    passive cycle's by far more than that (the drive really changes the cycle). Returns the
+    cycle."""
     from spinewalk.analysis import gait
     from spinewalk.model.params import make_config
 
     c = gait.limit_cycle(config)
     rmap = gait.ReturnMap(c.config, c.gap_m)
     assert rmap.config.actuation.t_ramp == 0.0
-    Jh = gait.map_jacobian(rmap, c.fixed_point, gait.FD_STEP)
-    J2h = gait.map_jacobian(rmap, c.fixed_point, 2 * gait.FD_STEP)
-    diff, fd_err = float(np.max(np.abs(c.jacobian - Jh))), float(np.max(np.abs(Jh - J2h)))
-    assert diff <= fd_err and diff < 1e-6, (diff, fd_err)
+    bounds = []
+    for h in (1e-4, gait.FD_STEP):
+        diff, bound = fd_jacobian_bound(rmap, c.fixed_point, c.jacobian, h, c.jacobian_error)
+        assert diff <= bound, (h, diff, bound)
+        bounds.append(bound)
+    # The check has teeth: the drive changes the Jacobian by far more than the tightest bound.
     passive = gait.limit_cycle(make_config(t_end=config.run.t_end))
-    assert np.max(np.abs(c.jacobian - passive.jacobian)) > 1e3 * fd_err
+    assert np.max(np.abs(c.jacobian - passive.jacobian)) > 1e3 * min(bounds)
     return c

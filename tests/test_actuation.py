@@ -97,6 +97,7 @@ def test_energy_balance_closes_with_actuation(params):
     assert_driven_balance_closes(traj, BALANCE_TOL)
 
 
+@pytest.mark.numerics
 def test_energy_balance_with_tension_only_cables():
     """Tension-only cables with strokes: the slack/taut and clip switches move with the stroke;
     the balance closes to the tension-only bound of tests/test_energy.py (2e-7)."""
@@ -110,6 +111,7 @@ def test_energy_balance_with_tension_only_cables():
 # ---- (c) the work is the integral of the power --------------------------------------------------
 
 
+@pytest.mark.numerics
 def test_actuator_work_is_the_integral_of_the_power_from_strokes_and_forces():
     """Independent fact: W+ = sum_j int max(P_j, 0) dt and W_net = sum_j int P_j dt with
     P_j = -F_j du_j/dt (docs/model.md). The strokes and their rates are recomputed here from the
@@ -130,6 +132,7 @@ def test_actuator_work_is_the_integral_of_the_power_from_strokes_and_forces():
     assert_work_integrates_power(traj, power, least=0.1, tight=1e-5)  # 2.5 kHz against 5
 
 
+@pytest.mark.numerics
 def test_phase_controller_strokes_follow_the_front_wheel():
     """Independent fact: the phase controller's stroke is A sin(2 pi s + psi) with the gait phase
     s = (theta_f - (phi - alpha0)) / (2 alpha0), its rate A cos(..) pi dtheta_f / alpha0 (times the
@@ -163,6 +166,7 @@ def test_phase_controller_strokes_follow_the_front_wheel():
 # ---- (d) the cable law with a stroke, the wheels held still -------------------------------------
 
 
+@pytest.mark.numerics
 def test_cable_law_with_a_stroke_on_a_still_walker():
     """Independent fact: F_j = k (D_j - l_j - u_j) + c (dD_j/dt - du_j/dt) (docs/model.md). With the
     walker still (dD/dt = 0) and bent out of its rest shape, the tension is k (D - l_n - u) - c du,
@@ -191,6 +195,7 @@ def test_cable_law_with_a_stroke_on_a_still_walker():
     assert np.any(stretch < 0) and np.any(slack > 0)  # both branches are exercised
 
 
+@pytest.mark.numerics
 def test_controller_strokes_and_ramp_on_a_still_walker():
     """The sine controller's strokes at time t are r(t) A sin(2 pi f t + psi), with the ramp
     r(t_ramp / 2) = 1/2, and the tensions of the still walker follow the cable law with them;
@@ -220,6 +225,7 @@ def test_controller_strokes_and_ramp_on_a_still_walker():
 # ---- (e) cost of transport ----------------------------------------------------------------------
 
 
+@pytest.mark.numerics
 def test_passive_cost_of_transport_and_specific_resistance(default_run):
     """Independent fact (docs/model.md): a passive walker does no actuator work (COT = 0), and over
     whole periods of a periodic gait on slope phi the state at the window's end is its start moved
@@ -232,6 +238,7 @@ def test_passive_cost_of_transport_and_specific_resistance(default_run):
     assert s["specific_resistance"] == pytest.approx(math.sin(0.1), rel=2e-6)
 
 
+@pytest.mark.numerics
 def test_cost_of_transport_of_a_driven_walker_over_the_window():
     """COT = dW+ / (M g Dx) over the window of the speed (the last 10 front steps), recomputed from
     the time series' accumulated work and hub positions at the window's two front impacts."""
@@ -321,6 +328,7 @@ def test_bad_actuation_values_on_the_command_line(params, words, monkeypatch):
 # ---- (g) the phase controller's limit cycle -----------------------------------------------------
 
 
+@pytest.mark.numerics
 def test_phase_controller_limit_cycle_and_exact_jacobian():
     """The phase controller keeps the walker autonomous (docs/model.md), so the gait analysis finds
     its limit cycle after the ramp on the paper's slope, and the variational Jacobian (complex steps

@@ -38,6 +38,7 @@ def _rod_moments(config, tension):
     return np.array(out)
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("params", [{}, {"alpha": 120, "kappa": 0.5, "a": 0.2},
                                     {"alpha": 100, "kappa": 0.3, "m_l": 2.0, "k": 200}])
 def test_balance_tensions_hold_the_rods_against_gravity(params):
@@ -53,6 +54,7 @@ def test_balance_tensions_hold_the_rods_against_gravity(params):
     assert np.max(np.abs(_rod_moments(plain, np.zeros(4)))) > 0.1
 
 
+@pytest.mark.numerics
 def test_prestress_is_a_self_stress():
     """A self-stress is internal: adding 50 N of it changes every tension but no acceleration of
     the walker (to round-off, 1e-9 of accelerations ~ 10 rad/s^2); a convex trapezoid braced by
@@ -70,6 +72,7 @@ def test_prestress_is_a_self_stress():
         assert np.allclose(a0, a1, rtol=0, atol=1e-9 * np.max(np.abs(a0)))
 
 
+@pytest.mark.numerics
 def test_balance_runs_close_their_energy_balance():
     """With tensions at the start, the elastic energy starts above 0 and the run still closes its
     energy balance (integrator check: 1e-8 of E(0) over 5 s at rtol 1e-10)."""
@@ -78,6 +81,7 @@ def test_balance_runs_close_their_energy_balance():
     assert abs(traj.summary()["energy_residual_rel"]) < 1e-8
 
 
+@pytest.mark.numerics
 def test_prestress_of_the_rest_shape_is_a_pure_self_stress():
     """Prestress without the balance reading: the start tensions are exactly P times the
     self-stress, so the motion is the unstressed rest shape's (accelerations to 1e-9)."""

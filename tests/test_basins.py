@@ -26,6 +26,7 @@ def test_start_state_axes():
         basins.start_state(config, {"theta_f": 1.0})
 
 
+@pytest.mark.numerics
 def test_default_walker_has_one_attractor_over_initial_rates():
     """Every start with wheel rates in [1, 4]^2 rad/s reaches the one cycle Newton finds (docs/gait.md,
     Basins): the same conserved foot gap (1e-9, rounding), orbit to 1e-4 (a class settles at PERIOD_TOL
@@ -48,6 +49,7 @@ def test_failures_are_classes():
     assert kinds == ["collapsed", "cycle"]
 
 
+@pytest.mark.numerics
 def test_two_coexisting_gaits():
     """k = 1000 N/m, phi = 0.056: two stable period-1 gaits with the same foot gap."""
     params = dict(k=1000, phi=0.056)
@@ -90,6 +92,7 @@ def test_cli_basin(tmp_path):
     assert result.exit_code == 2
 
 
+@pytest.mark.numerics
 def test_attractors_differ_by_their_foot_gap():
     """m_l = 0.72 kg: slow starts keep the rest shape's gap + 1 step (0.71 m/s), the paper's
     start reaches the gap of the rest shape itself (1.01 m/s): two attractors, told apart by

@@ -173,12 +173,19 @@ def test_version_alone_and_root_short_help():
     assert "Regenerate the paper's Fig. 4-8" in root.stdout
 
 
-def test_shell_completion_is_offered():
-    """typer's completion options exist; the bash script calls back into the program."""
+def test_shell_completion_is_offered(monkeypatch):
+    """typer's completion options exist; the bash script calls back into the program. Where the
+    shell cannot be detected (no shell among the parent processes, as under CI or ``nohup``),
+    ``--show-completion`` takes the shell's name instead; the shell is named here, so that the
+    test does not depend on how it was started."""
+    import typer.completion
+
     root = CliRunner().invoke(app, ["--help"])
     assert "--install-completion" in root.stdout and "--show-completion" in root.stdout
-    script = CliRunner().invoke(app, ["--show-completion", "bash"])
+    monkeypatch.setattr(typer.completion, "_get_shell_name", lambda: "bash")
+    script = CliRunner().invoke(app, ["--show-completion"])
     assert script.exit_code == 0 and "COMPREPLY" in script.stdout
+    assert "_SPINEWALK_COMPLETE" in script.stdout or "_ROOT_COMPLETE" in script.stdout
 
 
 # ---- runs echo their inputs ---------------------------------------------------------------------

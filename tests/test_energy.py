@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 import spinewalk as sw
 
 
+@pytest.mark.numerics
 def test_energy_conserved_without_damping_before_first_impact():
     """With c = 0 and no impact the system is conservative (Lagrangian, no dissipation): the total
     energy stays within 1e-9 of E(0) while energy really moves between its forms."""
@@ -20,6 +21,7 @@ def test_energy_conserved_without_damping_before_first_impact():
     assert np.ptp(traj.timeseries["elastic_energy"].values) > 1e-3
 
 
+@pytest.mark.numerics
 def test_default_run_energy_balance(default_run):
     """E(t) - E(0) + impact losses + damping losses = 0: the energy balance of the default 40 s run
     closes to 1e-8 of E(0), at the end and at every sample."""
@@ -58,6 +60,7 @@ def test_tension_only_cables_never_push():
     assert tension.max() > 1.0  # and they do pull
 
 
+@pytest.mark.numerics
 def test_a_long_tension_only_walk_closes_its_energy_balance():
     """A 40 s walk with tension-only cables (alpha 120, kappa 0.5: 370 changes between zero and
     nonzero tension at 10 kHz sampling, over 92 front steps) closes its balance to 1e-8 of E(0),
@@ -76,6 +79,7 @@ def test_a_long_tension_only_walk_closes_its_energy_balance():
     assert abs(driven.energy_balance["residual_rel"]) < 1e-8
 
 
+@pytest.mark.numerics
 def test_a_step_across_the_end_of_the_ramp_does_not_break_the_balance():
     """The ramp-in r(t) is C1 at t_ramp but its second derivative jumps there, and a step across
     it loses its order: this driven tension-only run (a random design of bench/energy_scan.py,
@@ -92,6 +96,7 @@ def test_a_step_across_the_end_of_the_ramp_does_not_break_the_balance():
     assert abs(traj.energy_balance["residual_rel"]) < 1e-9
 
 
+@pytest.mark.numerics
 def test_energy_balance_of_a_run_that_dissipates_many_times_its_energy():
     """The energy balance (docs/model.md, Energy) closes to 1e-8 of E(0) on a driven run whose
     cables dissipate 145 J, 12 times E(0), over 40 s. A driven run's quadratures restart at
@@ -107,6 +112,7 @@ def test_energy_balance_of_a_run_that_dissipates_many_times_its_energy():
     assert abs(balance["residual_rel"]) < 1e-8
 
 
+@pytest.mark.numerics
 def test_a_run_that_misses_its_balance_is_integrated_again_tighter():
     """A driven run that pumps 200 E(0) through its dampers (2546 J dissipated, 2607 J of actuator
     work in 40 s, a foot pulling on the ground with -166 N: a random design of

@@ -104,6 +104,7 @@ def test_default_walker_documents_every_parameter_at_its_default():
         assert value == defaults[name], name
 
 
+@pytest.mark.numerics
 def test_default_walker_toml_is_the_default_run(default_run):
     """The file's run equals the default run bit for bit, and walks at the reference speed."""
     summary = run_header("default_walker.toml")
@@ -113,6 +114,7 @@ def test_default_walker_toml_is_the_default_run(default_run):
     assert summary["speed_mps"] == pytest.approx(DEFAULT_SPEED_MPS, abs=PIN_TOL)
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("name, cable, speed", [("stiff_spine", "linear", 0.867),
                                                 ("tension_only_cables", "tension_only", 0.986)])
 def test_variant_walks_a_clean_period_1_gait(name, cable, speed):
@@ -212,6 +214,7 @@ def kernel_manager(tmp_path: Path) -> AsyncKernelManager:
                               ip=str(tmp_path / "kernel"))
 
 
+@pytest.mark.numerics
 @pytest.mark.slow
 def test_quickstart_notebook_runs_and_its_numbers_are_physical(tmp_path):
     """The notebook executes without error in a fresh kernel (as saved: no outputs). Its summary

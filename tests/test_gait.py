@@ -24,6 +24,7 @@ def pd_branch():
     return gait.continuation(start, "phi", 0.046, max_points=40)
 
 
+@pytest.mark.numerics
 def test_section_state_round_trip():
     """section_of inverts section_state: the seven coordinates to 1e-15 and the gap to 1e-12 (rounding
     on O(1) m foot positions); the state is a valid stance start, and the rest state (theta_f = 0, not
@@ -39,6 +40,7 @@ def test_section_state_round_trip():
         gait.section_of(sw.rest_state(config), config)
 
 
+@pytest.mark.numerics
 def test_default_cycle_matches_simulation(default_cycle):
     """Newton's fixed point and gap are where the 40 s default run settles (1e-8: NEWTON_TOL 1e-9 plus
     integration error). Speed, step period and spectral radius are regression pins from the code's own
@@ -63,6 +65,7 @@ def test_default_cycle_matches_simulation(default_cycle):
     assert d["stable"] is True
 
 
+@pytest.mark.numerics
 def test_fixed_point_is_a_fixed_point_of_plain_simulation(default_cycle):
     """Plain ``simulate`` from the cycle's state comes back to the fixed point at every front touchdown
     for 5 s, to 1e-8: the map's residual is <= NEWTON_TOL 1e-9, and the stable cycle (spectral radius
@@ -90,6 +93,7 @@ def rimless_closed_form(config):
     return eps, w_plus, rate, period
 
 
+@pytest.mark.numerics
 def test_rimless_wheel_limit_matches_closed_form():
     """l_c = k = c = 0, wheels out of phase: the closed-form rimless wheel (docs/model.md, Known answers).
     Rate and step period to 1e-6, the agreement docs/model.md's Validation states; the rods stay at
@@ -116,6 +120,7 @@ def test_rimless_wheel_limit_matches_closed_form():
     assert c.stable
 
 
+@pytest.mark.numerics
 def test_newton_converges_quadratically(default_cycle):
     """From a 1e-2 perturbation Newton converges quadratically (r_{k+1} <= 10 r_k^2, observed order
     1.7-3) back to the same fixed point (1e-8, ~10 NEWTON_TOL): the Jacobian it uses is the map's true
@@ -139,6 +144,7 @@ def test_newton_converges_quadratically(default_cycle):
     assert orders and 1.7 < np.mean(orders) < 3.0, (r, orders)
 
 
+@pytest.mark.numerics
 def test_multipliers_predict_decay_of_a_perturbation(default_cycle):
     """Plain runs from the fixed point + a 1e-6 perturbation follow J^k e0 for 12 steps to 1e-9 (the
     linearisation error is O(|e0|^2), the integrator's ~1e-10); a 1e-3 perturbation shrinks per step at
@@ -168,6 +174,7 @@ def test_guess_that_does_not_walk_is_an_error():
     assert issubclass(gait.GaitError, sw.ParameterError)
 
 
+@pytest.mark.numerics
 def test_newton_failure_is_an_error(default_cycle):
     """One Newton iteration cannot bring a 1e-2 perturbation to NEWTON_TOL 1e-9 (it takes >= 4,
     test_newton_converges_quadratically): a GaitError "did not converge", not a wrong cycle."""
@@ -197,6 +204,7 @@ def test_finds_unstable_cycle_that_simulation_does_not_show():
     assert sw.simulate(k=1000, phi=0.05).gait_period != 1
 
 
+@pytest.mark.numerics
 @pytest.mark.slow
 def test_continuation_through_a_fold():
     """The phi branch from 0.06 turns at one fold: a multiplier +1 to 1e-5 (where det(J - I) = 0 is
@@ -215,6 +223,7 @@ def test_continuation_through_a_fold():
     assert b.stable[i - 1] and not b.stable[i + 1]
 
 
+@pytest.mark.numerics
 def test_neimark_sacker_detected():
     """Continued in c from 0.9 down, the default walker loses stability to a complex pair crossing the
     unit circle (|mu| = 1 to 1e-5, Im mu > 0.1). The bracket 0.84 < c < 0.86 around docs/gait.md's
@@ -227,6 +236,7 @@ def test_neimark_sacker_detected():
     assert 0.84 < ns[0].value < 0.86
 
 
+@pytest.mark.numerics
 @pytest.mark.slow
 def test_period_doubling_is_where_brute_force_splits(pd_branch):
     """Independent check: plain runs (brute force) split into period 2 where continuation puts the PD,
@@ -250,6 +260,7 @@ def test_period_doubling_is_where_brute_force_splits(pd_branch):
     assert values[0] < pd.value < values[1]
 
 
+@pytest.mark.numerics
 @pytest.mark.slow
 def test_switch_to_the_doubled_branch(pd_branch):
     """The doubled branch starts at the PD point (1e-4: a step ds = 0.01 along the eigenvector moves
@@ -281,6 +292,7 @@ def test_continuation_parameter_errors():
         gait.continuation(sw.make_config(l_c=0.0, k=0.0, c=0.0), "phi", 0.12)
 
 
+@pytest.mark.numerics
 def test_mass_ratio_parameter():
     """mass_ratio is m / m_l (docs/gait.md, Continuation): 1 at the defaults, and 2 means
     m_l = 0.25 kg with m kept at 0.5 kg."""
@@ -289,6 +301,7 @@ def test_mass_ratio_parameter():
     assert gait.with_param(config, "mass_ratio", 2.0).walker.m_l == pytest.approx(0.25)
 
 
+@pytest.mark.numerics
 def test_cli_gait_json_and_errors(tmp_path):
     """``gait --json`` gives the default cycle (speed: regression pin from the code's own output at commit
     1f38fb6, reproduced by bench/scipy_reference.py) and the multipliers' PNG; ``--period 2`` finds the
@@ -346,6 +359,7 @@ def test_cli_continue(tmp_path):
     assert result.exit_code == 2 and "cannot continue" in result.output
 
 
+@pytest.mark.numerics
 def test_cli_gait_jacobian_option():
     """`gait --jacobian fd` gives the same cycle as the variational default: its spectral radius
     agrees to the finite differences' own error (~1e-8 on the default cycle, docs/gait.md), and
@@ -393,6 +407,7 @@ def test_a_branch_that_lifts_a_foot_is_not_drawn_as_a_gait():
     assert any("lifts off" in t.get_text() for t in ax.get_legend().get_texts())
 
 
+@pytest.mark.numerics
 @pytest.mark.slow
 def test_continuation_in_a_controller_amplitude_follows_the_simulated_gait():
     """A cycle of the phase controller continues in a stroke amplitude (the level walker's

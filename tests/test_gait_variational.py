@@ -8,6 +8,7 @@ import pytest
 from scipy.integrate import quad
 
 import spinewalk as sw
+from helpers import fd_jacobian_bound
 from spinewalk import _kernel as K
 from spinewalk._kernel import variational as V
 from spinewalk.analysis import gait
@@ -35,27 +36,25 @@ def rimless(config):
     return eps, w_plus, period
 
 
-def fd_check(rmap, z, J, h=gait.FD_STEP):
-    """max abs(J - J_fd(h)) and the FD's own error estimate max abs(J_fd(h) - J_fd(2h))."""
-    Jh = gait.map_jacobian(rmap, z, h)
-    J2h = gait.map_jacobian(rmap, z, 2 * h)
-    return float(np.max(np.abs(J - Jh))), float(np.max(np.abs(Jh - J2h)))
-
-
 @pytest.fixture(scope="module")
 def default_cycle():
     return gait.limit_cycle()
 
 
+@pytest.mark.numerics
 def test_variational_jacobian_matches_central_differences(default_cycle):
     """Independent fact: central differences of the map (plain runs, no variational equations)
-    converge to the true Jacobian with error ~ their h / 2h change (h^2 truncation: the error of
-    J(h) is a third of abs(J(h) - J(2h)); integrator noise is below it at h = 1e-5, docs/gait.md)."""
+    converge to the true Jacobian, within their h^2 truncation plus the integrator's noise divided
+    by h (``fd_jacobian_bound``: the map's error measured at every point against a map 1000 times
+    tighter). At h = 1e-4 the truncation dominates (the bound is ~3 times the difference: J(h)'s
+    error is a third of abs(J(h) - J(2h))); at h = 1e-5 both count. The bound is tight enough to
+    mean something: 1e-4 of the Jacobian's largest entries."""
     c = default_cycle
     rmap = gait.ReturnMap(c.config, c.gap_m)
-    diff, fd_err = fd_check(rmap, c.fixed_point, c.jacobian)
-    assert diff <= fd_err, (diff, fd_err)
-    assert diff < 3e-7
+    for h in (1e-4, gait.FD_STEP):
+        diff, bound = fd_jacobian_bound(rmap, c.fixed_point, c.jacobian, h, c.jacobian_error)
+        assert diff <= bound, (h, diff, bound)
+        assert bound < 1e-4 * np.max(np.abs(c.jacobian)), (h, bound)  # ~1e-5 of J at both h
     # The cycle and its spectral radius are those of the finite-difference computation.
     cf = gait.limit_cycle(jacobian="fd")
     np.testing.assert_allclose(c.fixed_point, cf.fixed_point, atol=1e-12)
@@ -63,19 +62,27 @@ def test_variational_jacobian_matches_central_differences(default_cycle):
     assert c.jacobian_method == "variational" and cf.jacobian_method == "fd"
 
 
+@pytest.mark.numerics
 def test_variational_jacobian_tension_only():
     """Tension-only cables: the variational Jacobian carries the saltation of every cable turning
-    taut (the force jumps by c dD/dt); central differences agree within their own error."""
+    taut (the force jumps by c dD/dt); central differences agree within their own error
+    (``fd_jacobian_bound``: truncation plus the integrator's noise over h, which at h = 1e-5 is
+    larger than the truncation here: the locked laws' switches move the map by ~1e-9)."""
     c = gait.limit_cycle(sw.make_config(**TENSION_ONLY))
     rmap = gait.ReturnMap(c.config, c.gap_m)
     step, J = rmap.linearize(c.fixed_point)
     assert step.unlocated_switches == 0
+    bounds = []
     for h in (1e-4, 1e-5):
-        diff, fd_err = fd_check(rmap, c.fixed_point, J, h)
-        assert diff <= fd_err, (h, diff, fd_err)
+        diff, bound = fd_jacobian_bound(rmap, c.fixed_point, J, h, c.jacobian_error)
+        assert diff <= bound, (h, diff, bound)
+        bounds.append(bound)
+    # At h = 1e-4 the truncation dominates, and the check means something there: 2e-4 of J.
+    assert bounds[0] < 1e-3 * np.max(np.abs(J)), bounds
     assert c.multiplier_error < 1e-8
 
 
+@pytest.mark.numerics
 def test_saltation_of_a_reset_against_differences_of_the_impact_map():
     """dR/dy of one touchdown (closed form in reset_jacobian) against central differences of the
     impact map itself (walker's impact_map, step 1e-6; its truncation error is ~1e-12)."""
@@ -100,6 +107,7 @@ def test_saltation_of_a_reset_against_differences_of_the_impact_map():
         np.testing.assert_array_equal(D[np.ix_(other, range(8))], np.eye(8)[other])
 
 
+@pytest.mark.numerics
 def test_flow_sensitivity_preserves_phase_volume():
     """Liouville: without damping and impacts the stance flow is Hamiltonian, so in (q, p = M q')
     its Jacobian has determinant 1, i.e. det Phi = det M(q(0)) / det M(q(t)) in (q, q') (M the
@@ -126,6 +134,7 @@ def test_flow_sensitivity_preserves_phase_volume():
     assert abs(np.linalg.det(Phi) - 1.0) > 1e-3  # the check is not trivial
 
 
+@pytest.mark.numerics
 def test_symmetric_rimless_wheels_touching_down_together():
     """Two plain rimless wheels (l_c = k = c = 0) from the paper's symmetric start land at the same
     instants; the cycle is the closed form's, both wheels with the multiplier eps^2 to 1e-9."""
@@ -147,6 +156,7 @@ def test_symmetric_rimless_wheels_touching_down_together():
                                atol=1e-6)
 
 
+@pytest.mark.numerics
 def test_cli_symmetric_rimless_wheels():
     """``spinewalk gait`` on the symmetric plain rimless wheels gives the closed form (docs/model.md,
     Known answers): step period to 1e-8 and both non-neutral multipliers eps^2 to 1e-9 (measured 2.4e-12
@@ -167,6 +177,7 @@ def test_cli_symmetric_rimless_wheels():
     assert mu == pytest.approx([eps ** 2] * 2, abs=1e-9)
 
 
+@pytest.mark.numerics
 def test_in_phase_gait_of_the_coupled_walker():
     """With l_c = 0 and the spine at rest, both wheels rolling alike is an invariant motion of the
     coupled walker (hubs move together, the X keeps its shape, the cables their natural length,
@@ -202,6 +213,7 @@ def run_through(config, y0, feet, t_end, with_jacobian=True):
     return out[3][:8], out[7], out[6]
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("params, t_end", [({}, 0.1), (TENSION_ONLY, 0.3)])
 def test_saltation_through_events_against_differences_of_the_run(params, t_end):
     """Over a stretch with the rear wheel's touchdown in it (and, tension-only, cables turning
@@ -268,6 +280,7 @@ def one_sided_jacobian(rmap, z, h, rear_first):
     return np.column_stack(cols)
 
 
+@pytest.mark.numerics
 def test_in_phase_gait_is_a_corner_and_the_jacobian_its_rear_first_side():
     """At the damped in-phase gait (both touchdowns at one instant) the map is continuous but has a
     corner: which impact comes first changes the cable's damping force in between. The

@@ -9,6 +9,7 @@ import spinewalk as sw
 from spinewalk.model import dynamics, geometry
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("alpha, kappa, a", [(150, 0.8, 0.0), (120, 0.6, 0.0), (95, 0.3, 0.2),
                                              (170, 0.9, 1.0)])
 def test_rest_shape_cable_lengths(alpha, kappa, a):
@@ -26,6 +27,7 @@ def test_rest_shape_cable_lengths(alpha, kappa, a):
     np.testing.assert_allclose(sw.natural_lengths(cfg), expected, rtol=1e-13)
 
 
+@pytest.mark.numerics
 def test_rods_cross_at_d_in_rest_shape():
     """In the rest shape (Eq. 23) both rods pass through the same point at distance d = kappa L
     from their hubs."""
@@ -36,6 +38,7 @@ def test_rods_cross_at_d_in_rest_shape():
     np.testing.assert_allclose(x_rear, x_front, atol=1e-14)
 
 
+@pytest.mark.numerics
 def test_feet_on_ground_and_rods_symmetric_about_slope_normal():
     """Eq. 22 puts both feet on the ground line and the rods symmetric about the slope normal."""
     cfg = sw.make_config(phi=0.07, alpha=130)
@@ -45,6 +48,7 @@ def test_feet_on_ground_and_rods_symmetric_about_slope_normal():
     assert q[3] - phi == pytest.approx(-(q[7] - phi), abs=1e-15)
 
 
+@pytest.mark.numerics
 def test_zero_tension_at_start(default_run):
     """The natural lengths are the rest shape's lengths, and both hubs move alike at t = 0: no cable
     is stretched or stretching, so every tension (Eq. 14) and the elastic energy are zero."""

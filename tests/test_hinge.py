@@ -90,6 +90,7 @@ def full_coordinate_half(config, q, qd, half, tau):
     return sol[2:4], sol[4:]
 
 
+@pytest.mark.numerics
 def test_hinge_torque_accelerations_and_ground_reaction_from_a_full_coordinate_model():
     """Independent fact: a hinge torque is internal to its half, +tau on the rod's angle and -tau
     on the wheel's, and a couple adds no force: the ground reaction changes only through the
@@ -124,6 +125,7 @@ def test_hinge_torque_accelerations_and_ground_reaction_from_a_full_coordinate_m
                                rtol=1e-10, atol=1e-12)
 
 
+@pytest.mark.numerics
 def test_hinge_powers_on_a_moving_state():
     """P_i = tau_i (dgamma_i/dt - dtheta_i/dt) (docs/model.md), and the phase controller's torque
     is r T sin(2 pi s + psi_T) with the front wheel's gait phase s."""
@@ -178,6 +180,7 @@ def test_energy_balance_closes_with_hinge_torques(params):
 # ---- the work is the integral of the power ------------------------------------------------------
 
 
+@pytest.mark.numerics
 def test_hinge_work_is_the_integral_of_torque_times_relative_rate():
     """Independent fact: W+ = sum_i int max(P_i, 0) dt and W_net = sum_i int P_i dt with
     P_i = tau_i (dgamma_i/dt - dtheta_i/dt) (docs/model.md). The torques are recomputed here from

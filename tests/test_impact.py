@@ -44,6 +44,7 @@ def traj():
     return sw.simulate(t_end=4, output_rate=0)
 
 
+@pytest.mark.numerics
 def test_guards_are_zero_at_located_touchdowns(traj):
     """A touchdown is located where its guard theta - (phi + pi/N) is zero (to 1e-11 rad)."""
     for wheel, state in pre_impact_states(traj):
@@ -52,6 +53,7 @@ def test_guards_are_zero_at_located_touchdowns(traj):
         assert abs(guard(state, traj.config)) < 1e-11
 
 
+@pytest.mark.numerics
 def test_impact_laws(traj):
     """The impact laws from first principles: the new foot is at rest after the impact, kinetic
     energy drops by what the event reports, angular momentum about the new foot is conserved (computed
@@ -96,6 +98,7 @@ def test_impact_laws(traj):
         assert result.impulse_normal > 0
 
 
+@pytest.mark.numerics
 def test_backward_impact_moves_foot_uphill(traj):
     """A backward impact puts the new foot uphill, the leg on the forward touchdown line phi + pi/N,
     still rolling back."""

@@ -140,6 +140,7 @@ def scaled_error(y, exact, rtol, atol):
 # ---- accuracy of the end state and of the dense output ------------------------------------------
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("rtol", [1e-6, 1e-9, 1e-12])
 @pytest.mark.parametrize("problem", ["decay", "oscillator"])
 def test_end_state_and_dense_output_match_the_exact_solution(problem, rtol):
@@ -161,6 +162,7 @@ def test_end_state_and_dense_output_match_the_exact_solution(problem, rtol):
     assert r["out_y"][0] == pytest.approx(y0, abs=1e-15)  # t = 0 is the initial state
 
 
+@pytest.mark.numerics
 def test_error_falls_with_the_tolerance():
     """Convergence: DOP853's error is controlled by the tolerance, so each 1000-fold tighter
     tolerance lowers the oscillator's global error by at least 100 (and the work grows)."""
@@ -175,6 +177,7 @@ def test_error_falls_with_the_tolerance():
     assert errors[-1] < 1e-9
 
 
+@pytest.mark.numerics
 def test_nonlinear_problem_before_its_blow_up():
     """y' = y^2, y(0) = 1 has y = 1 / (1 - t); at t = 0.9 (y = 10) and at dense times the solver
     keeps within a few local tolerances of it, the relative error being what rtol controls."""
@@ -198,6 +201,7 @@ def test_max_step_bounds_the_step():
 # ---- events -------------------------------------------------------------------------------------
 
 
+@pytest.mark.numerics
 def test_oscillator_zero_crossings_are_located_to_event_tol():
     """x = cos(2 t) crosses zero at t_k = pi/4 + k pi/2. Started at each extremum t = k pi/2 from
     the exact state, the integrator stops at the next crossing within event_tol plus the dense
@@ -217,6 +221,7 @@ def test_oscillator_zero_crossings_are_located_to_event_tol():
         assert r["ev_fired"][0].tolist() == [True, False, False, False]
 
 
+@pytest.mark.numerics
 def test_restarting_at_an_event_goes_on_to_the_next_crossing():
     """The caller may restart from the returned event state without a reset (the walker does this
     for its cable switches): the guard has already crossed there, so the run goes on and sees each
@@ -231,6 +236,7 @@ def test_restarting_at_an_event_goes_on_to_the_next_crossing():
         np.testing.assert_allclose(r["ev_t"], exact, atol=1e-11)
 
 
+@pytest.mark.numerics
 def test_a_coarse_event_tol_is_honoured():
     """The root is located to event_tol (the width of the last bracket), not better than asked:
     with t_tol = 1e-4 s each crossing time lies within 1e-4 s after the exact one."""
@@ -242,6 +248,7 @@ def test_a_coarse_event_tol_is_honoured():
     assert np.all(r["ev_t"] - exact <= 1e-4 + 1e-12)
 
 
+@pytest.mark.numerics
 def test_falling_ball_hits_the_ground_at_sqrt_2h_over_g():
     """z'' = -g from height h at rest reaches z = 0 at t = sqrt(2 h / g) with speed sqrt(2 g h)."""
     g, h = 9.81, 2.0
@@ -254,6 +261,7 @@ def test_falling_ball_hits_the_ground_at_sqrt_2h_over_g():
     assert abs(r["y"][0]) < 1e-11
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("direction, first", [(H.RISING, 3 * np.pi / 4), (H.FALLING, np.pi / 4),
                                               (H.EITHER, np.pi / 4)])
 def test_direction_selects_which_crossings_fire(direction, first):
@@ -274,6 +282,7 @@ def test_inactive_guards_never_fire():
     assert r["code"] == H.REACHED_END and len(r["ev_t"]) == 0
 
 
+@pytest.mark.numerics
 def test_guard_minimum_is_tracked():
     """g_min is the running minimum of each guard over the accepted step ends and the event state:
     for x = cos(2 t) over 3 periods it cannot go below -1 and, with steps of at most 0.05 s, comes
@@ -283,6 +292,7 @@ def test_guard_minimum_is_tracked():
     assert r["g_min"][1] == pytest.approx(-OMEGA, abs=2 * 5e-3)
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("gap, together", [(0.0, True), (1e-12, True), (1e-9, False),
                                            (1e-6, False)])
 def test_simultaneous_guards_fire_together_within_simultaneous_s(gap, together):
@@ -307,6 +317,7 @@ def test_simultaneous_guards_fire_together_within_simultaneous_s(gap, together):
     np.testing.assert_allclose(r["y"], math.exp(-1.0), rtol=1e-9)
 
 
+@pytest.mark.numerics
 def test_a_guard_that_fired_together_does_not_fire_again():
     """Clock guards t - 0.5 and t - (0.5 + 1e-12) fire together (gap < simultaneous_s); each
     crossing is one event, so the run to t_end has exactly one."""
@@ -317,6 +328,7 @@ def test_a_guard_that_fired_together_does_not_fire_again():
     assert len(r["ev_t"]) == 1
 
 
+@pytest.mark.numerics
 def test_dense_output_continues_across_events():
     """Outputs requested before, at, between and after two events (clock guards at 1.05 s and
     at the output time 2.5 s) are all filled and match x = cos(2 t): restarting at an
@@ -334,6 +346,7 @@ def test_dense_output_continues_across_events():
 # ---- failure codes ------------------------------------------------------------------------------
 
 
+@pytest.mark.numerics
 def test_blow_up_in_finite_time_is_step_too_small():
     """y' = y^2 from y(0) = 1 is 1 / (1 - t), infinite at t = 1: the step shrinks with the distance
     to the singularity until it is below 10 ulps of t, and the integrator gives up there
@@ -346,6 +359,7 @@ def test_blow_up_in_finite_time_is_step_too_small():
     assert 1e10 < r["y"][0] < np.inf
 
 
+@pytest.mark.numerics
 def test_max_steps_gives_too_many_steps():
     """With h_max = 0.01 the run to t = 1 needs 100 steps: a budget of 10 stops after exactly 10
     steps, at t = 0.1, with the state still the exact solution there."""
@@ -356,6 +370,7 @@ def test_max_steps_gives_too_many_steps():
     np.testing.assert_allclose(r["y"], decay_exact(r["t"]), rtol=1e-10)
 
 
+@pytest.mark.numerics
 def test_a_guard_starting_at_zero_does_not_fire_there():
     """A crossing needs a sign change from a nonzero value: started exactly on x = 0 (the state
     (0, -w) is cos(w t + pi/2) shifted to t = 0), the guard x fires first at the next root,
@@ -367,6 +382,7 @@ def test_a_guard_starting_at_zero_does_not_fire_there():
     assert r["t"] == pytest.approx(np.pi / OMEGA, abs=2e-12)
 
 
+@pytest.mark.numerics
 def test_an_alarmed_step_locates_a_crossing_that_returns_within_it():
     """x = cos(2 t) rises above the level 0.999 only for |t - k pi| < acos(0.999) / 2 = 22 ms
     around each maximum. At rtol 1e-8 the steps are ~0.3 s: a step spans such an excursion, and
@@ -388,6 +404,7 @@ def test_an_alarmed_step_locates_a_crossing_that_returns_within_it():
     assert np.all(scanned["ev_y"][:, 1] > 0)
 
 
+@pytest.mark.numerics
 def test_a_locked_guard_fires_when_it_leaves_zero_downwards():
     """LOCKED is FALLING, and also fires for a guard that starts exactly at 0 and goes negative
     (a locked cable whose switch state sits on its boundary): started on x = 0 with dx/dt = -w,

@@ -27,6 +27,7 @@ def cable_stiffness(config):
     return config.spine.k * G.T @ G
 
 
+@pytest.mark.numerics
 def test_stiffness_matches_the_cable_formula():
     """K = -dQ/dq equals the independent k sum_i grad D_i grad D_i^T (no tension at rest: no geometric
     stiffness) to 1e-6 relative (both central differences, step 1e-6), is symmetric, and C = (c / k) K
@@ -41,6 +42,7 @@ def test_stiffness_matches_the_cable_formula():
                                atol=1e-6 * np.abs(K).max() * config.spine.c / config.spine.k)
 
 
+@pytest.mark.numerics
 def test_default_modes():
     """A rolling mode (both wheels together, no cable stretch) at 0 Hz, damping ratio (c / k) omega / 2,
     mass-orthonormal shapes (eigh's normalisation, 1e-10). The three elastic frequencies are regression
@@ -60,6 +62,7 @@ def test_default_modes():
     np.testing.assert_allclose(m.shapes.T @ m.mass @ m.shapes, np.eye(4), atol=1e-10)
 
 
+@pytest.mark.numerics
 def test_spine_only_modes_are_sway_and_scissor():
     """Wheels held: the rest shape's mirror symmetry about the slope normal makes the modes symmetric
     (sway, [1, 1]) and antisymmetric (scissor, [-1, 1]), to 1e-8. The frequencies are regression pins
@@ -73,6 +76,7 @@ def test_spine_only_modes_are_sway_and_scissor():
     np.testing.assert_allclose(m.frequencies_hz, [5.4936, 6.3530], atol=1e-3)
 
 
+@pytest.mark.numerics
 def test_frequencies_scale_with_root_stiffness():
     """Without gravity K is proportional to k and M does not depend on it, so each elastic frequency goes
     as sqrt(k): 4 k doubles it, to 1e-7 (rounding of the central-difference K)."""
@@ -81,6 +85,7 @@ def test_frequencies_scale_with_root_stiffness():
     np.testing.assert_allclose(f4[1:], 2 * f1[1:], rtol=1e-7)
 
 
+@pytest.mark.numerics
 def test_gravity_is_a_small_destabilising_correction():
     """Gravity's stiffness makes the rolling mode an inverted pendulum (omega^2 < 0, no frequency) and
     moves the elastic frequencies by under 2 % (docs/gait.md measures under 1 %)."""
@@ -96,6 +101,7 @@ def test_bad_dofs():
         modes.spine_modes(dofs="wheels")
 
 
+@pytest.mark.numerics
 def test_resonance_study_small_grid():
     """The study's gaits are run_sweep's: the default point's speed (regression pin from the code's own
     output at commit 1f38fb6, reproduced by bench/scipy_reference.py), its ratio f_mode x step period
@@ -115,6 +121,7 @@ def test_resonance_study_small_grid():
     assert report["fastest"]["speed_mps"] == pytest.approx(float(study["speed_mps"].max()))
 
 
+@pytest.mark.numerics
 def test_cli_modes_json():
     """``modes --json``: step frequency = 1 / the default step period 0.42111065208 s (a regression pin
     from the code's own output), ratio = f_mode / f_step by definition; bad dofs exit 2; the grid form

@@ -207,6 +207,7 @@ def test_constraint_violation_scores_between_failures_and_feasible():
     assert r["values"][0] == pytest.approx(-v / (1 + v) / 2)
 
 
+@pytest.mark.numerics
 def test_min_slope_brackets_the_walking_threshold():
     """min_slope is within MIN_SLOPE_TOL above a slope where the design does not walk, and it
     walks at min_slope itself."""

@@ -45,6 +45,7 @@ def test_a_run_leaves_the_packed_arrays_it_was_given_unchanged():
     assert raw.data_final[K.D_LAST_STEP + 1] > 3.0
 
 
+@pytest.mark.numerics
 def test_along_slope_is_the_downhill_component():
     """A displacement s along the slope's downhill direction (cos phi, -sin phi) projects to s,
     one along the slope normal (sin phi, cos phi) to 0, on floats and arrays alike."""

@@ -16,6 +16,7 @@ reference = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(reference)
 
 
+@pytest.mark.numerics
 @pytest.mark.slow
 @pytest.mark.parametrize("alpha, kappa, extra", [(150, 0.8, {}), (120, 0.6, {"k": 200.0}),
                                                  (100, 0.3, {"c": 1.0, "m_l": 0.2})])
@@ -35,6 +36,7 @@ def test_touchdown_times_agree_with_independent_scipy_model(alpha, kappa, extra)
     np.testing.assert_allclose(rear, ref["rear_impacts"], atol=1e-7)
 
 
+@pytest.mark.numerics
 def test_collapse_time_agrees_with_independent_scipy_model():
     """A soft spine (k = 20 N/m) collapses at the same time in the independent scipy model (1e-7 s)."""
     ours = sw.simulate(k=20, output_rate=0)

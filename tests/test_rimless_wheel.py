@@ -33,6 +33,7 @@ def closed_form(cfg):
     return {"rate_post": rate_post, "period": period, "speed": w.step_length / period}
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("N", [8, 10, 12])
 def test_rimless_wheel_closed_form(N):
     """Against the closed-form rimless wheel (docs/model.md): step period (stance integral), speed and

@@ -10,6 +10,7 @@ from spinewalk import Cause, Outcome
 from spinewalk.model.impact import backward_touchdown, rod_clearance, spine_crossing
 
 
+@pytest.mark.numerics
 def test_default_run_walks_period_one(default_run):
     """The paper's default run walks a period-1 gait; the foot-line facts hold: both wheels step
     equally often, each step is 2 R sin(pi/N), and speed = step length / step period."""
@@ -27,6 +28,7 @@ def test_default_run_walks_period_one(default_run):
                       "min_normal_force_N", "impact_loss_J", "damping_loss_J"}
 
 
+@pytest.mark.numerics
 def test_halving_tolerances_moves_speed_less_than_claimed(default_run):
     """At rtol = atol = 1e-10 the speed is claimed good to 1e-9 m/s (measured: 7e-12)."""
     base = default_run.summary()
@@ -37,6 +39,7 @@ def test_halving_tolerances_moves_speed_less_than_claimed(default_run):
     assert finer["n_steps_front"] == base["n_steps_front"]
 
 
+@pytest.mark.numerics
 def test_restart_from_an_event_state_continues_the_same_run():
     """The hybrid flow is a semigroup: restarting from a recorded post-impact state gives the
     same later touchdown times (to 1e-8 s, the integrator's accuracy over 6 s)."""
@@ -52,6 +55,7 @@ def test_restart_from_an_event_state_continues_the_same_run():
     np.testing.assert_allclose(rest.events["time"].values[:n] + t_k, later[:n], atol=1e-8)
 
 
+@pytest.mark.numerics
 def test_collapse_time_and_cause():
     """A collapse is located where a collapse guard is zero: at the reported time the rods' crossing
     sits at a rod's end (guard = 0 to 1e-9, none beyond it)."""
@@ -64,6 +68,7 @@ def test_collapse_time_and_cause():
     assert np.min(np.abs(g)) < 1e-9 and np.all(g > -1e-9)
 
 
+@pytest.mark.numerics
 def test_stall_is_a_backward_touchdown_on_a_shallow_slope():
     """On a shallow slope the walker rolls back: the run ends at a backward touchdown, located where
     that wheel's leg angle is phi - pi/N (to 1e-10 rad)."""
@@ -77,6 +82,7 @@ def test_stall_is_a_backward_touchdown_on_a_shallow_slope():
     assert abs(backward_touchdown(sw.State(row[:8], row[8:]), traj.config, wheel)) < 1e-10
 
 
+@pytest.mark.numerics
 def test_stall_timeout_when_no_forward_step():
     """A walker started at rest on level ground never steps forward, so the stall guard ends the run
     at exactly stall_time (a clock guard, located to 1e-9 s)."""
@@ -95,6 +101,7 @@ def _forward_step_times(traj, wheel: str):
     return ev["time"].values[forward]
 
 
+@pytest.mark.numerics
 def test_stall_speed_ends_a_decaying_walk_at_its_first_slow_step():
     """On level ground nothing pays for the impact losses, so the wheels' steps take longer and
     longer until one rolls back. With stall_speed v a step's mean speed is below v as soon as it
@@ -119,6 +126,7 @@ def test_stall_speed_ends_a_decaying_walk_at_its_first_slow_step():
     assert slow.t_final < free.t_final
 
 
+@pytest.mark.numerics
 def test_stall_speed_off_or_never_reached_changes_nothing():
     """stall_speed = 0 (the default) is off; a threshold no step falls under arms a guard that
     never fires and leaves the run the same to the last bit."""
@@ -129,6 +137,7 @@ def test_stall_speed_off_or_never_reached_changes_nothing():
     assert np.array_equal(armed.raw.events, plain.raw.events)
 
 
+@pytest.mark.numerics
 def test_lift_off_reported_and_optionally_terminal():
     """On a steep slope a normal force turns negative: the first time is reported while the run goes
     on, and stop_on_lift_off ends the run at that same time, where the normal force is 0."""

@@ -49,6 +49,7 @@ def test_speed_map_draws_walking_speeds_and_blanks_the_rest(shape_ds):
     plt.close(fig)
 
 
+@pytest.mark.numerics
 def test_speed_surface_faces_are_the_data(shape_ds):
     """Each face of the speed surface has the value matplotlib colours it by, the mean of its finite
     corners: a failing corner (NaN) is left out, never drawn at a made-up speed."""
@@ -66,6 +67,7 @@ def test_speed_surface_faces_are_the_data(shape_ds):
     plt.close(fig)
 
 
+@pytest.mark.numerics
 def test_outcome_map_shows_each_cells_outcome_and_cause_in_distinct_colours(shape_ds):
     """Every cell's category (outcome, with the cause of a failure) is drawn; categories get
     clearly different colours (not shades of one hue); the legend lies outside the axes."""
@@ -210,6 +212,7 @@ def traj():
     return sw.simulate(t_end=2.0, output_rate=50)
 
 
+@pytest.mark.numerics
 def test_walker_geometry_is_the_models_state(traj):
     """The animation's geometry is model.geometry's for the sampled state (hubs, cable ends, rod top)
     and matches the kernel's time series (hub x, leg 0 ending on the stance foot) to 1e-12 m, rounding."""
@@ -230,6 +233,7 @@ def test_walker_geometry_is_the_models_state(traj):
     np.testing.assert_array_equal(geo["tension"], ts["tension"].values[i])
 
 
+@pytest.mark.numerics
 def test_draw_walker_draws_the_geometry(traj):
     """Redrawn for frame 60, the artists lie at walker_geometry's points, each cable coloured by its
     tension on tension_norm's coolwarm scale."""

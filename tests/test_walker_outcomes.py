@@ -43,6 +43,7 @@ def _kernel_with_chatter(chatter_s):
 # ---- diverged -----------------------------------------------------------------------------------
 
 
+@pytest.mark.numerics
 def test_runaway_ends_the_run_when_a_rate_first_reaches_rate_max():
     """The runaway guard is rate_max - max|rate|: with rate_max = 2.5 rad/s (the start spins at
     2 rad/s and speeds up downhill) the run diverges at the first instant a rate reaches 2.5, located
@@ -65,6 +66,7 @@ def test_a_start_faster_than_rate_max_diverges_at_once():
     assert traj.n_steps(0) == traj.n_steps(1) == 0
 
 
+@pytest.mark.numerics
 def test_step_budget_exhausted_is_an_integrator_failure():
     """The kernel turns an integrator that stops short of t_end (here TOO_MANY_STEPS after 10
     steps) into outcome diverged with cause -2, at the time it reached."""
@@ -76,6 +78,7 @@ def test_step_budget_exhausted_is_an_integrator_failure():
     assert np.all(np.isfinite(out["y_final"]))
 
 
+@pytest.mark.numerics
 @pytest.mark.slow
 def test_integrator_failure_through_simulate():
     """Through simulate(): max_step = 2e-8 s needs 2.5e6 steps for 0.05 s, over simulate()'s
@@ -88,6 +91,7 @@ def test_integrator_failure_through_simulate():
     assert traj.t_final == pytest.approx(traj.raw.n_steps * 2e-8, rel=1e-6)
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("max_events", [0, 1, 3])
 def test_full_event_buffer_ends_the_run_at_the_next_touchdown(max_events):
     """With room for n touchdown records the run stops (diverged, cause -3) at touchdown n + 1,
@@ -121,6 +125,7 @@ CHATTERING = {"alpha": 120.0, "kappa": 0.4, "k": 2900.0, "c": 13.0, "cable": "te
               "t_end": 2.0}
 
 
+@pytest.mark.numerics
 def test_chattering_cables_end_in_a_defined_outcome_with_the_energy_balance():
     """With the chatter rule the run reaches t_end walking in a bounded number of steps, and the
     energy balance E(t) - E(0) + losses closes to the 1e-7 documented for tension-only cables
@@ -132,6 +137,7 @@ def test_chattering_cables_end_in_a_defined_outcome_with_the_energy_balance():
     assert traj.timeseries["tension"].values.min() >= 0.0
 
 
+@pytest.mark.numerics
 @pytest.mark.slow
 def test_without_the_chatter_rule_the_same_run_still_walks():
     """The case above used to chatter only because the integrator returned its event state ~1e-16
@@ -152,6 +158,7 @@ def test_without_the_chatter_rule_the_same_run_still_walks():
 # ---- ground reactions ---------------------------------------------------------------------------
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("phi", [0.0, 0.1, -0.2])
 def test_ground_reaction_of_a_standing_walker_is_its_weight(phi):
     """Legs and rods vertical (theta = gamma = 0) at rest, with no cables (k = c = 0), is a static
@@ -210,6 +217,7 @@ def first_stance():
     return sw.simulate(t_end=0.2, output_rate=RATE)
 
 
+@pytest.mark.numerics
 def test_ground_forces_on_both_feet_are_newtons_second_law(first_stance):
     """Newton's second law for the whole walker: the cable forces are internal, so the two ground
     forces add up to the rate of the total momentum plus the weight 2 (m + m_l) g. The momentum
@@ -228,6 +236,7 @@ def test_ground_forces_on_both_feet_are_newtons_second_law(first_stance):
     assert np.abs(ground_force_xz(ts, cfg, 0)[2:-2] - alone).max() > 1000 * NEWTON_TOL
 
 
+@pytest.mark.numerics
 def test_without_cables_each_foot_carries_its_own_half():
     """With k = c = 0 the halves are independent: each foot's ground force alone is its half's
     rate of momentum plus its weight (m + m_l) g (five-point differences of the trajectory)."""
