@@ -13,6 +13,7 @@ from spinewalk import _kernel as K
 from spinewalk._kernel import variational as V
 from spinewalk.analysis import gait
 from spinewalk.model.packing import pack
+from spinewalk.simulate import kernel_options
 
 # A tension-only walker with a period-1 gait (the default shape collapses with slack cables).
 TENSION_ONLY = dict(cable="tension_only", alpha=90, kappa=0.65, k=500)
@@ -116,16 +117,15 @@ def test_flow_sensitivity_preserves_phase_volume():
     p = pack(config)
     y0, feet = sw.rest_state(config).reduced()
     r = config.run
-    out = V.flow_map(p, feet, y0, True, 1, 0.15, r.rtol, r.atol, r.max_step, r.event_tol,
-                     r.simultaneous, False, 0.0, 64, 10 ** 6)
-    assert out[1] == -1  # reached t_end before any touchdown
-    y1, Phi = out[3], out[7]
+    out = V.flow_map(p, feet, y0, True, 1, 0.15, kernel_options(r, 10 ** 6), False, 0.0, 64)
+    assert out.cause == K.EndCause.T_END  # reached t_end before any touchdown
+    y1, Phi = out.y_final, out.Phi
 
     def det_m(y):
         w = config.walker
         out = 1.0
-        for h in (0, 1):
-            M = K.half_inertia(y[2 * h], y[2 * h + 1], p)[2:, 2:]
+        for h in (K.REAR, K.FRONT):
+            M = K.half_inertia(y[K.THETA[h]], y[K.GAMMA[h]], p)[2:, 2:]
             out *= np.linalg.det(M)
         assert w.lc > 0
         return out
@@ -206,11 +206,11 @@ def run_through(config, y0, feet, t_end, with_jacobian=True):
     """The run from y0 for t_end seconds through whatever touchdowns and switches come (it stops
     at t_end, not at a section): (y(t_end), Phi)."""
     r = config.run
-    out = V.flow_map(pack(config), feet, y0, with_jacobian, 1000, t_end, r.rtol, r.atol,
-                     r.max_step, r.event_tol, r.simultaneous, False, 0.0, 256, 10 ** 6)
-    assert out[0] == K.WALKING and out[1] == -1
-    assert out[9] == 0 or not with_jacobian  # every switch located where Phi is used
-    return out[3][:8], out[7], out[6]
+    out = V.flow_map(pack(config), feet, y0, with_jacobian, 1000, t_end,
+                     kernel_options(r, 10 ** 6), False, 0.0, 256)
+    assert out.outcome == K.WALKING and out.cause == K.EndCause.T_END
+    assert out.n_unlocated == 0 or not with_jacobian  # every switch located where Phi is used
+    return out.y_final[:K.N_MECH], out.Phi, out.n_events
 
 
 @pytest.mark.numerics

@@ -58,13 +58,12 @@ def make_runner(rhs):
     caller's side of the contract: restart from the event state with the suggested step)."""
 
     @njit
-    def run(direction, active, t0, y0, t_end, p, rtol, atol, h_max, t_tol, simultaneous_s,
-            out_times, max_steps, max_events):
+    def run(direction, active, t0, y0, t_end, p, options, out_times, max_events):
         y = y0.copy()
         n = y.shape[0]
         out_y = np.full((out_times.shape[0], n), np.nan)
-        g_min = np.full(N_G, np.inf)
-        fired = np.zeros(N_G, dtype=np.bool_)
+        watch = H.Watch(direction, active, np.full(N_G, np.inf), np.zeros(N_G, dtype=np.bool_))
+        system = H.System(rhs, level_guards, level_guard, alarm)
         ev_t = np.empty(max_events)
         ev_y = np.empty((max_events, n))
         ev_fired = np.zeros((max_events, N_G), dtype=np.bool_)
@@ -74,19 +73,19 @@ def make_runner(rhs):
         n_ev = 0
         steps = 0
         while True:
-            code, t, h, out_k, ns, nr = integrate_to_event(
-                rhs, level_guards, level_guard, alarm, direction, active, t, y, t_end, h, p, rtol,
-                atol, h_max, t_tol, simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps - steps)
-            steps += ns
+            seg = integrate_to_event(system, p, watch, options, t, y, t_end, h,
+                                     H.Samples(out_times, out_y, out_k), options.max_steps - steps)
+            code, t, h, out_k = seg.code, seg.t, seg.h, seg.out_k
+            steps += seg.n_steps
             if code != H.EVENT:
                 break
             ev_t[n_ev] = t
             ev_y[n_ev] = y
-            ev_fired[n_ev] = fired
+            ev_fired[n_ev] = watch.fired
             n_ev += 1
             if n_ev == max_events:
                 break
-        return code, t, y, out_y, out_k, ev_t[:n_ev], ev_y[:n_ev], ev_fired[:n_ev], steps, g_min
+        return code, t, y, out_y, out_k, ev_t[:n_ev], ev_y[:n_ev], ev_fired[:n_ev], steps, watch.g_min
 
     return run
 
@@ -109,10 +108,12 @@ def params(A=((0.0, 0.0), (0.0, 0.0)), b=(0.0, 0.0), levels=(0.0, 0.0), clocks=(
 def integrate(p, y0, t_end, *, t0=0.0, direction=(0, 0, 1, 1), active=(False,) * 4,
               rtol=1e-10, atol=1e-10, h_max=np.inf, t_tol=1e-12, simultaneous_s=1e-10,
               out_times=(), max_steps=100_000, max_events=100):
+    options = H.Options(float(rtol), float(atol), float(h_max), float(t_tol),
+                        float(simultaneous_s), int(max_steps), 0.0)
     code, t, y, out_y, out_k, ev_t, ev_y, ev_fired, steps, g_min = run_model(
         np.array(direction, dtype=np.int64), np.array(active, dtype=np.bool_), float(t0),
-        np.array(y0, dtype=float), float(t_end), p, rtol, atol, h_max, t_tol, simultaneous_s,
-        np.array(out_times, dtype=float), max_steps, max_events)
+        np.array(y0, dtype=float), float(t_end), p, options, np.array(out_times, dtype=float),
+        max_events)
     return {"code": code, "t": t, "y": y, "out_y": out_y, "out_k": out_k, "ev_t": ev_t,
             "ev_y": ev_y, "ev_fired": ev_fired, "steps": steps, "g_min": g_min}
 

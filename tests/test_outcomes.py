@@ -13,17 +13,26 @@ from spinewalk.model.outcomes import LEGACY_CAUSE_MESSAGES, Cause, Outcome
 
 
 def test_cause_values_are_the_kernel_codes():
-    """Each Cause's value is the integer the kernel returns for it (layout.CAUSE_* and G_*), so
+    """Each Cause's value is the integer the kernel returns for it (layout.EndCause and G_*), so
     that a stored code reads back with Cause(code)."""
-    assert Cause.T_END == K.CAUSE_T_END == -1
+    assert Cause.T_END == K.EndCause.T_END == -1
     assert Cause.SOLVER_FAILURE == -2 and Cause.EVENTS_FULL == -3 and Cause.FRONT_STEPS == -4
-    assert Cause.INTERRUPTED == K.CAUSE_INTERRUPTED
+    assert Cause.INTERRUPTED == K.EndCause.INTERRUPTED
     assert Cause.BACK_REAR == K.G_BACK_R and Cause.FALL_FRONT == K.G_FALL_F
     assert [Cause(K.G_COLLAPSE + j) for j in range(4)] == [
         Cause.COLLAPSE_REAR_LOW, Cause.COLLAPSE_REAR_HIGH, Cause.COLLAPSE_FRONT_LOW,
         Cause.COLLAPSE_FRONT_HIGH]
     assert Cause.STALL_FRONT == K.G_STALL_F and Cause.RUNAWAY == K.G_RUNAWAY
     assert len({int(c) for c in Cause}) == len(Cause)  # no two members share a code
+
+
+def test_a_guard_cause_names_its_guard():
+    """A guard's Cause is the index of the guard of that name in the kernel's guard table
+    (layout.GUARD_NAMES; a lift-off's guard is the normal force, "lift")."""
+    guard_causes = [c for c in Cause if c >= 0]
+    assert len(guard_causes) == 15
+    for c in guard_causes:
+        assert K.GUARD_NAMES[c] == c.name.lower().replace("lift_off", "lift")
 
 
 def test_cause_messages_are_the_texts_stored_before():

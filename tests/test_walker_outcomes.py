@@ -2,42 +2,30 @@
 chattering tension-only cables, and the ground reactions against Newton's laws."""
 
 import math
-import types
 
 import numpy as np
 import pytest
-from numba import njit
 
 import spinewalk as sw
 from spinewalk import Outcome
 from spinewalk import _kernel as K
-from spinewalk._kernel import run as run_module
+from spinewalk._kernel import witness
 from spinewalk.model.dynamics import ground_reactions
 from spinewalk.model.packing import pack
-from spinewalk.simulate import RawRun, Trajectory
+from spinewalk.simulate import RawRun, Trajectory, kernel_options
 
 
-def kernel(config, start=None, *, max_events=1000, max_steps=10**6, chatter_s=None):
+def kernel(config, start=None, *, max_events=1000, max_steps=10**6, chatter_s=K.CHATTER_S):
     """simulate_kernel called directly, with the event and step budgets the caller picks (simulate()
-    sizes them from t_end). ``chatter_s`` runs a copy compiled with another CHATTER_S."""
+    sizes them from t_end) and the chatter interval ``chatter_s`` (the kernel's Options)."""
     start = start or sw.rest_state(config)
     p = pack(config, start)
     y0, _ = start.reduced()
     r = config.run
-    fn = K.simulate_kernel if chatter_s is None else _kernel_with_chatter(chatter_s)
-    out = fn(p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol, r.simultaneous,
-             np.empty(0), r.stop_on_lift_off, max_events, max_steps, 0)
-    keys = ("outcome", "cause", "t_final", "y_final", "data_final", "events", "n_events", "out_y",
-            "out_feet", "out_work", "out_k", "g_min", "lift_off_t", "lift_off_wheel", "n_steps",
-            "n_rhs")
-    return dict(zip(keys, out))
-
-
-def _kernel_with_chatter(chatter_s):
-    """A copy of simulate_kernel with CHATTER_S replaced (numba freezes globals at compile time)."""
-    py = run_module.simulate_kernel.py_func
-    scope = dict(py.__globals__, CHATTER_S=chatter_s)
-    return njit(types.FunctionType(py.__code__, scope, "simulate_kernel_chatter", py.__defaults__))
+    options = kernel_options(r, max_steps)._replace(chatter_s=float(chatter_s))
+    out = K.simulate_kernel(p, y0, 0.0, r.t_end, options, np.empty(0), r.stop_on_lift_off,
+                            max_events, 0)
+    return out._asdict()
 
 
 # ---- diverged -----------------------------------------------------------------------------------
@@ -69,10 +57,10 @@ def test_a_start_faster_than_rate_max_diverges_at_once():
 @pytest.mark.numerics
 def test_step_budget_exhausted_is_an_integrator_failure():
     """The kernel turns an integrator that stops short of t_end (here TOO_MANY_STEPS after 10
-    steps) into outcome diverged with cause -2, at the time it reached."""
+    steps) into outcome diverged with cause SOLVER (-2), at the time it reached."""
     cfg = sw.make_config(t_end=2.0)
     out = kernel(cfg, max_steps=10)
-    assert out["outcome"] == K.DIVERGED and out["cause"] == -2
+    assert out["outcome"] == K.DIVERGED and out["cause"] == K.EndCause.SOLVER
     assert out["n_steps"] == 10
     assert 0 < out["t_final"] < cfg.run.max_step * 10 + 1e-12  # at most 10 steps of max_step
     assert np.all(np.isfinite(out["y_final"]))
@@ -94,14 +82,14 @@ def test_integrator_failure_through_simulate():
 @pytest.mark.numerics
 @pytest.mark.parametrize("max_events", [0, 1, 3])
 def test_full_event_buffer_ends_the_run_at_the_next_touchdown(max_events):
-    """With room for n touchdown records the run stops (diverged, cause -3) at touchdown n + 1,
-    whose time is that of the same touchdown in an unbounded run; the n records kept are the
-    unbounded run's first n."""
+    """With room for n touchdown records the run stops (diverged, cause EVENTS_FULL, -3) at
+    touchdown n + 1, whose time is that of the same touchdown in an unbounded run; the n records
+    kept are the unbounded run's first n."""
     cfg = sw.make_config(t_end=2.0)
     free = sw.simulate(cfg, output_rate=0)
     times = free.events["time"].values
     out = kernel(cfg, max_events=max_events)
-    assert out["outcome"] == K.DIVERGED and out["cause"] == -3
+    assert out["outcome"] == K.DIVERGED and out["cause"] == K.EndCause.EVENTS_FULL
     assert out["n_events"] == max_events
     assert out["t_final"] == pytest.approx(times[max_events], abs=1e-12)
     np.testing.assert_array_equal(out["events"][:max_events, K.EV_T], times[:max_events])
@@ -142,9 +130,9 @@ def test_chattering_cables_end_in_a_defined_outcome_with_the_energy_balance():
 def test_without_the_chatter_rule_the_same_run_still_walks():
     """The case above used to chatter only because the integrator returned its event state ~1e-16
     on the uncrossed side of a cable guard, which then fired again at once (fixed: the state is
-    evaluated at the very fraction where the root was bracketed). Compiled with CHATTER_S = 0 (no
+    evaluated at the very fraction where the root was bracketed). Run with chatter_s = 0 (no
     guard ever switched off) the same run now walks to t_end like the protected one, to the same
-    final state: no guard re-fires at the instant it fired. (Compiles a copy of the kernel.)"""
+    final state: no guard re-fires at the instant it fired."""
     cfg = sw.make_config(**CHATTERING, output_rate=0)
     budget = 100_000
     protected = kernel(cfg, max_steps=budget)
@@ -153,6 +141,54 @@ def test_without_the_chatter_rule_the_same_run_still_walks():
     assert free["outcome"] == K.WALKING and free["t_final"] == 2.0
     assert free["n_steps"] < budget // 10
     np.testing.assert_allclose(free["y_final"], protected["y_final"], atol=1e-9)
+
+
+# ---- the guard table ------------------------------------------------------------------------------
+
+GUARD_CASES = {
+    "linear": {},
+    "tension_only": {"cable": "tension_only", "alpha": 120, "kappa": 0.5},  # locked regimes
+    "driven": {"controller": "phase", "t_ramp": 0.3, "A_bottom": 0.005, "A_top": 0.003,
+               "T_rear": 0.5, "psi_T_rear": 1.0},  # strokes, hinge torques, work quadratures
+}
+
+
+@pytest.mark.parametrize("case", list(GUARD_CASES))
+def test_guards_are_the_guard_tables_functions(case):
+    """At a state inside a run, guards() writes each group of layout.GUARD_TABLE at the indices
+    the table gives it (G_*, GUARD_NAMES), with the values of the function the table names; and
+    the root search's guard(k), which computes only what its group's ``locate`` says, returns
+    the very number guards() writes to g[k], for every guard."""
+    traj = sw.simulate(**GUARD_CASES[case], t_end=0.7, output_rate=0)
+    assert traj.outcome is Outcome.WALKING
+    p = K.Packed(pack(traj.config).model, traj.raw.data_final.copy())
+    t, y = traj.t_final, traj.raw.y_final
+    g = np.full(K.N_GUARDS, np.nan)
+    K.guards(t, y, p, g)
+    inputs = witness.guard_inputs(t, y, p, K.LOCATE_MECHANICS)
+    first = 0
+    for row, function in zip(K.GUARD_TABLE, witness.GUARD_FUNCTIONS, strict=True):
+        assert function.__name__ == row.function
+        n = len(row.members)
+        np.testing.assert_array_equal(g[first:first + n], function(t, y, p, inputs), err_msg=row.name)
+        assert all(name.startswith(row.name) for name in K.GUARD_NAMES[first:first + n])
+        first += n
+    assert first == K.N_GUARDS and np.all(np.isfinite(g) | np.isposinf(g))
+    alone = [witness.guard(k, t, y, p) for k in range(K.N_GUARDS)]
+    np.testing.assert_array_equal(alone, g)
+
+
+def test_guard_indices_and_directions_are_the_stored_ones():
+    """Stored results hold guard indices as causes, so the table keeps the order and directions
+    the results were computed with (regression pin): the named indices, the directions (+1 rising
+    for forward touchdowns, 0 either way for the switches, -1 falling else), 34 guards."""
+    assert (K.G_TOUCH_R, K.G_BACK_R, K.G_FALL_R, K.G_COLLAPSE, K.G_LIFT_R, K.G_RUNAWAY,
+            K.G_STALL_R, K.G_SLACK, K.G_CLIP, K.G_STROKE_TURN, K.G_HINGE_TORQUE, K.G_HINGE_TURN,
+            K.G_SLOW_R, K.G_RAMP, K.N_GUARDS) == (0, 2, 4, 6, 10, 12, 13, 15, 19, 23, 27, 29, 31,
+                                                   33, 34)
+    assert K.GUARD_DIRECTION.tolist() == [1] * 2 + [-1] * 13 + [0] * 16 + [-1] * 3
+    assert K.GUARD_DIRECTION.dtype == np.int64
+    assert len(set(K.GUARD_NAMES)) == K.N_GUARDS
 
 
 # ---- ground reactions ---------------------------------------------------------------------------

@@ -132,21 +132,32 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
     max_events = int(_EVENTS_PER_S * r.t_end) + 64
     check_output_fits(n_out, max_events)
     out_times = np.arange(n_out) / r.output_rate if n_out else np.empty(0)
-    max_steps = 2_000_000 + int(100_000 * r.t_end)
     from ._kernel.interrupt import call_deferring_sigint, redeliver_sigint  # numba: start-up
 
-    result, late_interrupts = call_deferring_sigint(
-        K.simulate_kernel, p, y0, 0.0, r.t_end, r.rtol, r.atol, r.max_step, r.event_tol,
-        r.simultaneous, out_times, r.stop_on_lift_off, max_events, max_steps,
-        stop_after_front_steps)
-    (outcome, cause, t_final, y_final, data_final, events, n_events, out_y, out_feet, out_work,
-     out_k, g_min, lift_t, lift_w, n_steps, n_rhs) = result
-    if cause == Cause.INTERRUPTED or late_interrupts:
+    res, late_interrupts = call_deferring_sigint(
+        K.simulate_kernel, p, y0, 0.0, r.t_end, kernel_options(r, max_steps(r.t_end)), out_times,
+        r.stop_on_lift_off, max_events, stop_after_front_steps)
+    if res.cause == Cause.INTERRUPTED or late_interrupts:
         redeliver_sigint()
-    return RawRun(int(outcome), int(cause), float(t_final), y_final, data_final, events[:n_events],
-                  out_times[:out_k], out_y[:out_k], out_feet[:out_k], out_work[:out_k], g_min,
-                  float(lift_t),
-                  int(lift_w), int(n_steps), int(n_rhs))
+    k = res.out_k
+    return RawRun(int(res.outcome), int(res.cause), float(res.t_final), res.y_final, res.data_final,
+                  res.events[:res.n_events], out_times[:k], res.out_y[:k], res.out_feet[:k],
+                  res.out_work[:k], res.g_min, float(res.lift_off_t), int(res.lift_off_wheel),
+                  int(res.n_steps), int(res.n_rhs))
+
+
+def max_steps(t_end: float) -> int:
+    """The integrator's step budget of a run of ``t_end`` seconds (beyond it: a solver failure)."""
+    return 2_000_000 + int(100_000 * t_end)
+
+
+def kernel_options(run: Run, steps: int, tighter: float = 1.0) -> K.Options:
+    """The compiled kernels' numerical options from ``run``'s settings, with the step budget
+    ``steps`` and the tolerances divided by ``tighter``; plain floats and ints, so that the
+    kernels' compiled signature (and numba's cache entry) is always the same."""
+    return K.Options(float(run.rtol / tighter), float(run.atol / tighter), float(run.max_step),
+                     float(run.event_tol), float(run.simultaneous), int(steps),
+                     float(K.CHATTER_S))
 
 
 @dataclass(frozen=True)

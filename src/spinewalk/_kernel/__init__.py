@@ -3,10 +3,11 @@
 ``layout`` names the slots of the packed arrays (``Packed``: the read-only model vector and the
 run-state array); ``interrupt`` lets the compiled loop notice Ctrl-C; ``tableau`` and
 ``integrator`` are a generic DOP853 hybrid integrator that knows nothing of wheels; ``walker``,
-``witness`` and ``impact`` are the model's right-hand side, guards (witness functions, and the
-judge of a run's fate) and reset map; ``run`` is the hybrid run loop; ``variational`` one
-return-map iterate with its exact Jacobian. The public modules
-import this package as ``K`` and use the names re-exported here.
+``witness`` and ``impact`` are the model's right-hand side, guards (witness functions, in the
+groups of ``layout.GUARD_TABLE``, and the judge of a run's fate) and reset map; ``events`` is what
+the walker does at an event (judging, the switches' books, touchdown resets), shared by ``run``,
+the hybrid run loop, and ``variational``, one return-map iterate with its exact Jacobian. The
+public modules import this package as ``K`` and use the names re-exported here.
 
 The layout's names (plain numbers and numpy arrays) load with the package; the compiled functions
 load on first use (PEP 562), so that code needing only the layout (parameter packing, the command
@@ -21,7 +22,8 @@ from .layout import *  # noqa: F403
 _LAZY = {
     "crossing": "witness", "guards": "witness", "judge": "witness",
     "half_inertia": "impact", "impact_map": "impact", "impact_reset": "impact",
-    "observe": "run", "simulate_kernel": "run",
+    "observe": "run", "simulate_kernel": "run", "RunResult": "run",
+    "Options": "integrator",
     "cable": "walker", "cable_lengths": "walker", "cable_tension": "walker",
     "kinetic_gravity": "walker", "mechanics_driven": "walker", "ramp": "walker",
     "strokes": "walker", "actuators": "walker", "hinge_power": "walker",
@@ -30,7 +32,7 @@ _LAZY = {
     "point": "walker", "rhs": "walker",
 }
 _MODULES = {"integrator", "interrupt", "run", "walker", "witness", "impact", "tableau",
-            "variational", "hybrid"}
+            "variational", "hybrid", "events"}
 
 
 def __getattr__(name: str):

@@ -5,6 +5,10 @@ from numba import njit
 
 from .layout import (
     D_FEET,
+    D_FOOT_X,
+    D_FOOT_Z,
+    DGAMMA,
+    DTHETA,
     EV_DIR,
     EV_FEET_AFTER,
     EV_FEET_BEFORE,
@@ -18,6 +22,8 @@ from .layout import (
     EV_WORK_POS,
     EV_Y_AFTER,
     EV_Y_BEFORE,
+    GAMMA,
+    N_FEET,
     NY,
     P_ALPHA0,
     P_I,
@@ -27,6 +33,7 @@ from .layout import (
     P_ML,
     P_PHI,
     P_R,
+    THETA,
 )
 from .walker import carries_work, kinetic_gravity, positive_work
 
@@ -58,7 +65,8 @@ def half_inertia(theta, gamma, p):
 def impact_map(theta, gamma, omega, nu, p, step):
     """Inelastic impact of one half's touching leg (paper Eq. 16-21 with docs/model.md's J_I).
 
-    ``step`` is +1 for a forward touchdown (new leg at theta - 2 alpha0), -1 for a backward one.
+    ``step`` is FORWARD (+1) for a forward touchdown (new leg at theta - 2 alpha0), BACKWARD (-1)
+    for a backward one.
     Returns (theta_new, omega_plus, nu_plus, dx_foot, dz_foot, qdot_plus, impulse) where the foot
     moves by (dx_foot, dz_foot), qdot_plus is the half's velocity in the old coordinates (its first
     two entries are the leaving foot's velocity) and impulse the ground's impulse on the new foot.
@@ -94,20 +102,20 @@ def impact_reset(y, p, half, step, record):
     record[EV_DIR] = step
     for j in range(NY):
         record[EV_Y_BEFORE + j] = y[j]
-    for j in range(4):
+    for j in range(N_FEET):
         record[EV_FEET_BEFORE + j] = p.data[D_FEET + j]
     ke0, vg0 = kinetic_gravity(y, p)
     theta_n, om, nu, dx, dz, qd_plus, impulse = impact_map(
-        y[2 * half], y[2 * half + 1], y[4 + 2 * half], y[5 + 2 * half], p, step)
-    y[2 * half] = theta_n
-    y[4 + 2 * half] = om
-    y[5 + 2 * half] = nu
-    p.data[D_FEET + 2 * half] += dx
-    p.data[D_FEET + 2 * half + 1] += dz
+        y[THETA[half]], y[GAMMA[half]], y[DTHETA[half]], y[DGAMMA[half]], p, step)
+    y[THETA[half]] = theta_n
+    y[DTHETA[half]] = om
+    y[DGAMMA[half]] = nu
+    p.data[D_FOOT_X[half]] += dx
+    p.data[D_FOOT_Z[half]] += dz
     ke1, vg1 = kinetic_gravity(y, p)
     for j in range(NY):
         record[EV_Y_AFTER + j] = y[j]
-    for j in range(4):
+    for j in range(N_FEET):
         record[EV_FEET_AFTER + j] = p.data[D_FEET + j]
     sp = np.sin(p.model[P_PHI])
     cp = np.cos(p.model[P_PHI])

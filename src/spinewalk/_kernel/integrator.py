@@ -5,7 +5,7 @@ when it crosses zero in its direction; the integrator then locates the crossing 
 dense output (Hairer's DOP853 interpolant), stops there and returns. What happens at an event (a
 reset map, the end of the run) is the caller's business: this module knows nothing of wheels.
 
-Calling convention of the model functions (all numba-compiled):
+The model functions (all numba-compiled) come as a :class:`System`:
 
 - ``rhs(t, y, p, dydt)`` writes the derivative into ``dydt``;
 - ``guards(t, y, p, g)`` writes the guard values into ``g``, and ``guard(k, t, y, p)`` returns
@@ -18,15 +18,20 @@ Calling convention of the model functions (all numba-compiled):
 
 ``p`` is opaque here: whatever the model functions take, passed through untouched (the walker
 passes ``layout.Packed(model, data)``, whose run-state array the caller may change between calls,
-e.g. after a reset).
+e.g. after a reset). The guards' directions, which of them are watched, their running minima and
+which fired come as a :class:`Watch`; the tolerances as :class:`Options`; the requested output
+times and their buffer as :class:`Samples`. :func:`integrate_to_event` returns a :class:`Segment`.
 
 The integrator polls for Ctrl-C after every accepted step (``interrupt.interrupt_pending``) and
 returns ``INTERRUPTED`` with the state at the end of that step; the caller must return promptly.
 """
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
+from .directions import EITHER, FALLING, LOCKED, RISING  # noqa: F401 (the integrator's codes)
 from .interrupt import interrupt_pending
 from .tableau import E3, E5, INTERPOLATOR_POWER, N_STAGES, N_STAGES_EXTENDED, A, B, C, D
 
@@ -43,12 +48,75 @@ STEP_TOO_SMALL = 2
 TOO_MANY_STEPS = 3
 INTERRUPTED = 4  # SIGINT (Ctrl-C) arrived: stopped after an accepted step, y is the state at t
 
-RISING = 1
-FALLING = -1
-EITHER = 0
-LOCKED = 2  # falling, or leaving exactly 0 downwards: a guard that must stay > 0
-
 SCAN_POINTS = 8  # pieces of an alarmed step whose ends are checked for the first crossing
+
+
+class System(NamedTuple):
+    """The model functions of a hybrid system (module docstring): compiled functions."""
+
+    rhs: object
+    guards: object
+    guard: object
+    alarm: object
+
+
+class Watch(NamedTuple):
+    """The guards' watch state, arrays of n_guards that :func:`integrate_to_event` reads and fills."""
+
+    direction: np.ndarray  # int: the direction in which each guard's crossing counts (RISING ...)
+    active: np.ndarray  # bool: whether it is watched
+    g_min: np.ndarray  # float: running minimum over the accepted step ends (updated in place)
+    fired: np.ndarray  # bool: on an event, the guards that fired
+
+
+class Options(NamedTuple):
+    """The numerical settings of a hybrid run. :func:`integrate_to_event` reads the first five;
+    ``max_steps`` is the step budget of the whole run (each call takes what is left of it) and
+    ``chatter_s`` the interval within which a guard firing again counts as chattering, for the
+    caller's event handling."""
+
+    rtol: float
+    atol: float
+    h_max: float  # largest step [s]
+    t_tol: float  # width in seconds under which a guard's root counts as located
+    simultaneous_s: float  # guards whose roots lie within this of the earliest fire together
+    max_steps: int
+    chatter_s: float
+
+
+class Samples(NamedTuple):
+    """Requested output times (sorted), the buffer for the states there (a row per time), and the
+    index of the next output time still to fill."""
+
+    times: np.ndarray
+    y: np.ndarray
+    k: int
+
+
+class Segment(NamedTuple):
+    """What :func:`integrate_to_event` returns; the state at ``t`` is in the ``y`` it was given."""
+
+    code: int  # REACHED_END, EVENT, STEP_TOO_SMALL, TOO_MANY_STEPS or INTERRUPTED
+    t: float
+    h: float  # the step to try next
+    out_k: int  # the next output time still to fill
+    n_steps: int  # accepted steps
+    n_rhs: int  # right-hand side evaluations
+
+
+class _Scratch(NamedTuple):
+    """Work arrays of one call of :func:`integrate_to_event`."""
+
+    K: np.ndarray  # the stages
+    F: np.ndarray  # the dense output's coefficients
+    f0: np.ndarray  # rhs at the step's start
+    ytmp: np.ndarray
+    ynew: np.ndarray  # the state at the step's end
+    g0: np.ndarray  # guards at the step's start
+    g1: np.ndarray  # ... and end
+    g_a: np.ndarray  # ... at the ends of the piece of an alarmed step that holds a crossing
+    g_b: np.ndarray
+    roots: np.ndarray  # each guard's root as a fraction of the step (inf: none)
 
 
 @njit(cache=True, inline='always')
@@ -170,10 +238,19 @@ def _crossed(g0, g1, direction):
     return (g0 < 0.0 and g1 >= 0.0) or (g0 > 0.0 and g1 <= 0.0)
 
 
+class _Dense(NamedTuple):
+    """An accepted step [t, t + h] from state y with its dense output's coefficients F."""
+
+    t: float
+    h: float
+    y: np.ndarray
+    F: np.ndarray
+
+
 @njit(cache=True, inline='always')
-def _locate(guard, k, t0, h, y0, F, p, xa, xb, ga, gb, y_work, t_tol):
-    """Root of guard k on the dense output of the step [t0, t0 + h], bracketed by the fractions
-    xa < xb of the step with ga = g(xa) and gb = g(xb).
+def _locate(guard, k, p, dense, bracket, y_work, t_tol):
+    """Root of guard k on the dense output of the step, bracketed by ``bracket`` = (xa, xb, ga,
+    gb): the fractions xa < xb of the step with ga = g(xa) and gb = g(xb).
 
     Illinois (modified regula falsi) with a bisection safeguard, stopped when the bracket is
     narrower than t_tol seconds. Returns the right end of the final bracket as a fraction of the
@@ -182,18 +259,17 @@ def _locate(guard, k, t0, h, y0, F, p, xa, xb, ga, gb, y_work, t_tol):
     could then lie ~1e-16 on the side the guard has not crossed (a restart there would find the
     same crossing again).
     """
-    fa = ga
-    fb = gb
+    xa, xb, fa, fb = bracket
     side = 0
-    x_tol = t_tol / abs(h)
+    x_tol = t_tol / abs(dense.h)
     for _ in range(200):
         if xb - xa <= x_tol:
             break
         x = (xa * fb - xb * fa) / (fb - fa)
         if not (xa < x < xb):
             x = 0.5 * (xa + xb)
-        dense_eval(F, y0, x, y_work)
-        fx = guard(k, t0 + x * h, y_work, p)
+        dense_eval(dense.F, dense.y, x, y_work)
+        fx = guard(k, dense.t + x * dense.h, y_work, p)
         if fx == 0.0:
             return x
         if (fx > 0.0) == (fb > 0.0):
@@ -211,178 +287,220 @@ def _locate(guard, k, t0, h, y0, F, p, xa, xb, ga, gb, y_work, t_tol):
     return xb
 
 
+@njit(cache=True, inline='always')
+def _any_crossed(watch, ga, gb):
+    """Whether an active guard crossed between the values ga and gb, in its direction."""
+    crossed = False
+    for i in range(ga.shape[0]):
+        if watch.active[i] and _crossed(ga[i], gb[i], watch.direction[i]):
+            crossed = True
+    return crossed
+
+
+@njit(cache=True, inline='always')
+def _attempt(system, p, options, s, t, y, h, t_end):
+    """One accepted step from (t, y), trying h first and shrinking it after each rejection:
+    (code, step, last, h_next, n_rhs) with code EVENT for an accepted step (``last``: it ends at
+    t_end) or STEP_TOO_SMALL (h_next is then the step that was too small). The stages are in
+    ``s.K``, the new state in ``s.ynew``."""
+    min_step = 10.0 * (np.nextafter(t, np.inf) - t)
+    n_rhs = 0
+    rejected = False
+    while True:
+        if h < min_step:
+            return STEP_TOO_SMALL, 0.0, False, h, n_rhs
+        step = h
+        last = False
+        if t + step >= t_end:
+            step = t_end - t
+            last = True
+        system.alarm(p)  # only this attempt's stages count
+        rk_step(system.rhs, t, y, s.f0, step, p, s.K, s.ytmp, s.ynew)
+        n_rhs += N_STAGES
+        err = error_norm(s.K, step, y, s.ynew, options.rtol, options.atol)
+        if err < 1.0:  # NaN compares false and is rejected
+            if err == 0.0:
+                factor = MAX_FACTOR
+            else:
+                factor = min(MAX_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+            if rejected:
+                factor = min(1.0, factor)
+            if not last:
+                h = min(step * factor, options.h_max)
+            return EVENT, step, last, h, n_rhs
+        factor = MIN_FACTOR
+        if err == err:
+            factor = max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+        h = step * factor
+        rejected = True
+
+
+@njit(cache=True, inline='always')
+def _scan(guards, p, watch, s, dense):
+    """The piece [xa, xb] of an alarmed step in which to locate: the first of SCAN_POINTS pieces
+    at whose ends an active guard has crossed. Returns (crossed, xa, xb); the guards at xa and xb
+    are then in ``s.g_a`` and ``s.g_b``."""
+    ng = s.g0.shape[0]
+    xa = 0.0
+    xb = 1.0
+    for i in range(ng):
+        s.g_a[i] = s.g0[i]
+    for m in range(1, SCAN_POINTS + 1):
+        xb = m / SCAN_POINTS
+        if m == SCAN_POINTS:
+            for i in range(ng):
+                s.g_b[i] = s.g1[i]
+        else:
+            dense_eval(dense.F, dense.y, xb, s.ytmp)
+            guards(dense.t + xb * dense.h, s.ytmp, p, s.g_b)
+        if _any_crossed(watch, s.g_a, s.g_b):
+            return True, xa, xb
+        xa = xb
+        for i in range(ng):
+            s.g_a[i] = s.g_b[i]
+    return False, xa, xb
+
+
+@njit(cache=True, inline='always')
+def _fire(guard, p, watch, options, s, dense, xa, xb, ga, gb):
+    """Locate the active guards that crossed between xa and xb (values ga, gb) and mark those that
+    fire (``watch.fired``). Returns the event's fraction of the step.
+
+    The guards within simultaneous_s of the earliest root fire together, and the event is put at
+    the LATEST of their roots, where every one of them has crossed: a guard returned before its
+    own root would fire again."""
+    ng = ga.shape[0]
+    x_first = np.inf
+    for i in range(ng):
+        s.roots[i] = np.inf
+        if watch.active[i] and _crossed(ga[i], gb[i], watch.direction[i]):
+            s.roots[i] = _locate(guard, i, p, dense, (xa, xb, ga[i], gb[i]), s.ytmp, options.t_tol)
+            x_first = min(x_first, s.roots[i])
+    x_stop = x_first
+    for i in range(ng):
+        watch.fired[i] = s.roots[i] <= x_first + options.simultaneous_s / dense.h
+        if watch.fired[i]:
+            x_stop = max(x_stop, s.roots[i])
+    return x_stop
+
+
+@njit(cache=True, inline='always')
+def _scratch(n, ng):
+    return _Scratch(np.empty((N_STAGES_EXTENDED, n)), np.empty((INTERPOLATOR_POWER, n)),
+                    np.empty(n), np.empty(n), np.empty(n), np.empty(ng), np.empty(ng),
+                    np.empty(ng), np.empty(ng), np.empty(ng))
+
+
+@njit(cache=True, inline='always')
+def _start(system, p, watch, options, s, t, y, h):
+    """The start of a call: rhs and guards at (t, y), the guards' minima, and the first step to
+    try (h, or Hairer's guess for h <= 0; at most h_max). Returns (h, n_rhs)."""
+    for i in range(watch.fired.shape[0]):
+        watch.fired[i] = False
+    n_rhs = 0
+    system.rhs(t, y, p, s.f0)
+    n_rhs += 1
+    system.guards(t, y, p, s.g0)
+    for i in range(s.g0.shape[0]):
+        watch.g_min[i] = min(watch.g_min[i], s.g0[i])
+    if h <= 0.0:
+        h = initial_step(system.rhs, t, y, s.f0, p, options.rtol, options.atol, options.h_max,
+                         s.ytmp, s.ynew)
+        n_rhs += 1
+    return min(h, options.h_max), n_rhs
+
+
+@njit(cache=True, inline='always')
+def _fill_samples(samples, out_k, dense, t_stop):
+    """The requested outputs up to t_stop from the step's dense output; returns the next index."""
+    while out_k < samples.times.shape[0] and samples.times[out_k] <= t_stop:
+        dense_eval(dense.F, dense.y, (samples.times[out_k] - dense.t) / dense.h, samples.y[out_k])
+        out_k += 1
+    return out_k
+
+
+@njit(cache=True, inline='always')
+def _stop_at(guards, p, watch, s, y, x_stop, t_stop):
+    """y := the state at fraction x_stop of the step (time t_stop), and the guards' minima there."""
+    dense_eval(s.F, y, x_stop, s.ytmp)
+    for j in range(y.shape[0]):
+        y[j] = s.ytmp[j]
+    guards(t_stop, y, p, s.g1)
+    for i in range(s.g1.shape[0]):
+        watch.g_min[i] = min(watch.g_min[i], s.g1[i])
+
+
+@njit(cache=True, inline='always')
+def _advance(watch, s, y):
+    """Move to the accepted step's end: its guards, state and derivative (the FSAL stage)."""
+    for i in range(s.g1.shape[0]):
+        s.g0[i] = s.g1[i]
+        watch.g_min[i] = min(watch.g_min[i], s.g1[i])
+    for j in range(y.shape[0]):
+        y[j] = s.ynew[j]
+        s.f0[j] = s.K[N_STAGES, j]
+
+
 @njit(cache=True, inline='always')  # inlined: passing the model's functions on to a call defeats caching
-def integrate_to_event(rhs, guards, guard, alarm, direction, active, t, y, t_end, h, p, rtol, atol, h_max,
-                       t_tol, simultaneous_s, out_times, out_y, out_k, g_min, fired, max_steps):
+def integrate_to_event(system, p, watch, options, t, y, t_end, h, samples, max_steps):
     """Integrate from (t, y) until t_end or the first active guard crossing, whichever comes first.
 
-    Parameters
-    ----------
-    direction, active : int array, bool array (n_guards)
-        Crossing direction of each guard (RISING, FALLING, EITHER) and whether it is watched.
-    h : float
-        Step to try first (0 lets the integrator choose).
-    t_tol : float
-        Width in seconds under which a guard's root is considered located.
-    simultaneous_s : float
-        Guards whose roots lie within this many seconds of the earliest fire together; the event
-        is at the latest of their roots, where all of them have crossed.
-    out_times, out_y, out_k : arrays, int
-        Requested output times (sorted), the buffer for the states there, and the index of the next
-        output time still to fill. Outputs up to the stop time are filled.
-    g_min : float array (n_guards)
-        Running minimum of every guard over the accepted step ends (updated in place).
-    fired : bool array (n_guards)
-        On an event, the guards that fired.
+    ``system`` holds the model functions, ``watch`` the guards' directions and which are watched
+    (their running minima are updated and, on an event, the guards that fired marked),
+    ``options`` the tolerances, largest step, root width and simultaneity; ``h`` is the step to
+    try first (0 lets the integrator choose); ``samples`` the requested output times, their
+    buffer and the next index to fill (outputs up to the stop time are filled); ``max_steps``
+    the accepted steps allowed in this call.
 
-    Returns
-    -------
-    (code, t, h_next, out_k, n_steps, n_rhs); ``y`` is overwritten with the state at ``t``.
+    Returns a :class:`Segment`; ``y`` is overwritten with the state at its ``t``.
     """
-    n = y.shape[0]
-    ng = direction.shape[0]
-    K = np.empty((N_STAGES_EXTENDED, n))
-    F = np.empty((INTERPOLATOR_POWER, n))
-    f0 = np.empty(n)
-    ytmp = np.empty(n)
-    ynew = np.empty(n)
-    g0 = np.empty(ng)
-    g1 = np.empty(ng)
-    g_a = np.empty(ng)
-    g_b = np.empty(ng)
-    roots = np.empty(ng)
-    for i in range(ng):
-        fired[i] = False
-
-    n_rhs = 0
-    rhs(t, y, p, f0)
-    n_rhs += 1
-    guards(t, y, p, g0)
-    for i in range(ng):
-        g_min[i] = min(g_min[i], g0[i])
-    if h <= 0.0:
-        h = initial_step(rhs, t, y, f0, p, rtol, atol, h_max, ytmp, ynew)
-        n_rhs += 1
-    h = min(h, h_max)
-
+    s = _scratch(y.shape[0], watch.direction.shape[0])
+    h, n_rhs = _start(system, p, watch, options, s, t, y, h)
+    out_k = samples.k
     n_steps = 0
     while n_steps < max_steps:
         if t >= t_end:
-            return REACHED_END, t, h, out_k, n_steps, n_rhs
-        min_step = 10.0 * (np.nextafter(t, np.inf) - t)
-        # One accepted step.
-        rejected = False
-        while True:
-            if h < min_step:
-                return STEP_TOO_SMALL, t, h, out_k, n_steps, n_rhs
-            step = h
-            last = False
-            if t + step >= t_end:
-                step = t_end - t
-                last = True
-            alarm(p)  # only this attempt's stages count
-            rk_step(rhs, t, y, f0, step, p, K, ytmp, ynew)
-            n_rhs += N_STAGES
-            err = error_norm(K, step, y, ynew, rtol, atol)
-            if err < 1.0:  # NaN compares false and is rejected
-                if err == 0.0:
-                    factor = MAX_FACTOR
-                else:
-                    factor = min(MAX_FACTOR, SAFETY * err ** ERROR_EXPONENT)
-                if rejected:
-                    factor = min(1.0, factor)
-                if not last:
-                    h = min(step * factor, h_max)
-                break
-            factor = MIN_FACTOR
-            if err == err:
-                factor = max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
-            h = step * factor
-            rejected = True
+            return Segment(REACHED_END, t, h, out_k, n_steps, n_rhs)
+        code, step, last, h, n_attempt = _attempt(system, p, options, s, t, y, h, t_end)
+        n_rhs += n_attempt
+        if code == STEP_TOO_SMALL:
+            return Segment(STEP_TOO_SMALL, t, h, out_k, n_steps, n_rhs)
         n_steps += 1
         t_new = t_end if last else t + step
-        alarmed = alarm(p)
+        alarmed = system.alarm(p)
 
-        guards(t_new, ynew, p, g1)
-        any_cross = False
-        for i in range(ng):
-            if active[i] and _crossed(g0[i], g1[i], direction[i]):
-                any_cross = True
-        need_output = out_k < out_times.shape[0] and out_times[out_k] <= t_new
+        system.guards(t_new, s.ynew, p, s.g1)
+        any_cross = _any_crossed(watch, s.g0, s.g1)
+        need_output = out_k < samples.times.shape[0] and samples.times[out_k] <= t_new
+        dense = _Dense(t, step, y, s.F)
         if any_cross or need_output or alarmed:
-            dense_prepare(rhs, t, y, ynew, step, p, K, ytmp, F)
+            dense_prepare(system.rhs, t, y, s.ynew, step, p, s.K, s.ytmp, s.F)
             n_rhs += N_STAGES_EXTENDED - N_STAGES - 1
 
         # The piece [xa, xb] of the step in which to locate: the whole step, or for an alarmed
         # step the first of SCAN_POINTS pieces at whose ends an active guard has crossed.
         xa = 0.0
         xb = 1.0
-        ga = g0  # views, not copies: the guards at xa and xb
-        gb = g1
+        ga = s.g0  # views, not copies: the guards at xa and xb
+        gb = s.g1
         if alarmed:
-            ga = g_a
-            gb = g_b
-            for i in range(ng):
-                g_a[i] = g0[i]
-            for m in range(1, SCAN_POINTS + 1):
-                xb = m / SCAN_POINTS
-                if m == SCAN_POINTS:
-                    for i in range(ng):
-                        g_b[i] = g1[i]
-                else:
-                    dense_eval(F, y, xb, ytmp)
-                    guards(t + xb * step, ytmp, p, g_b)
-                piece = False
-                for i in range(ng):
-                    if active[i] and _crossed(g_a[i], g_b[i], direction[i]):
-                        piece = True
-                if piece:
-                    any_cross = True
-                    break
-                xa = xb
-                for i in range(ng):
-                    g_a[i] = g_b[i]
+            ga = s.g_a
+            gb = s.g_b
+            piece, xa, xb = _scan(system.guards, p, watch, s, dense)
+            if piece:
+                any_cross = True
 
         t_stop = t_new
         x_stop = 1.0
         if any_cross:
-            # Roots as fractions of the step. The guards within simultaneous_s of the earliest
-            # root fire together, and the event is put at the LATEST of their roots, where every
-            # one of them has crossed: a guard returned before its own root would fire again.
-            x_first = np.inf
-            for i in range(ng):
-                roots[i] = np.inf
-                if active[i] and _crossed(ga[i], gb[i], direction[i]):
-                    roots[i] = _locate(guard, i, t, step, y, F, p, xa, xb, ga[i], gb[i],
-                                       ytmp, t_tol)
-                    x_first = min(x_first, roots[i])
-            x_stop = x_first
-            for i in range(ng):
-                fired[i] = roots[i] <= x_first + simultaneous_s / step
-                if fired[i]:
-                    x_stop = max(x_stop, roots[i])
+            x_stop = _fire(system.guard, p, watch, options, s, dense, xa, xb, ga, gb)
             t_stop = t_new if x_stop >= 1.0 else t + x_stop * step
-
-        while out_k < out_times.shape[0] and out_times[out_k] <= t_stop:
-            dense_eval(F, y, (out_times[out_k] - t) / step, out_y[out_k])
-            out_k += 1
-
+        out_k = _fill_samples(samples, out_k, dense, t_stop)
         if any_cross:
-            dense_eval(F, y, x_stop, ytmp)
-            for j in range(n):
-                y[j] = ytmp[j]
-            guards(t_stop, y, p, g1)
-            for i in range(ng):
-                g_min[i] = min(g_min[i], g1[i])
-            return EVENT, t_stop, h, out_k, n_steps, n_rhs
-
-        for i in range(ng):
-            g0[i] = g1[i]
-            g_min[i] = min(g_min[i], g1[i])
-        for j in range(n):
-            y[j] = ynew[j]
-            f0[j] = K[N_STAGES, j]
+            _stop_at(system.guards, p, watch, s, y, x_stop, t_stop)
+            return Segment(EVENT, t_stop, h, out_k, n_steps, n_rhs)
+        _advance(watch, s, y)
         t = t_new
         if interrupt_pending():
-            return INTERRUPTED, t, h, out_k, n_steps, n_rhs
-    return TOO_MANY_STEPS, t, h, out_k, n_steps, n_rhs
+            return Segment(INTERRUPTED, t, h, out_k, n_steps, n_rhs)
+    return Segment(TOO_MANY_STEPS, t, h, out_k, n_steps, n_rhs)

@@ -1,10 +1,15 @@
 """Layout of the arrays the compiled kernels share (docs/model.md): the packed model vector and
-run-state array (``Packed``), the state ``y``, guard indices, outcome codes and event-record
-columns.
+run-state array (``Packed``), the slots of the state ``y``, the guard table (``GUARD_TABLE``: the
+guards' indices, directions and names), outcome and cause codes (``EndCause``) and event-record
+columns. Everything here is plain Python and numpy (no numba), so that it loads with the package;
+the compiled kernels see these module-level numbers, tuples and arrays as compile-time constants.
 
 State ``y`` (reduced coordinates: each half's stance foot is fixed and lives in ``p.data``)::
 
     [theta_r, gamma_r, theta_f, gamma_f, dtheta_r, dgamma_r, dtheta_f, dgamma_f, E_damp]
+
+The kernels name its slots (``TH_R`` ... ``DGA_F``, and per half ``THETA[half]`` ...) and never
+compute an index into it from a wheel's number.
 
 ``E_damp`` is the energy dissipated by the cables so far (a quadrature carried along so that the
 energy balance is a check of the integrator). A run whose actuators can do work (a controller
@@ -19,9 +24,12 @@ run that cannot do work leaves them out: they would be identically zero, and the
 error norm is a mean over the state, so carrying them would change the passive walker's steps.
 """
 
+from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
+
+from .directions import EITHER, FALLING, RISING
 
 # ---- the packed arrays: model (what the walker is) and data (what the run is doing) -------------
 # Every model function takes ``p = Packed(model, data)`` (MuJoCo's mjModel / mjData split):
@@ -77,6 +85,9 @@ HINGE = 4  # actuator index of the rear hinge (the front one is HINGE + 1)
 
 # Run-state array
 D_FEET = 0  # x_r, z_r, x_f, z_f of the stance feet [m]
+N_FEET = 4
+D_FOOT_X = (D_FEET, D_FEET + 2)  # by half (REAR, FRONT): a stance foot's x [m]
+D_FOOT_Z = (D_FEET + 1, D_FEET + 3)  # by half: a stance foot's z [m]
 D_LAST_STEP = 4  # time of each wheel's last forward step (rear, front) [s], for the stall guard
 # Positive actuator work: W+ up to the last event, and each actuator's net work W_j then. Between
 # two events no P_j changes sign (its sign changes are guards), so W+ at any time is
@@ -111,66 +122,167 @@ CONTROL_SINE = 1.0
 CONTROL_PHASE = 2.0
 CONTROLLERS = ("none", "sine", "phase")
 
-NY = 9
-Y_DAMP = 8  # E_damp, the energy the cables dissipated [J]
-Y_WORK = 9  # first W_j = int P_j dt, a driven actuator's net work [J] (driven runs only)
-NY_MAX = NY + N_ACTUATORS  # a driven state has NY < len(y) <= NY_MAX components
+# ---- the state y ----------------------------------------------------------------------------------
 REAR = 0
 FRONT = 1
+N_HALVES = 2
+HALVES = ("rear", "front")
+N_Q = 4  # coordinates: each half's wheel angle theta and rod angle gamma
+TH_R, GA_R, TH_F, GA_F = range(N_Q)
+RATE = N_Q  # the rates follow the coordinates: y[RATE + i] is coordinate i's rate
+DTH_R, DGA_R, DTH_F, DGA_F = range(RATE, RATE + N_Q)
+N_MECH = 2 * N_Q  # the mechanical state y[:N_MECH], coordinates and rates
+# The slots of each half's coordinates and rates, by half (REAR, FRONT): y[THETA[half]] ...
+THETA = (TH_R, TH_F)
+GAMMA = (GA_R, GA_F)
+DTHETA = (DTH_R, DTH_F)
+DGAMMA = (DGA_R, DGA_F)
+Y_DAMP = N_MECH  # E_damp, the energy the cables dissipated [J]
+NY = Y_DAMP + 1
+Y_WORK = NY  # first W_j = int P_j dt, a driven actuator's net work [J] (driven runs only)
+NY_MAX = NY + N_ACTUATORS  # a driven state has NY < len(y) <= NY_MAX components
 
 # Cables, in the paper's order S_a -> S_b -> S_c -> S_d -> S_a with S_a = T_f (docs/model.md):
 # 1: T_f - T_r (top), 2: T_r - A_f (front side), 3: A_f - A_r (bottom), 4: A_r - T_f (rear side).
 CABLE_NAMES = ("top", "front_side", "bottom", "rear_side")
 
-# ---- guards ------------------------------------------------------------------------------------
-G_TOUCH_R, G_TOUCH_F = 0, 1  # forward touchdown, rising
-G_BACK_R, G_BACK_F = 2, 3  # backward touchdown, falling
-G_FALL_R, G_FALL_F = 4, 5  # rod top height above the ground, falling
-G_COLLAPSE = 6  # 6..9: the X crossing leaves (a, L) on a rod, falling
-G_LIFT_R, G_LIFT_F = 10, 11  # normal force, falling
-G_RUNAWAY = 12  # rate margin, falling
-G_STALL_R, G_STALL_F = 13, 14  # time left before a stall, falling
-# Switches of tension-only cables, watched for those cables only: the force jumps (by c dD/dt)
-# when a cable turns taut (G_SLACK: stretch D - l_n) and kinks where damping would make a taut
-# cable push (G_CLIP: k (D - l_n) + c dD/dt). The integrator steps to each switch. In a locked
-# regime (D_REGIME) both are signed to be > 0 while the regime's law holds and are watched with
-# direction LOCKED (falling, a start at exactly 0 included); free, they are raw and watched
-# either way.
-G_SLACK = 15  # 15..18
-G_CLIP = 19  # 19..22
-# Turning points of each actuator's stroke, du_j/dt = 0, watched either way in driven runs (for the
-# cables with a nonzero amplitude). The positive work sums max(P_j, 0) with P_j = -F_j du_j/dt,
-# whose sign changes where F_j = 0 (the G_CLIP guard k (D - l) + c (dD/dt - du/dt), or a slack
-# switch) or du_j/dt = 0 (this guard); the run loop closes each sign-definite stretch of W_j at
-# these events (D_WORK_*). Watching the two factors apart locates a short lobe of P_j between a
-# zero of each, which one guard on P_j would miss when a step spans both.
-G_STROKE_TURN = 23  # 23..26
-# The same for the hinge torques (rear, front), watched either way for the driven hinges (nonzero
-# amplitude): the hinge power tau_i (dgamma_i/dt - dtheta_i/dt) changes sign where the torque
-# tau_i = 0 (G_HINGE_TORQUE) or the rod's rate relative to its wheel is 0 (G_HINGE_TURN).
-G_HINGE_TORQUE = 27  # 27..28
-G_HINGE_TURN = 29  # 29..30
-G_SLOW_R, G_SLOW_F = 31, 32  # time left before a step's mean speed is below stall_speed, falling
-# The end of the ramp-in, t_ramp - t, falling, watched in driven runs with t_ramp > 0: the ramp's
-# second derivative jumps there (from -pi^2 / (2 t_ramp^2) to 0), so the strokes' accelerations
-# do, and a step across it loses its order; the run steps to it and goes on.
-G_RAMP = 33
-N_GUARDS = 34
-GUARD_DIRECTION = np.array([1, 1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1,
-                            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -1, -1, -1])
-# A cable switching again this soon after its last switch is chattering (sliding along D = l_n):
-# its guard is then switched off until the next touchdown, and the step-size control takes over.
+# ---- guards: the table ------------------------------------------------------------------------------
+# Every guard (witness function) the integrator watches, in groups: a group's name, its members'
+# names, the direction in which its crossings count (directions.py), the function of ``witness``
+# that computes its members, and what the integrator's root search (``witness.guard``) computes to
+# evaluate one of its members: the state alone (LOCATE_STATE), the controller's output
+# (LOCATE_ACTUATORS), the cable forces too (LOCATE_MECHANICS: no ground reaction), or every guard
+# at once, as ``witness.guards`` does (LOCATE_ALL). The cheaper evaluations serve the guards
+# located most often, in driven and tension-only runs. The guard indices (G_*), directions
+# (GUARD_DIRECTION) and names (GUARD_NAMES) below are generated from the table, in its order;
+# a run's cause code is the index of the guard that ended it, so the order is part of the stored
+# results and new groups go at the end.
+LOCATE_STATE, LOCATE_ACTUATORS, LOCATE_MECHANICS, LOCATE_ALL = range(4)
+
+
+class GuardGroup(NamedTuple):
+    """One row of the guard table."""
+
+    name: str
+    members: tuple[str, ...]  # ("",) for a group of one
+    direction: int  # directions.RISING, FALLING or EITHER (relock may lock a cable's: LOCKED)
+    function: str  # the function of ``witness`` that returns the members' values, in order
+    locate: int  # LOCATE_*: what guard(k) computes to evaluate one member
+
+
+GUARD_TABLE = (
+    # A forward touchdown, theta - (phi + alpha0), rising: the next leg reaches the ground.
+    GuardGroup("touch", HALVES, RISING, "touchdown_guards", LOCATE_ALL),
+    # A backward touchdown, theta - (phi - alpha0), falling: the wheel rolls back onto its last leg.
+    GuardGroup("back", HALVES, FALLING, "backward_guards", LOCATE_ALL),
+    # The rod top's height above the slope.
+    GuardGroup("fall", HALVES, FALLING, "fall_guards", LOCATE_ALL),
+    # Where the rods cross, against each rod's cable points (a, L): the X must cross between them.
+    GuardGroup("collapse", ("rear_low", "rear_high", "front_low", "front_high"), FALLING,
+               "collapse_guards", LOCATE_ALL),
+    # The stance foot's normal force.
+    GuardGroup("lift", HALVES, FALLING, "lift_guards", LOCATE_ALL),
+    # rate_max less the fastest angular rate.
+    GuardGroup("runaway", ("",), FALLING, "runaway_guard", LOCATE_ALL),
+    # Time left before stall_time without a forward step.
+    GuardGroup("stall", HALVES, FALLING, "stall_guards", LOCATE_ALL),
+    # Switches of tension-only cables, watched for those cables only: the force jumps (by c dD/dt)
+    # when a cable turns taut (slack: stretch D - l_n) and kinks where damping would make a taut
+    # cable push (clip: k (D - l_n) + c dD/dt). The integrator steps to each switch. In a locked
+    # regime (D_REGIME) both are signed to be > 0 while the regime's law holds and are watched
+    # with direction LOCKED (falling, a start at exactly 0 included); free, they are raw and
+    # watched either way.
+    GuardGroup("slack", CABLE_NAMES, EITHER, "slack_guards", LOCATE_MECHANICS),
+    GuardGroup("clip", CABLE_NAMES, EITHER, "clip_guards", LOCATE_MECHANICS),
+    # Turning points of each actuator's stroke, du_j/dt = 0, watched either way in driven runs
+    # (for the cables with a nonzero amplitude). The positive work sums max(P_j, 0) with
+    # P_j = -F_j du_j/dt, whose sign changes where F_j = 0 (the clip guard
+    # k (D - l) + c (dD/dt - du/dt), or a slack switch) or du_j/dt = 0 (this guard); the run loop
+    # closes each sign-definite stretch of W_j at these events (D_WORK_*). Watching the two
+    # factors apart locates a short lobe of P_j between a zero of each, which one guard on P_j
+    # would miss when a step spans both.
+    GuardGroup("stroke_turn", CABLE_NAMES, EITHER, "stroke_turn_guards", LOCATE_ACTUATORS),
+    # The same for the hinge torques, watched either way for the driven hinges (nonzero
+    # amplitude): the hinge power tau_i (dgamma_i/dt - dtheta_i/dt) changes sign where the torque
+    # tau_i = 0 (hinge_torque) or the rod's rate relative to its wheel is 0 (hinge_turn).
+    GuardGroup("hinge_torque", HALVES, EITHER, "hinge_torque_guards", LOCATE_ACTUATORS),
+    GuardGroup("hinge_turn", HALVES, EITHER, "hinge_turn_guards", LOCATE_STATE),
+    # Time left before the mean speed of the step under way is below stall_speed.
+    GuardGroup("slow", HALVES, FALLING, "slow_guards", LOCATE_ALL),
+    # The end of the ramp-in, t_ramp - t, watched in driven runs with t_ramp > 0: the ramp's
+    # second derivative jumps there (from -pi^2 / (2 t_ramp^2) to 0), so the strokes'
+    # accelerations do, and a step across it loses its order; the run steps to it and goes on.
+    GuardGroup("ramp", ("",), FALLING, "ramp_guard", LOCATE_ALL),
+)
+
+
+def _guard_indices(name: str) -> tuple[int, ...]:
+    """The indices of group ``name``'s members: the table's groups follow each other."""
+    first = 0
+    for row in GUARD_TABLE:
+        if row.name == name:
+            return tuple(range(first, first + len(row.members)))
+        first += len(row.members)
+    raise KeyError(name)
+
+
+N_GUARDS = sum(len(row.members) for row in GUARD_TABLE)
+GUARD_NAMES = tuple(f"{row.name}_{member}" if member else row.name
+                    for row in GUARD_TABLE for member in row.members)
+GUARD_DIRECTION = np.array([row.direction for row in GUARD_TABLE for _ in row.members],
+                           dtype=np.int64)
+GUARD_LOCATE = np.array([row.locate for row in GUARD_TABLE for _ in row.members], dtype=np.int64)
+# Each guard's group, as the range [GUARD_GROUP_FIRST[k], GUARD_GROUP_END[k]) of its indices.
+_SIZES = [len(row.members) for row in GUARD_TABLE]
+GUARD_GROUP_FIRST = np.repeat(np.cumsum([0] + _SIZES[:-1]), _SIZES).astype(np.int64)
+GUARD_GROUP_END = GUARD_GROUP_FIRST + np.repeat(_SIZES, _SIZES).astype(np.int64)
+# Each group's first index (G_TOUCH ...; a member is first + its number: G_TOUCH + half,
+# G_SLACK + cable), and the members by name where the kernels or the causes name them.
+G_TOUCH_R, G_TOUCH_F = _guard_indices("touch")
+G_BACK_R, G_BACK_F = _guard_indices("back")
+G_FALL_R, G_FALL_F = _guard_indices("fall")
+G_COLLAPSE = _guard_indices("collapse")[0]  # rear low, rear high, front low, front high
+G_LIFT_R, G_LIFT_F = _guard_indices("lift")
+(G_RUNAWAY,) = _guard_indices("runaway")
+G_STALL_R, G_STALL_F = _guard_indices("stall")
+G_SLACK = _guard_indices("slack")[0]  # one per cable, in cable order
+G_CLIP = _guard_indices("clip")[0]
+G_STROKE_TURN = _guard_indices("stroke_turn")[0]
+G_HINGE_TORQUE = _guard_indices("hinge_torque")[0]  # by half
+G_HINGE_TURN = _guard_indices("hinge_turn")[0]
+G_SLOW_R, G_SLOW_F = _guard_indices("slow")
+(G_RAMP,) = _guard_indices("ramp")
+G_TOUCH, G_BACK, G_FALL, G_LIFT, G_STALL, G_SLOW = (
+    G_TOUCH_R, G_BACK_R, G_FALL_R, G_LIFT_R, G_STALL_R, G_SLOW_R)
+N_COLLAPSE = len(_guard_indices("collapse"))
+# The guards after which the run goes on (cable switches, the actuators' sign changes, the ramp's
+# end: from G_SLACK on, the terminal G_SLOW_* included) are watched for chattering: one firing
+# again this soon after its last firing is sliding along its zero. Its guard is then switched off
+# until the next touchdown (a cable's force law then follows its state: witness.free_cable), and
+# the step-size control takes over.
 CHATTER_S = 1e-6
+
+# ---- touchdowns ---------------------------------------------------------------------------------
+FORWARD = 1  # a forward touchdown (the event record's EV_DIR): the next leg lands
+BACKWARD = -1  # a backward one: the wheel rolls back onto its last leg
 
 # ---- outcomes (the values of spinewalk.Outcome) ------------------------------------------------
 WALKING, FELL, COLLAPSED, STALLED, LIFTED_OFF, DIVERGED = range(6)
+NO_HALF = -1  # no wheel (lift_off_wheel of a run without lift-off)
+
 
 # ---- causes that are not guards (the negative values of spinewalk.Cause) ------------------------
-CAUSE_T_END = -1  # reached t_end
-CAUSE_SOLVER = -2  # integrator failure: step size underflow, too many steps, non-finite state
-CAUSE_EVENTS_FULL = -3  # more touchdowns than the event buffer holds
-CAUSE_FRONT_STEPS = -4  # stopped after the requested number of front steps
-CAUSE_INTERRUPTED = -5  # SIGINT (Ctrl-C) arrived during the run
+class EndCause(IntEnum):
+    """Why a hybrid run ended when no guard ended it: the negative cause codes (a guard's cause
+    is its index G_*). The values are stored in results: never renumber."""
+
+    T_END = -1  # reached t_end
+    SOLVER = -2  # integrator failure: step size underflow, too many steps, non-finite state
+    EVENTS_FULL = -3  # more touchdowns than the event buffer holds
+    FRONT_STEPS = -4  # stopped after the requested number of front steps (the return map: done)
+    INTERRUPTED = -5  # SIGINT (Ctrl-C) arrived during the run
+    NO_REAR_TOUCHDOWN = -6  # the return map's border rule waited for a rear touchdown in vain
+
 
 # ---- event record columns ----------------------------------------------------------------------
 EV_T = 0
@@ -198,6 +310,8 @@ OBS_TENSION = 0  # 4 columns, in cable order [N]
 OBS_NORMAL = 4  # 2 columns (rear, front) [N]
 OBS_TANGENTIAL = 6  # 2 columns (rear, front) [N]
 OBS_HUB = 8  # 4 columns: x_r, z_r, x_f, z_f of the hubs [m]
+OBS_HUB_X = (OBS_HUB, OBS_HUB + 2)  # by half
+OBS_HUB_Z = (OBS_HUB + 1, OBS_HUB + 3)
 OBS_KINETIC, OBS_GRAVITY, OBS_ELASTIC = 12, 13, 14  # energies [J]
 OBS_STROKE = 15  # 4 columns, actuator strokes u_j [m]
 OBS_STROKE_RATE = 19  # 4 columns, du_j/dt [m/s]

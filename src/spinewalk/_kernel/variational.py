@@ -22,59 +22,86 @@ new stance to the section theta_f = phi - pi/N: the rear wheel is then described
 (theta_r a little below its stance range), continuously with the case where it lands just before
 the front (docs/gait.md, "Simultaneous touchdowns").
 
-The run state (stance feet, last-step times) is touched only by ``_new_run_state``, ``_feet`` and
-``_mark_step`` below; ``p`` is otherwise passed on to the walker's functions unread.
+Each event goes to the walker's event routine (``events.handle_event``), the run's own; after it
+the map applies that event's saltation matrices, in the order of the switches and resets, from
+the event's state and the states the routine recorded around each reset (``events.Resets``).
+The map's cables keep their free force law (no locked regimes) and it integrates no actuator work.
+
+The run state (stance feet, last-step times) is touched here only by ``_new_run_state``, ``_feet``
+and ``_mark_step`` below; ``p`` is otherwise passed on to the walker's functions unread.
 """
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from . import integrator as hybrid
+from .events import Counts, Rules, handle_event, new_loop
 from .impact import half_inertia, impact_reset
-from .integrator import integrate_to_event
+from .integrator import Samples, System, Watch, integrate_to_event
 from .layout import (
-    CAUSE_INTERRUPTED,
-    CHATTER_S,
     D_FEET,
     D_LAST_STEP,
-    DIVERGED,
-    EV_COLS,
+    DGAMMA,
+    DTH_R,
+    DTHETA,
     EV_DIR,
     EV_T,
     EV_WHEEL,
+    FORWARD,
     FRONT,
     G_BACK_F,
-    G_BACK_R,
     G_CLIP,
     G_LIFT_F,
     G_LIFT_R,
     G_SLACK,
     G_TOUCH_R,
-    GUARD_DIRECTION,
+    GAMMA,
+    N_FEET,
     N_GUARDS,
+    N_MECH,
+    N_Q,
+    NO_HALF,
     NY,
     P_ALPHA0,
     P_LN,
     P_R,
     REAR,
+    THETA,
     WALKING,
+    EndCause,
     Packed,
 )
 from .walker import cable_lengths, mechanics_full, rhs, stage_alarm, strokes
-from .witness import guard, guards, judge, judge_new_stance, judge_touchdown, watch_switches
+from .witness import Fate, guard, guards
 
-NV = 8  # coordinates the sensitivity covers: y[0:8] (the damping quadrature y[8] feeds nothing)
+NV = N_MECH  # coordinates the sensitivity covers: y[:NV] (the damping quadrature feeds nothing)
 N_AUG = NY + NV * NV
 COMPLEX_STEP = 1e-20  # imaginary step of the complex-step derivative (any tiny value is exact)
 HALF_PI = 0.5 * np.pi
 # Relative stretch at which a cable's taut side is evaluated (then extrapolated to 0): small enough
 # that k eps D stays below c dD/dt at any switch that is not grazing, large against rounding.
 TAUT_EPS = 1e-10
+BORDER_MAX_STEPS = 100_000  # step budget of each of the border rule's two integrations
 
-# Return codes besides the run's outcome (cause): done, or the rear touchdown that the border
-# rule waited for did not come in time (the wheels then stepped unequally).
-DONE = -4
-NO_REAR_TOUCHDOWN = -6  # (-5 is the kernel's CAUSE_INTERRUPTED)
+
+class MapResult(NamedTuple):
+    """What :func:`flow_map` returns."""
+
+    outcome: int  # layout: WALKING ...
+    cause: int  # FRONT_STEPS on success, NO_REAR_TOUCHDOWN, else as run.simulate_kernel's
+    t_final: float
+    y_final: np.ndarray  # NY
+    feet_final: np.ndarray  # layout.D_FEET's order
+    events: np.ndarray  # the touchdown records: the first n_events rows
+    n_events: int
+    Phi: np.ndarray  # dy_final/dy0 (NV x NV) with the Jacobian, else the identity
+    g_min: np.ndarray
+    n_unlocated: int  # cable switches left unlocated (chattering): Phi misses their saltation
+    extended: bool  # the border rule applied
+    n_steps: int
+    n_rhs: int
 
 
 # ---- run state: the only code that knows where it lives ----------------------------------------
@@ -83,16 +110,16 @@ NO_REAR_TOUCHDOWN = -6  # (-5 is the kernel's CAUSE_INTERRUPTED)
 @njit(cache=True)
 def _new_run_state(p_in, feet, t0):
     data = p_in.data.copy()
-    for j in range(4):
+    for j in range(N_FEET):
         data[D_FEET + j] = feet[j]
-    data[D_LAST_STEP] = t0
-    data[D_LAST_STEP + 1] = t0
+    data[D_LAST_STEP + REAR] = t0
+    data[D_LAST_STEP + FRONT] = t0
     return Packed(p_in.model, data)
 
 
 @njit(cache=True)
 def _feet(p):
-    return p.data[D_FEET:D_FEET + 4].copy()
+    return p.data[D_FEET:D_FEET + N_FEET].copy()
 
 
 @njit(cache=True)
@@ -123,7 +150,7 @@ def stretch_gradient(t, y, p, cable):
     stretch D - l_n - u includes the stroke, which follows theta_f under the phase controller)."""
     out = np.zeros(NV)
     yc = np.empty(NY, dtype=np.complex128)
-    for j in range(4):  # the stretch depends on the angles only
+    for j in range(N_Q):  # the stretch depends on the coordinates only
         for i in range(NY):
             yc[i] = y[i]
         yc[j] += 1j * COMPLEX_STEP
@@ -164,7 +191,7 @@ def _flow(t, y, p):
 @njit(cache=True)
 def reset_jacobian(y, p, half, step):
     """dR/dy (NV x NV) of the touchdown of ``half`` at y (the other half is unchanged)."""
-    theta, gamma, omega, nu = y[2 * half], y[2 * half + 1], y[4 + 2 * half], y[5 + 2 * half]
+    theta, gamma, omega, nu = y[THETA[half]], y[GAMMA[half]], y[DTHETA[half]], y[DGAMMA[half]]
     D = np.eye(NV)
     R = p.model[P_R]
     theta_n = theta - 2.0 * step * p.model[P_ALPHA0]
@@ -182,8 +209,8 @@ def reset_jacobian(y, p, half, step):
     Minv = np.linalg.inv(M)
     Xi = np.linalg.inv(J @ Minv @ J.T)
     B = Minv @ J.T @ Xi @ J
-    rows = (2 * half, 4 + 2 * half, 5 + 2 * half)  # theta, omega, nu of this half
-    cols = (2 * half, 2 * half + 1, 4 + 2 * half, 5 + 2 * half)  # theta, gamma, omega, nu
+    rows = (THETA[half], DTHETA[half], DGAMMA[half])  # theta, omega, nu of this half
+    cols = (THETA[half], GAMMA[half], DTHETA[half], DGAMMA[half])  # theta, gamma, omega, nu
     for r in range(3):
         for c in range(4):
             D[rows[r], cols[c]] = 0.0
@@ -225,17 +252,18 @@ def touchdown_saltation(t, y_minus, y_plus, p_minus, p_plus, half, step, final):
     """Saltation matrix of a touchdown (``final``: the projection onto the section instead)."""
     dR = reset_jacobian(y_minus, p_minus, half, step)
     f_minus = _flow(t, y_minus, p_minus)
-    rate = f_minus[2 * half]  # dg/dy f- with g = theta_half - (phi + alpha0)
+    th = THETA[half]
+    rate = f_minus[th]  # dg/dy f- with g = theta_half - (phi + alpha0)
     if final:
         P = np.eye(NV)
         for i in range(NV):
-            P[i, 2 * half] -= f_minus[i] / rate
+            P[i, th] -= f_minus[i] / rate
         return dR @ P
     f_plus = _flow(t, y_plus, p_plus)
     jump = f_plus - dR @ f_minus
     S = dR.copy()
     for i in range(NV):
-        S[i, 2 * half] += jump[i] / rate
+        S[i, th] += jump[i] / rate
     return S
 
 
@@ -278,9 +306,10 @@ def cable_saltation(t, y, p, cable):
 def section_projection(t, y, p, half):
     """I - f e_theta^T / f_theta: the projection along the flow onto theta_half = const."""
     f = _flow(t, y, p)
+    th = THETA[half]
     P = np.eye(NV)
     for i in range(NV):
-        P[i, 2 * half] -= f[i] / f[2 * half]
+        P[i, th] -= f[i] / f[th]
     return P
 
 
@@ -288,16 +317,16 @@ def section_projection(t, y, p, half):
 
 
 @njit(cache=True)
-def flow_map(p_model, feet0, y0, with_jacobian, n_front, t_end, rtol, atol, h_max, t_tol,
-             simultaneous_s, stop_on_lift_off, ext_angle, max_events, max_steps):
+def flow_map(p_model, feet0, y0, with_jacobian, n_front, t_end, options, stop_on_lift_off,
+             ext_angle, max_events):
     """n_front iterates of the return map from (y0, feet0) at t = 0, with the section border rule.
 
-    Returns (outcome, cause, t_final, y_final, feet_final, events, n_events, Phi, g_min,
-    n_unlocated, extended, n_steps, n_rhs). ``cause`` is DONE on success, NO_REAR_TOUCHDOWN where
-    the border rule's rear touchdown did not come, else as in ``run.simulate_kernel``. ``Phi`` is
-    dy_final/dy0 (NV x NV) when ``with_jacobian``, else the identity. ``n_unlocated`` counts
-    cable switches left unlocated (chattering cables, whose guard is switched off): Phi misses
-    their saltation. ``extended`` is True when the border rule applied.
+    ``options`` is an ``integrator.Options``. Returns a :class:`MapResult`: ``cause`` is
+    FRONT_STEPS (``layout.EndCause``) on success, NO_REAR_TOUCHDOWN where the border rule's rear
+    touchdown did not come, else as in ``run.simulate_kernel``. ``Phi`` is dy_final/dy0
+    (NV x NV) when ``with_jacobian``, else the identity. ``n_unlocated`` counts cable switches
+    left unlocated (chattering cables, whose guard is switched off): Phi misses their
+    saltation. ``extended`` is True when the border rule applied.
     """
     p = _new_run_state(p_model, feet0, 0.0)
     n_y = N_AUG if with_jacobian else NY
@@ -307,159 +336,141 @@ def flow_map(p_model, feet0, y0, with_jacobian, n_front, t_end, rtol, atol, h_ma
     if with_jacobian:
         for j in range(NV):
             Y[NY + j * NV + j] = 1.0
-    events = np.empty((max_events, EV_COLS))
-    direction = GUARD_DIRECTION.copy()
-    active = np.ones(N_GUARDS, dtype=np.bool_)
-    watch_switches(active, p, False)  # no work integrated here: the power guards stay off
-    last_switch = np.full(N_GUARDS, -np.inf)
-    fired = np.zeros(N_GUARDS, dtype=np.bool_)
-    g_min = np.full(N_GUARDS, np.inf)
-    g = np.empty(N_GUARDS)
-    out_times = np.empty(0)
-    out_y = np.empty((0, n_y))
-    lift_off_t = np.nan
-    lift_off_wheel = -1
-    n_events = 0
-    n_steps = 0
-    n_rhs = 0
-    n_unlocated = 0
-    t = 0.0
-    h = 0.0
-    outcome = WALKING
-    cause = -1
-    n_front_steps = 0
-    extended = False
-    guards(t, Y, p, g)
+    # No work integrated here (the power guards stay off), and the cables' regimes stay free.
+    rules = Rules(stop_on_lift_off, False, False, options.chatter_s)
+    loop = new_loop(p, max_events, rules)
+    guards(0.0, Y, p, loop.g)
     for i in range(N_GUARDS):
-        g_min[i] = g[i]
-
-    while True:
-        if lift_off_wheel >= 0:
-            active[G_LIFT_R] = False
-            active[G_LIFT_F] = False
-        code, t, h, _, ns, nr = integrate_to_event(
-            aug_rhs, guards, guard, stage_alarm, direction, active, t, Y, t_end, h, p, rtol, atol, h_max, t_tol,
-            simultaneous_s, out_times, out_y, 0, g_min, fired, max_steps - n_steps)
-        n_steps += ns
-        n_rhs += nr
-        if code == hybrid.REACHED_END:
-            break
-        if code == hybrid.INTERRUPTED:
-            cause = CAUSE_INTERRUPTED
-            break
-        finite = True
-        for j in range(n_y):
-            if not np.isfinite(Y[j]):
-                finite = False
-        if code != hybrid.EVENT or not finite:
-            outcome = DIVERGED
-            cause = -2
-            break
-        outcome, cause, lift_off_t, lift_off_wheel = judge(
-            fired, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
-        if outcome != WALKING:
-            break
-        for j in range(G_SLACK, N_GUARDS):
-            if fired[j]:
-                if t - last_switch[j] < CHATTER_S:
-                    active[j] = False
-                    n_unlocated += 1
-                last_switch[j] = t
-                if with_jacobian and j < G_CLIP:
-                    _apply(cable_saltation(t, Y, p, j - G_SLACK), Y)
-        reset = False
-        for h_ in range(2):
-            for step in (1, -1):
-                gi = (G_TOUCH_R if step == 1 else G_BACK_R) + h_
-                if not fired[gi]:
-                    continue
-                if n_events >= max_events:
-                    outcome = DIVERGED
-                    cause = -3
-                    break
-                final = step == 1 and h_ == FRONT and n_front_steps + 1 >= n_front
-                y_minus = Y[:NY].copy()
-                p_minus = Packed(p.model, p.data.copy())
-                impact_reset(Y, p, h_, step, events[n_events])
-                events[n_events, EV_T] = t
-                n_events += 1
-                reset = True
-                if with_jacobian:
-                    _apply(touchdown_saltation(t, y_minus, Y, p_minus, p, h_, step, final), Y)
-                watch_switches(active, p, False)
-                outcome, cause, n_front_steps = judge_touchdown(
-                    Y, p, h_, step, gi, t, outcome, cause, n_front_steps)
-        if outcome != WALKING:
-            break
-        if reset:
-            outcome, cause, lift_off_t, lift_off_wheel = judge_new_stance(
-                t, Y, p, g, g_min, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
-            if outcome != WALKING:
-                break
-        if n_front_steps >= n_front:
-            cause = DONE
-            break
-
-    if outcome == WALKING and cause == DONE:
+        loop.watch.g_min[i] = loop.g[i]
+    fate = Fate(WALKING, EndCause.T_END.value, np.nan, NO_HALF)
+    fate, counts, t, n_steps, n_rhs = _iterate(p, Y, with_jacobian, n_front, t_end, options,
+                                                loop, fate, rules)
+    extended = False
+    if fate.outcome == WALKING and fate.cause == EndCause.FRONT_STEPS:
         n_rear = 0
         n_front_ev = 0
-        for i in range(n_events):
-            if events[i, EV_DIR] == 1:
-                if events[i, EV_WHEEL] == REAR:
+        for i in range(counts.n_events):
+            if loop.events[i, EV_DIR] == FORWARD:
+                if loop.events[i, EV_WHEEL] == REAR:
                     n_rear += 1
                 else:
                     n_front_ev += 1
-        if n_rear == n_front_ev - 1 and Y[4] > 0.0 and ext_angle > 0.0:
-            cause, t, extended, n_events = _border_rule(
-                Y, p, t, with_jacobian, rtol, atol, h_max, t_tol, simultaneous_s, ext_angle,
-                events, n_events, g_min, direction, fired)
+        if n_rear == n_front_ev - 1 and Y[DTH_R] > 0.0 and ext_angle > 0.0:
+            cause, t, extended, n_events = _border_rule(Y, p, t, with_jacobian, options,
+                                                        ext_angle, loop, counts.n_events)
+            fate = Fate(fate.outcome, cause, fate.lift_off_t, fate.lift_off_wheel)
+            counts = Counts(n_events, counts.n_front_steps, counts.n_unlocated)
     Phi = np.eye(NV)
     if with_jacobian:
         for i in range(NV):
             for j in range(NV):
                 Phi[i, j] = Y[NY + i * NV + j]
-    return (outcome, cause, t, Y[:NY].copy(), _feet(p), events, n_events, Phi, g_min,
-            n_unlocated, extended, n_steps, n_rhs)
+    return MapResult(fate.outcome, fate.cause, t, Y[:NY].copy(), _feet(p), loop.events,
+                     counts.n_events, Phi, loop.watch.g_min, counts.n_unlocated, extended,
+                     n_steps, n_rhs)
 
 
 @njit(cache=True)
-def _border_rule(Y, p, t, with_jacobian, rtol, atol, h_max, t_tol, simultaneous_s, ext_angle,
-                 events, n_events, g_min, direction, fired):
+def _iterate(p, Y, with_jacobian, n_front, t_end, options, loop, fate, rules):
+    """The map's hybrid loop from t = 0 until n_front front forward touchdowns (or the run's
+    end), the saltation matrices applied at each event; returns (fate, counts, t, n_steps,
+    n_rhs)."""
+    system = System(aug_rhs, guards, guard, stage_alarm)
+    no_samples = Samples(np.empty(0), np.empty((0, Y.shape[0])), 0)
+    counts = Counts(0, 0, 0)
+    t = 0.0
+    h = 0.0
+    n_steps = 0
+    n_rhs = 0
+    y_event = np.empty(NY)
+    data_event = np.empty(p.data.shape[0])
+    while True:
+        if fate.lift_off_wheel >= 0:
+            loop.watch.active[G_LIFT_R] = False
+            loop.watch.active[G_LIFT_F] = False
+        seg = integrate_to_event(system, p, loop.watch, options, t, Y, t_end, h, no_samples,
+                                 options.max_steps - n_steps)
+        t = seg.t
+        h = seg.h
+        n_steps += seg.n_steps
+        n_rhs += seg.n_rhs
+        if with_jacobian:  # the state at the event, before any reset: the switches' saltation
+            y_event[:] = Y[:NY]
+            data_event[:] = p.data
+        n_front_before = counts.n_front_steps
+        ev = handle_event(seg.code, t, Y, p, loop, fate, counts, rules)
+        fate = ev.fate
+        counts = ev.counts
+        if with_jacobian and ev.switched:
+            _saltations(t, Y, Packed(p.model, data_event), y_event, loop, ev.n_resets,
+                        n_front_before, n_front)
+        if ev.ended:
+            break
+        if counts.n_front_steps >= n_front:
+            fate = Fate(fate.outcome, EndCause.FRONT_STEPS.value, fate.lift_off_t, fate.lift_off_wheel)
+            break
+    return fate, counts, t, n_steps, n_rhs
+
+
+@njit(cache=True)
+def _saltations(t, Y, p_event, y_event, loop, n_resets, n_front_steps, n_front):
+    """Phi <- S Phi for an event's saltation matrices, in the order the event applied them: each
+    tension-only cable turning taut or slack there (its slack guard fired; at the event's state),
+    then each touchdown (``loop.resets``; the last front one of the map projects onto the
+    section). ``n_front_steps`` counts the front forward touchdowns before this event."""
+    for j in range(G_SLACK, G_CLIP):
+        if loop.watch.fired[j]:
+            _apply(cable_saltation(t, y_event, p_event, j - G_SLACK), Y)
+    resets = loop.resets
+    for r in range(n_resets):
+        half = resets.half[r]
+        step = resets.step[r]
+        final = False
+        if step == FORWARD and half == FRONT:
+            final = n_front_steps + 1 >= n_front
+            n_front_steps += 1
+        S = touchdown_saltation(t, resets.y_before[r], resets.y_after[r],
+                                Packed(p_event.model, resets.data_before[r]),
+                                Packed(p_event.model, resets.data_after[r]), half, step, final)
+        _apply(S, Y)
+
+
+@njit(cache=True)
+def _border_rule(Y, p, t, with_jacobian, options, ext_angle, loop, n_events):
     """After the final front touchdown: wait at most ext_angle / dtheta_r for the rear's, apply it
     and flow back to the section. Returns (cause, t, extended, n_events)."""
-    n_y = Y.shape[0]
-    out_times = np.empty(0)
-    out_y = np.empty((0, n_y))
+    no_samples = Samples(np.empty(0), np.empty((0, Y.shape[0])), 0)
     t_front = t
     active = np.zeros(N_GUARDS, dtype=np.bool_)
     active[G_TOUCH_R] = True
-    code, t, h, _, ns, nr = integrate_to_event(
-        aug_rhs, guards, guard, stage_alarm, direction, active, t, Y, t + ext_angle / Y[4], 0.0, p, rtol, atol,
-        h_max, t_tol, simultaneous_s, out_times, out_y, 0, g_min, fired, 100000)
-    if code == hybrid.INTERRUPTED:
-        return CAUSE_INTERRUPTED, t, False, n_events
-    if code != hybrid.EVENT or not fired[G_TOUCH_R]:
-        return NO_REAR_TOUCHDOWN, t_front, False, n_events
+    watch = Watch(loop.watch.direction, active, loop.watch.g_min, loop.watch.fired)
+    seg = integrate_to_event(System(aug_rhs, guards, guard, stage_alarm), p, watch, options, t, Y,
+                             t + ext_angle / Y[DTH_R], 0.0, no_samples, BORDER_MAX_STEPS)
+    t = seg.t
+    if seg.code == hybrid.INTERRUPTED:
+        return EndCause.INTERRUPTED.value, t, False, n_events
+    if seg.code != hybrid.EVENT or not watch.fired[G_TOUCH_R]:
+        return EndCause.NO_REAR_TOUCHDOWN.value, t_front, False, n_events
     y_minus = Y[:NY].copy()
     p_minus = Packed(p.model, p.data.copy())
-    impact_reset(Y, p, REAR, 1, events[n_events])
-    events[n_events, EV_T] = t
+    impact_reset(Y, p, REAR, FORWARD, loop.events[n_events])
+    loop.events[n_events, EV_T] = t
     n_events += 1
     _mark_step(p, REAR, t)
     if with_jacobian:
-        _apply(touchdown_saltation(t, y_minus, Y, p_minus, p, REAR, 1, False), Y)
+        _apply(touchdown_saltation(t, y_minus, Y, p_minus, p, REAR, FORWARD, False), Y)
     # Backwards (in s = -t) to theta_f = phi - pi/N, watching only that guard (falling).
     active[G_TOUCH_R] = False
     active[G_BACK_F] = True
-    back = direction.copy()
+    back = loop.watch.direction.copy()
     back[G_BACK_F] = hybrid.FALLING
-    code, s, h, _, ns, nr = integrate_to_event(
-        aug_rhs_backward, guards, guard, stage_alarm, back, active, -t, Y, -t_front + (t - t_front), 0.0,
-        p, rtol, atol, h_max, t_tol, simultaneous_s, out_times, out_y, 0, g_min, fired, 100000)
-    if code == hybrid.INTERRUPTED:
-        return CAUSE_INTERRUPTED, t, False, n_events
-    if code != hybrid.EVENT:
-        return NO_REAR_TOUCHDOWN, t_front, False, n_events
+    seg = integrate_to_event(System(aug_rhs_backward, guards, guard, stage_alarm), p,
+                             Watch(back, active, loop.watch.g_min, loop.watch.fired), options,
+                             -t, Y, -t_front + (t - t_front), 0.0, no_samples, BORDER_MAX_STEPS)
+    if seg.code == hybrid.INTERRUPTED:
+        return EndCause.INTERRUPTED.value, t, False, n_events
+    if seg.code != hybrid.EVENT:
+        return EndCause.NO_REAR_TOUCHDOWN.value, t_front, False, n_events
     if with_jacobian:
-        _apply(section_projection(-s, Y[:NY], p, FRONT), Y)
-    return DONE, -s, True, n_events
+        _apply(section_projection(-seg.t, Y[:NY], p, FRONT), Y)
+    return EndCause.FRONT_STEPS.value, -seg.t, True, n_events

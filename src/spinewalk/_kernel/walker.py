@@ -11,14 +11,25 @@ from .layout import (
     CONTROL_NONE,
     CONTROL_SINE,
     D_ALARM,
-    D_FEET,
+    D_FOOT_X,
+    D_FOOT_Z,
     D_REGIME,
     D_WORK_BASE,
     D_WORK_POS,
+    DGA_F,
+    DGA_R,
+    DGAMMA,
+    DTH_F,
+    DTH_R,
+    DTHETA,
     FRONT,
+    GA_F,
+    GA_R,
+    GAMMA,
     HINGE,
     N_ACTUATORS,
     N_CABLES,
+    N_HALVES,
     NY,
     NY_MAX,
     P_A,
@@ -51,6 +62,9 @@ from .layout import (
     REGIME_FREE,
     REGIME_SLACK,
     REGIME_TAUT,
+    TH_F,
+    TH_R,
+    THETA,
     Y_DAMP,
 )
 
@@ -60,14 +74,14 @@ TWO_PI = 2.0 * np.pi
 @njit(cache=True)
 def half_kinematics(y, p, half):
     """sin/cos of a half's angles, its hub position and hub velocity."""
-    th = y[2 * half]
-    ga = y[2 * half + 1]
-    om = y[4 + 2 * half]
+    th = y[THETA[half]]
+    ga = y[GAMMA[half]]
+    om = y[DTHETA[half]]
     R = p.model[P_R]
     st, ct = np.sin(th), np.cos(th)
     sg, cg = np.sin(ga), np.cos(ga)
-    hx = p.data[D_FEET + 2 * half] + R * st
-    hz = p.data[D_FEET + 2 * half + 1] + R * ct
+    hx = p.data[D_FOOT_X[half]] + R * st
+    hz = p.data[D_FOOT_Z[half]] + R * ct
     return st, ct, sg, cg, hx, hz, R * om * ct, -R * om * st
 
 
@@ -75,7 +89,7 @@ def half_kinematics(y, p, half):
 def point(y, p, half, s):
     """Position and velocity of the point at distance s along upper body ``half``."""
     st, ct, sg, cg, hx, hz, hvx, hvz = half_kinematics(y, p, half)
-    nu = y[5 + 2 * half]
+    nu = y[DGAMMA[half]]
     return hx + s * sg, hz + s * cg, hvx + s * nu * cg, hvz - s * nu * sg
 
 
@@ -140,7 +154,7 @@ def actuators(t, y, p):
     torque ends in ``+ 0.0``, which turns a -0.0 (e.g. r = 0 at t = 0) into +0.0: then
     D - l_n - u, dD/dt - du/dt and Q + tau are D - l_n, dD/dt and Q to the bit, and a
     zero-amplitude walker is the passive one exactly."""
-    zero = 0.0 * y[2] + 0.0  # 0 of y's type (float, or complex under complex steps)
+    zero = 0.0 * y[TH_F] + 0.0  # 0 of y's type (float, or complex under complex steps)
     control = p.model[P_CONTROL]
     if control == CONTROL_NONE:
         return (zero, zero, zero, zero), (zero, zero, zero, zero), (zero, zero)
@@ -151,8 +165,8 @@ def actuators(t, y, p):
         rate = w + zero
     else:  # CONTROL_PHASE
         alpha0 = p.model[P_ALPHA0]
-        arg = TWO_PI * (y[2] - (p.model[P_PHI] - alpha0)) / (2.0 * alpha0)
-        rate = TWO_PI * y[6] / (2.0 * alpha0)
+        arg = TWO_PI * (y[TH_F] - (p.model[P_PHI] - alpha0)) / (2.0 * alpha0)
+        rate = TWO_PI * y[DTH_F] / (2.0 * alpha0)
     sa = np.sin(arg)
     ca = np.cos(arg)
     m = p.model
@@ -185,11 +199,15 @@ def _stroke(sa, ca, rate, r, dr, A, sin_psi, cos_psi, zero):
 
 
 @njit(cache=True)
-def cable(xp, zp, vxp, vzp, xq, zq, vxq, vzq, ln, u, du, k, c, mode, regime):
-    """One cable from P to Q (paper Eq. 11-15) with natural length ln + u (stroke u, rate du) in
-    ``regime`` (:func:`cable_tension`): (tension, ux, uz, dissipated power, stretch D - ln - u,
-    stretch rate dD/dt - du/dt). The dissipated power is (F - k s) ds/dt: c (ds/dt)^2 taut,
-    -k s ds/dt clipped (the elastic energy a clipped cable gives up without doing work), 0 slack."""
+def cable(P, Q, ln, u, du, law, regime):
+    """One cable from P to Q (paper Eq. 11-15), each end given as (x, z, vx, vz), with natural
+    length ln + u (stroke u, rate du), force law ``law`` = (k, c, mode) and ``regime``
+    (:func:`cable_tension`): (tension, ux, uz, dissipated power, stretch D - ln - u, stretch rate
+    dD/dt - du/dt). The dissipated power is (F - k s) ds/dt: c (ds/dt)^2 taut, -k s ds/dt clipped
+    (the elastic energy a clipped cable gives up without doing work), 0 slack."""
+    xp, zp, vxp, vzp = P
+    xq, zq, vxq, vzq = Q
+    k, c, mode = law
     dx = xq - xp
     dz = zq - zp
     D = np.sqrt(dx * dx + dz * dz)
@@ -242,8 +260,8 @@ def mechanics_driven(y, p, u, du, tau):
     a = p.model[P_A]
     str_, ctr, sgr, cgr, hxr, hzr, hvxr, hvzr = half_kinematics(y, p, REAR)
     stf, ctf, sgf, cgf, hxf, hzf, hvxf, hvzf = half_kinematics(y, p, FRONT)
-    nur = y[5]
-    nuf = y[7]
+    nur = y[DGA_R]
+    nuf = y[DGA_F]
     # Cable points: A at s = a, T at s = L on each rod.
     Arx, Arz = hxr + a * sgr, hzr + a * cgr
     Arvx, Arvz = hvxr + a * nur * cgr, hvzr - a * nur * sgr
@@ -253,10 +271,15 @@ def mechanics_driven(y, p, u, du, tau):
     Afvx, Afvz = hvxf + a * nuf * cgf, hvzf - a * nuf * sgf
     Tfx, Tfz = hxf + L * sgf, hzf + L * cgf
     Tfvx, Tfvz = hvxf + L * nuf * cgf, hvzf - L * nuf * sgf
-    F1, u1x, u1z, w1, s1, r1 = cable(Tfx, Tfz, Tfvx, Tfvz, Trx, Trz, Trvx, Trvz, p.model[P_LN], u[0], du[0], k, c, mode, p.data[D_REGIME])
-    F2, u2x, u2z, w2, s2, r2 = cable(Trx, Trz, Trvx, Trvz, Afx, Afz, Afvx, Afvz, p.model[P_LN + 1], u[1], du[1], k, c, mode, p.data[D_REGIME + 1])
-    F3, u3x, u3z, w3, s3, r3 = cable(Afx, Afz, Afvx, Afvz, Arx, Arz, Arvx, Arvz, p.model[P_LN + 2], u[2], du[2], k, c, mode, p.data[D_REGIME + 2])
-    F4, u4x, u4z, w4, s4, r4 = cable(Arx, Arz, Arvx, Arvz, Tfx, Tfz, Tfvx, Tfvz, p.model[P_LN + 3], u[3], du[3], k, c, mode, p.data[D_REGIME + 3])
+    Ar = (Arx, Arz, Arvx, Arvz)
+    Tr = (Trx, Trz, Trvx, Trvz)
+    Af = (Afx, Afz, Afvx, Afvz)
+    Tf = (Tfx, Tfz, Tfvx, Tfvz)
+    law = (k, c, mode)
+    F1, u1x, u1z, w1, s1, r1 = cable(Tf, Tr, p.model[P_LN], u[0], du[0], law, p.data[D_REGIME])
+    F2, u2x, u2z, w2, s2, r2 = cable(Tr, Af, p.model[P_LN + 1], u[1], du[1], law, p.data[D_REGIME + 1])
+    F3, u3x, u3z, w3, s3, r3 = cable(Af, Ar, p.model[P_LN + 2], u[2], du[2], law, p.data[D_REGIME + 2])
+    F4, u4x, u4z, w4, s4, r4 = cable(Ar, Tf, p.model[P_LN + 3], u[3], du[3], law, p.data[D_REGIME + 3])
     if mode == CABLE_TENSION_ONLY:
         _watch_laws(p, (s1, s2, s3, s4), (r1, r2, r3, r4))
     # Each cable pulls its first end towards the second (+F u) and the second back (-F u).
@@ -286,8 +309,9 @@ def mechanics_driven(y, p, u, du, tau):
     Mt = m + ml
     M11 = Mt * R * R + p.model[P_I]
     M22 = ml * lc * lc + p.model[P_IL]
-    ar_th, ar_ga = _half_acc(y[0], y[1], y[4], y[5], str_, sgr, Qthr, Qgar, M11, M22, ml * R * lc, Mt * g * R, ml * g * lc)
-    af_th, af_ga = _half_acc(y[2], y[3], y[6], y[7], stf, sgf, Qthf, Qgaf, M11, M22, ml * R * lc, Mt * g * R, ml * g * lc)
+    inertia = (M11, M22, ml * R * lc, Mt * g * R, ml * g * lc)
+    ar_th, ar_ga = _half_acc((y[TH_R], y[GA_R], y[DTH_R], y[DGA_R]), str_, sgr, Qthr, Qgar, inertia)
+    af_th, af_ga = _half_acc((y[TH_F], y[GA_F], y[DTH_F], y[DGA_F]), stf, sgf, Qthf, Qgaf, inertia)
     return ((ar_th, ar_ga, af_th, af_ga), (F1, F2, F3, F4), (Frx, Frz), (Ffx, Ffz),
             w1 + w2 + w3 + w4, (s1, s2, s3, s4), (r1, r2, r3, r4))
 
@@ -310,7 +334,7 @@ def cable_guards(s, rate, p, j):
 def _watch_laws(p, stretch, rate):
     """Raise the run state's alarm (layout.D_ALARM) if a locked cable's law does not hold here:
     one of its guards (:func:`cable_guards`) below 0."""
-    for j in range(4):
+    for j in range(N_CABLES):
         if p.data[D_REGIME + j] == REGIME_FREE:
             continue
         slack, clip = cable_guards(stretch[j].real, rate[j].real, p, j)
@@ -328,8 +352,12 @@ def stage_alarm(p):
 
 
 @njit(cache=True)
-def _half_acc(th, ga, om, nu, st, sg, Qth, Qga, M11, M22, mRl, MgR, mgl):
-    """Solve one half's 2x2 mass matrix for (ddtheta, ddgamma) (Lagrange's equations)."""
+def _half_acc(q, st, sg, Qth, Qga, inertia):
+    """Solve one half's 2x2 mass matrix for (ddtheta, ddgamma) (Lagrange's equations), from its
+    (theta, gamma, dtheta, dgamma), sin(theta), sin(gamma), generalized forces and ``inertia`` =
+    (M11, M22, m_l R l_c, M g R, m_l g l_c)."""
+    th, ga, om, nu = q
+    M11, M22, mRl, MgR, mgl = inertia
     cd = np.cos(th - ga)
     sd = np.sin(th - ga)
     M12 = mRl * cd
@@ -351,12 +379,12 @@ def ground_reaction(y, p, half, acc, force):
     lc = p.model[P_LC]
     Mt = p.model[P_M] + p.model[P_ML]
     ml = p.model[P_ML]
-    th = y[2 * half]
-    ga = y[2 * half + 1]
-    om = y[4 + 2 * half]
-    nu = y[5 + 2 * half]
-    ath = acc[2 * half]
-    aga = acc[2 * half + 1]
+    th = y[THETA[half]]
+    ga = y[GAMMA[half]]
+    om = y[DTHETA[half]]
+    nu = y[DGAMMA[half]]
+    ath = acc[THETA[half]]  # the accelerations are in the coordinates' order
+    aga = acc[GAMMA[half]]
     ax = Mt * R * (ath * np.cos(th) - om * om * np.sin(th)) + ml * lc * (aga * np.cos(ga) - nu * nu * np.sin(ga))
     az = Mt * R * (-ath * np.sin(th) - om * om * np.cos(th)) + ml * lc * (-aga * np.sin(ga) - nu * nu * np.cos(ga))
     lx = ax - force[0]
@@ -373,31 +401,31 @@ def rhs(t, y, p, dydt):
     tau_i (dgamma_i/dt - dtheta_i/dt) of a hinge (docs/model.md, "Actuated spine")."""
     u, du, tau = actuators(t, y, p)
     acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du, tau)
-    dydt[0] = y[4]
-    dydt[1] = y[5]
-    dydt[2] = y[6]
-    dydt[3] = y[7]
-    dydt[4] = acc[0]
-    dydt[5] = acc[1]
-    dydt[6] = acc[2]
-    dydt[7] = acc[3]
+    dydt[TH_R] = y[DTH_R]
+    dydt[GA_R] = y[DGA_R]
+    dydt[TH_F] = y[DTH_F]
+    dydt[GA_F] = y[DGA_F]
+    dydt[DTH_R] = acc[TH_R]
+    dydt[DGA_R] = acc[GA_R]
+    dydt[DTH_F] = acc[TH_F]
+    dydt[DGA_F] = acc[GA_F]
     dydt[Y_DAMP] = power
     if carries_work(y):
         for j in range(N_CABLES):
             k = int(p.model[P_WORK_INDEX + j])
             if k >= 0:
                 dydt[k] = -tension[j] * du[j]
-        for h in range(2):
-            k = int(p.model[P_WORK_INDEX + HINGE + h])
+        for half in range(N_HALVES):
+            k = int(p.model[P_WORK_INDEX + HINGE + half])
             if k >= 0:
-                dydt[k] = hinge_power(y, tau, h)
+                dydt[k] = hinge_power(y, tau, half)
 
 
 @njit(cache=True)
 def hinge_power(y, tau, half):
     """Power of ``half``'s hinge torque [W]: tau (dgamma/dt - dtheta/dt), the torque on the rod
     times the rod's rate relative to its wheel."""
-    return tau[half] * (y[5 + 2 * half] - y[4 + 2 * half])
+    return tau[half] * (y[DGAMMA[half]] - y[DTHETA[half]])
 
 
 @njit(cache=True)
@@ -440,7 +468,7 @@ def cable_lengths(y, p):
     """Current lengths of the four cables, in cable order."""
     L = p.model[P_L]
     a = p.model[P_A]
-    out = np.empty(4)
+    out = np.empty(N_CABLES)
     xTr, zTr, _, _ = point(y, p, REAR, L)
     xAr, zAr, _, _ = point(y, p, REAR, a)
     xTf, zTf, _, _ = point(y, p, FRONT, L)
@@ -465,14 +493,14 @@ def kinetic_gravity(y, p):
     M22 = ml * lc * lc + p.model[P_IL]
     kinetic = 0.0
     gravity = 0.0
-    for h in range(2):
-        th = y[2 * h]
-        ga = y[2 * h + 1]
-        om = y[4 + 2 * h]
-        nu = y[5 + 2 * h]
+    for half in range(N_HALVES):
+        th = y[THETA[half]]
+        ga = y[GAMMA[half]]
+        om = y[DTHETA[half]]
+        nu = y[DGAMMA[half]]
         M12 = ml * R * lc * np.cos(th - ga)
         kinetic += 0.5 * M11 * om * om + M12 * om * nu + 0.5 * M22 * nu * nu
-        z_hub = p.data[D_FEET + 2 * h + 1] + R * np.cos(th)
+        z_hub = p.data[D_FOOT_Z[half]] + R * np.cos(th)
         gravity += g * (Mt * z_hub + ml * lc * np.cos(ga))
     return kinetic, gravity
 
@@ -485,6 +513,6 @@ def energy(t, y, p):
     u, du = strokes(t, y, p)
     elastic = 0.0
     D = cable_lengths(y, p)
-    for j in range(4):
+    for j in range(N_CABLES):
         elastic += elastic_energy(D[j] - p.model[P_LN + j] - u[j], p.model[P_K], p.model[P_CABLE])
     return kinetic, gravity, elastic

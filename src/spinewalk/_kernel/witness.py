@@ -1,40 +1,66 @@
-"""Guards (witness functions: signed distances the integrator watches) and the judge of a run's fate."""
+"""Guards (witness functions: signed distances the integrator watches) and the judge of a run's fate.
+
+The guards come in the groups of ``layout.GUARD_TABLE``, each computed by the function the table
+names (:func:`touchdown_guards` ...) from (t, y, p) and the :class:`GuardInputs` they share;
+:func:`guards` evaluates them all, :func:`guard` one (for the root search). The judges turn the
+guards that fired into the run's :class:`Fate`.
+"""
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from .integrator import EITHER, LOCKED
+from .directions import EITHER, LOCKED
 from .layout import (
     CABLE_TENSION_ONLY,
     COLLAPSED,
-    D_FEET,
+    D_FOOT_X,
+    D_FOOT_Z,
     D_LAST_STEP,
     D_REGIME,
+    DGA_F,
+    DGA_R,
     DIVERGED,
+    DTH_F,
+    DTH_R,
+    DTHETA,
     FELL,
+    FORWARD,
     FRONT,
-    G_BACK_F,
-    G_BACK_R,
+    G_BACK,
     G_CLIP,
     G_COLLAPSE,
-    G_FALL_R,
+    G_FALL,
     G_HINGE_TORQUE,
     G_HINGE_TURN,
+    G_LIFT,
     G_LIFT_F,
     G_LIFT_R,
     G_RAMP,
     G_RUNAWAY,
     G_SLACK,
-    G_SLOW_F,
-    G_SLOW_R,
-    G_STALL_F,
-    G_STALL_R,
+    G_SLOW,
+    G_STALL,
     G_STROKE_TURN,
-    G_TOUCH_F,
-    G_TOUCH_R,
+    G_TOUCH,
+    GA_F,
+    GA_R,
+    GUARD_GROUP_END,
+    GUARD_GROUP_FIRST,
+    GUARD_LOCATE,
+    GUARD_TABLE,
     HINGE,
     LIFTED_OFF,
+    LOCATE_ACTUATORS,
+    LOCATE_ALL,
+    LOCATE_MECHANICS,
+    LOCATE_STATE,
+    N_CABLES,
+    N_COLLAPSE,
     N_GUARDS,
+    N_HALVES,
+    N_Q,
     P_A,
     P_ALPHA0,
     P_C,
@@ -48,15 +74,28 @@ from .layout import (
     P_STALL_TIME,
     P_T_RAMP,
     P_WORK_INDEX,
+    RATE,
     REAR,
     REGIME_CLIPPED,
     REGIME_FREE,
     REGIME_SLACK,
     REGIME_TAUT,
     STALLED,
+    TH_F,
+    TH_R,
     WALKING,
 )
 from .walker import actuators, cable_guards, ground_reaction, mechanics_driven, point
+
+
+class Fate(NamedTuple):
+    """A run's fate so far: its outcome (layout: WALKING ...), the cause (a guard's index, or an
+    ``layout.EndCause`` value), and the first lift-off's time and wheel (NaN, NO_HALF: none)."""
+
+    outcome: int
+    cause: int
+    lift_off_t: float
+    lift_off_wheel: int
 
 
 @njit(cache=True)
@@ -67,57 +106,213 @@ def crossing(y, p):
     products with D stay smooth when the rods turn parallel (D -> 0).
     """
     R = p.model[P_R]
-    hrx = p.data[D_FEET + 0] + R * np.sin(y[0])
-    hrz = p.data[D_FEET + 1] + R * np.cos(y[0])
-    hfx = p.data[D_FEET + 2] + R * np.sin(y[2])
-    hfz = p.data[D_FEET + 3] + R * np.cos(y[2])
+    hrx = p.data[D_FOOT_X[REAR]] + R * np.sin(y[TH_R])
+    hrz = p.data[D_FOOT_Z[REAR]] + R * np.cos(y[TH_R])
+    hfx = p.data[D_FOOT_X[FRONT]] + R * np.sin(y[TH_F])
+    hfz = p.data[D_FOOT_Z[FRONT]] + R * np.cos(y[TH_F])
     dx = hfx - hrx
     dz = hfz - hrz
-    sr, cr = np.sin(y[1]), np.cos(y[1])
-    sf, cf = np.sin(y[3]), np.cos(y[3])
+    sr, cr = np.sin(y[GA_R]), np.cos(y[GA_R])
+    sf, cf = np.sin(y[GA_F]), np.cos(y[GA_F])
     D = sr * cf - cr * sf
     return D, dx * cf - dz * sf, dx * cr - dz * sr
 
 
+# ---- the guards: one function per group of layout.GUARD_TABLE, in its order --------------------
+
+
+class GuardInputs(NamedTuple):
+    """What the guards read besides (t, y, p), computed once for all of them: the controller's
+    strokes, rates and hinge torques, and the dynamics' accelerations, cable forces on each half
+    and cable stretches and stretch rates. Where one guard is evaluated alone (:func:`guard`),
+    what its group does not need is NaN."""
+
+    u: tuple
+    du: tuple
+    tau: tuple
+    acc: tuple
+    force_r: tuple
+    force_f: tuple
+    stretch: tuple
+    rate: tuple
+
+
 @njit(cache=True)
-def guards(t, y, p, g):
+def guard_inputs(t, y, p, level):
+    """The :class:`GuardInputs` at (t, y) that ``level`` (layout.LOCATE_*) needs: none for
+    LOCATE_STATE, the actuators' for LOCATE_ACTUATORS, all of them else (the dynamics then raise
+    the run state's alarm where a locked cable law fails, as a step's stages do)."""
+    nan4 = (np.nan, np.nan, np.nan, np.nan)
+    nan2 = (np.nan, np.nan)
+    if level == LOCATE_STATE:
+        return GuardInputs(nan4, nan4, nan2, nan4, nan2, nan2, nan4, nan4)
+    u, du, tau = actuators(t, y, p)
+    if level == LOCATE_ACTUATORS:
+        return GuardInputs(u, du, tau, nan4, nan2, nan2, nan4, nan4)
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du, tau)
+    return GuardInputs(u, du, tau, acc, force_r, force_f, stretch, rate)
+
+
+@njit(cache=True)
+def touchdown_guards(t, y, p, c):
+    """Each half's forward touchdown: theta - (phi + alpha0), rising."""
     phi = p.model[P_PHI]
     alpha0 = p.model[P_ALPHA0]
-    g[G_TOUCH_R] = y[0] - (phi + alpha0)
-    g[G_TOUCH_F] = y[2] - (phi + alpha0)
-    g[G_BACK_R] = y[0] - (phi - alpha0)
-    g[G_BACK_F] = y[2] - (phi - alpha0)
+    return y[TH_R] - (phi + alpha0), y[TH_F] - (phi + alpha0)
+
+
+@njit(cache=True)
+def backward_guards(t, y, p, c):
+    """Each half's backward touchdown: theta - (phi - alpha0), falling."""
+    phi = p.model[P_PHI]
+    alpha0 = p.model[P_ALPHA0]
+    return y[TH_R] - (phi - alpha0), y[TH_F] - (phi - alpha0)
+
+
+@njit(cache=True)
+def fall_guards(t, y, p, c):
+    """Height of each rod's top above the slope."""
+    phi = p.model[P_PHI]
     sp = np.sin(phi)
     cp = np.cos(phi)
     L = p.model[P_L]
-    for h in range(2):
-        x, z, vx, vz = point(y, p, h, L)
-        g[G_FALL_R + h] = x * sp + z * cp
+    xr, zr, _, _ = point(y, p, REAR, L)
+    xf, zf, _, _ = point(y, p, FRONT, L)
+    return xr * sp + zr * cp, xf * sp + zf * cp
+
+
+@njit(cache=True)
+def collapse_guards(t, y, p, c):
+    """Where the rods cross against each rod's cable points, times D (:func:`crossing`): > 0 while
+    the crossing lies between a and L on both rods (rear low, rear high, front low, front high)."""
     D, Dsr, Dsf = crossing(y, p)
     a = p.model[P_A]
-    g[G_COLLAPSE + 0] = Dsr - a * D
-    g[G_COLLAPSE + 1] = L * D - Dsr
-    g[G_COLLAPSE + 2] = Dsf - a * D
-    g[G_COLLAPSE + 3] = L * D - Dsf
-    u, du, tau = actuators(t, y, p)
-    acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du, tau)
-    g[G_LIFT_R] = ground_reaction(y, p, REAR, acc, force_r)[0]
-    g[G_LIFT_F] = ground_reaction(y, p, FRONT, acc, force_f)[0]
+    L = p.model[P_L]
+    return Dsr - a * D, L * D - Dsr, Dsf - a * D, L * D - Dsf
+
+
+@njit(cache=True)
+def lift_guards(t, y, p, c):
+    """Each stance foot's normal force."""
+    return (ground_reaction(y, p, REAR, c.acc, c.force_r)[0],
+            ground_reaction(y, p, FRONT, c.acc, c.force_f)[0])
+
+
+@njit(cache=True)
+def runaway_guard(t, y, p, c):
+    """rate_max less the fastest angular rate."""
     fastest = 0.0
-    for j in range(4, 8):
+    for j in range(RATE, RATE + N_Q):
         fastest = max(fastest, abs(y[j]))
-    g[G_RUNAWAY] = p.model[P_RATE_MAX] - fastest
-    g[G_STALL_R] = p.data[D_LAST_STEP + 0] + p.model[P_STALL_TIME] - t
-    g[G_STALL_F] = p.data[D_LAST_STEP + 1] + p.model[P_STALL_TIME] - t
-    g[G_SLOW_R] = p.data[D_LAST_STEP + 0] + p.model[P_SLOW_TIME] - t
-    g[G_SLOW_F] = p.data[D_LAST_STEP + 1] + p.model[P_SLOW_TIME] - t
-    g[G_RAMP] = p.model[P_T_RAMP] - t
-    for j in range(4):
-        g[G_SLACK + j], g[G_CLIP + j] = cable_guards(stretch[j], rate[j], p, j)
-        g[G_STROKE_TURN + j] = du[j]
-    for h in range(2):
-        g[G_HINGE_TORQUE + h] = tau[h]
-        g[G_HINGE_TURN + h] = y[5 + 2 * h] - y[4 + 2 * h]
+    return (p.model[P_RATE_MAX] - fastest,)
+
+
+@njit(cache=True)
+def stall_guards(t, y, p, c):
+    """Time left before each wheel has gone stall_time without a forward step."""
+    return (p.data[D_LAST_STEP + REAR] + p.model[P_STALL_TIME] - t,
+            p.data[D_LAST_STEP + FRONT] + p.model[P_STALL_TIME] - t)
+
+
+@njit(cache=True)
+def slack_guards(t, y, p, c):
+    """Each cable's slack/taut switch (:func:`walker.cable_guards`)."""
+    return (cable_guards(c.stretch[0], c.rate[0], p, 0)[0],
+            cable_guards(c.stretch[1], c.rate[1], p, 1)[0],
+            cable_guards(c.stretch[2], c.rate[2], p, 2)[0],
+            cable_guards(c.stretch[3], c.rate[3], p, 3)[0])
+
+
+@njit(cache=True)
+def clip_guards(t, y, p, c):
+    """Each cable's clip switch (:func:`walker.cable_guards`)."""
+    return (cable_guards(c.stretch[0], c.rate[0], p, 0)[1],
+            cable_guards(c.stretch[1], c.rate[1], p, 1)[1],
+            cable_guards(c.stretch[2], c.rate[2], p, 2)[1],
+            cable_guards(c.stretch[3], c.rate[3], p, 3)[1])
+
+
+@njit(cache=True)
+def stroke_turn_guards(t, y, p, c):
+    """Each cable actuator's stroke rate du_j/dt."""
+    return c.du
+
+
+@njit(cache=True)
+def hinge_torque_guards(t, y, p, c):
+    """Each hinge's torque."""
+    return c.tau
+
+
+@njit(cache=True)
+def hinge_turn_guards(t, y, p, c):
+    """Each rod's rate relative to its wheel, dgamma/dt - dtheta/dt."""
+    return y[DGA_R] - y[DTH_R], y[DGA_F] - y[DTH_F]
+
+
+@njit(cache=True)
+def slow_guards(t, y, p, c):
+    """Time left before the mean speed of each wheel's step under way is below stall_speed."""
+    return (p.data[D_LAST_STEP + REAR] + p.model[P_SLOW_TIME] - t,
+            p.data[D_LAST_STEP + FRONT] + p.model[P_SLOW_TIME] - t)
+
+
+@njit(cache=True)
+def ramp_guard(t, y, p, c):
+    """Time left in the ramp-in."""
+    return (p.model[P_T_RAMP] - t,)
+
+
+@njit(cache=True, inline='always')
+def _put(g, first, values):
+    """A group's values into g from its first index on."""
+    for m in range(len(values)):
+        g[first + m] = values[m]
+
+
+@njit(cache=True, inline='always')
+def _evaluate(t, y, p, c, g, lo, hi):
+    """Write into g the guards of the groups whose first index lies in [lo, hi), each by the
+    function that layout.GUARD_TABLE names for it, in the table's order."""
+    if lo <= G_TOUCH < hi:
+        _put(g, G_TOUCH, touchdown_guards(t, y, p, c))
+    if lo <= G_BACK < hi:
+        _put(g, G_BACK, backward_guards(t, y, p, c))
+    if lo <= G_FALL < hi:
+        _put(g, G_FALL, fall_guards(t, y, p, c))
+    if lo <= G_COLLAPSE < hi:
+        _put(g, G_COLLAPSE, collapse_guards(t, y, p, c))
+    if lo <= G_LIFT < hi:
+        _put(g, G_LIFT, lift_guards(t, y, p, c))
+    if lo <= G_RUNAWAY < hi:
+        _put(g, G_RUNAWAY, runaway_guard(t, y, p, c))
+    if lo <= G_STALL < hi:
+        _put(g, G_STALL, stall_guards(t, y, p, c))
+    if lo <= G_SLACK < hi:
+        _put(g, G_SLACK, slack_guards(t, y, p, c))
+    if lo <= G_CLIP < hi:
+        _put(g, G_CLIP, clip_guards(t, y, p, c))
+    if lo <= G_STROKE_TURN < hi:
+        _put(g, G_STROKE_TURN, stroke_turn_guards(t, y, p, c))
+    if lo <= G_HINGE_TORQUE < hi:
+        _put(g, G_HINGE_TORQUE, hinge_torque_guards(t, y, p, c))
+    if lo <= G_HINGE_TURN < hi:
+        _put(g, G_HINGE_TURN, hinge_turn_guards(t, y, p, c))
+    if lo <= G_SLOW < hi:
+        _put(g, G_SLOW, slow_guards(t, y, p, c))
+    if lo <= G_RAMP < hi:
+        _put(g, G_RAMP, ramp_guard(t, y, p, c))
+
+
+# The functions the table names, in its order (a renamed or missing one fails here). Each writes
+# where :func:`_evaluate` puts it: tests/test_walker_outcomes.py checks that against the table.
+GUARD_FUNCTIONS = tuple(globals()[row.function] for row in GUARD_TABLE)
+
+
+@njit(cache=True)
+def guards(t, y, p, g):
+    """Every guard at (t, y) into g, group by group (layout.GUARD_TABLE)."""
+    _evaluate(t, y, p, guard_inputs(t, y, p, LOCATE_MECHANICS), g, 0, N_GUARDS)
 
 
 @njit(cache=True)
@@ -129,38 +324,30 @@ def watch_switches(active, p, work):
     (G_HINGE_TURN), where its power changes sign (layout, D_WORK_*), and the end of the ramp-in
     (G_RAMP)."""
     tension_only = p.model[P_CABLE] == CABLE_TENSION_ONLY
-    for j in range(4):
+    for j in range(N_CABLES):
         turns = work and p.model[P_WORK_INDEX + j] >= 0.0
         active[G_SLACK + j] = tension_only
         active[G_CLIP + j] = tension_only or turns
         active[G_STROKE_TURN + j] = turns
-    for h in range(2):
-        turns = work and p.model[P_WORK_INDEX + HINGE + h] >= 0.0
-        active[G_HINGE_TORQUE + h] = turns
-        active[G_HINGE_TURN + h] = turns
+    for half in range(N_HALVES):
+        turns = work and p.model[P_WORK_INDEX + HINGE + half] >= 0.0
+        active[G_HINGE_TORQUE + half] = turns
+        active[G_HINGE_TURN + half] = turns
     active[G_RAMP] = work and p.model[P_T_RAMP] > 0.0
 
 
 @njit(cache=True)
 def guard(k, t, y, p):
-    """Guard k alone: the number ``guards`` writes to g[k], computed from no more than it needs
-    (the integrator's root search calls it; the actuator guards, located most often in driven
-    runs, need only the controller, the cable guards no ground reaction)."""
-    if G_STROKE_TURN <= k < G_STROKE_TURN + 4:
-        return actuators(t, y, p)[1][k - G_STROKE_TURN]
-    if G_HINGE_TORQUE <= k < G_HINGE_TORQUE + 2:
-        return actuators(t, y, p)[2][k - G_HINGE_TORQUE]
-    if G_HINGE_TURN <= k < G_HINGE_TURN + 2:
-        h = k - G_HINGE_TURN
-        return y[5 + 2 * h] - y[4 + 2 * h]
-    if G_SLACK <= k < G_STROKE_TURN:
-        u, du, tau = actuators(t, y, p)
-        stretch, rate = mechanics_driven(y, p, u, du, tau)[5:]
-        j = (k - G_SLACK) % 4
-        slack, clip = cable_guards(stretch[j], rate[j], p, j)
-        return slack if k < G_CLIP else clip
+    """Guard k alone: the number ``guards`` writes to g[k], computed as its group's ``locate``
+    in layout.GUARD_TABLE says (the integrator's root search calls it; the actuator guards,
+    located most often in driven runs, need only the controller, the cable guards no ground
+    reaction; the others are evaluated with all guards)."""
     g = np.empty(N_GUARDS)
-    guards(t, y, p, g)
+    level = GUARD_LOCATE[k]
+    if level == LOCATE_ALL:
+        guards(t, y, p, g)
+    else:
+        _evaluate(t, y, p, guard_inputs(t, y, p, level), g, GUARD_GROUP_FIRST[k], GUARD_GROUP_END[k])
     return g[k]
 
 
@@ -186,7 +373,7 @@ def relock(t, y, p, direction, fresh):
         return
     u, du, tau = actuators(t, y, p)
     stretch, rate = mechanics_driven(y, p, u, du, tau)[5:]
-    for j in range(4):
+    for j in range(N_CABLES):
         prev = p.data[D_REGIME + j]
         if prev == REGIME_FREE and not fresh:
             continue
@@ -215,65 +402,70 @@ def _violated(g):
 
 
 @njit(cache=True)
-def judge(crossed, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off):
+def judge(crossed, t, fate, stop_on_lift_off):
     """The run's fate from the guards in ``crossed``, in priority order: fall and collapse,
     runaway, lift-off (recorded once; terminal only on request), stall, then a step too slow
     (the mean speed of the step under way below stall_speed). Touchdowns are not here:
-    they are resets. Returns (outcome, cause, lift_off_t, lift_off_wheel)."""
-    for i in range(G_FALL_R, G_COLLAPSE + 4):
-        if crossed[i] and outcome == WALKING:
-            outcome = FELL if i < G_COLLAPSE else COLLAPSED
-            cause = i
+    they are resets. Returns the new :class:`Fate`."""
+    outcome, cause, lift_off_t, lift_off_wheel = fate
+    for half in range(N_HALVES):
+        if crossed[G_FALL + half] and outcome == WALKING:
+            outcome = FELL
+            cause = G_FALL + half
+    for m in range(N_COLLAPSE):
+        if crossed[G_COLLAPSE + m] and outcome == WALKING:
+            outcome = COLLAPSED
+            cause = G_COLLAPSE + m
     if crossed[G_RUNAWAY] and outcome == WALKING:
         outcome = DIVERGED
         cause = G_RUNAWAY
-    for h in range(2):
-        if crossed[G_LIFT_R + h] and lift_off_wheel < 0:
+    for half in range(N_HALVES):
+        if crossed[G_LIFT + half] and lift_off_wheel < 0:
             lift_off_t = t
-            lift_off_wheel = h
+            lift_off_wheel = half
             if stop_on_lift_off and outcome == WALKING:
                 outcome = LIFTED_OFF
-                cause = G_LIFT_R + h
-    for h in range(2):
-        if crossed[G_STALL_R + h] and outcome == WALKING:
+                cause = G_LIFT + half
+    for half in range(N_HALVES):
+        if crossed[G_STALL + half] and outcome == WALKING:
             outcome = STALLED
-            cause = G_STALL_R + h
-    for h in range(2):
-        if crossed[G_SLOW_R + h] and outcome == WALKING:
+            cause = G_STALL + half
+    for half in range(N_HALVES):
+        if crossed[G_SLOW + half] and outcome == WALKING:
             outcome = STALLED
-            cause = G_SLOW_R + h
-    return outcome, cause, lift_off_t, lift_off_wheel
+            cause = G_SLOW + half
+    return Fate(outcome, cause, lift_off_t, lift_off_wheel)
 
 
 @njit(cache=True)
-def judge_touchdown(y, p, half, step, gi, t, outcome, cause, n_front_steps):
-    """The fate after ``half``'s reset (``step`` +1 forward, -1 backward; ``gi`` its guard): a
-    forward step restarts that wheel's stall clock, and a new stance leg that already rolls back
-    is a backward touchdown now (its guard cannot see a crossing from 0); a backward touchdown is
-    a stall. Returns (outcome, cause, n_front_steps)."""
-    if step == 1:
+def judge_touchdown(y, p, half, step, t, fate, n_front_steps):
+    """The fate after ``half``'s reset (``step`` FORWARD or BACKWARD): a forward step restarts
+    that wheel's stall clock, and a new stance leg that already rolls back is a backward
+    touchdown now (its guard cannot see a crossing from 0); a backward touchdown is a stall.
+    Returns (fate, n_front_steps)."""
+    outcome, cause, lift_off_t, lift_off_wheel = fate
+    if step == FORWARD:
         p.data[D_LAST_STEP + half] = t
         if half == FRONT:
             n_front_steps += 1
-        if y[4 + 2 * half] <= 0.0 and outcome == WALKING:
+        if y[DTHETA[half]] <= 0.0 and outcome == WALKING:
             outcome = STALLED
-            cause = G_BACK_R + half
+            cause = G_BACK + half
     elif outcome == WALKING:
         outcome = STALLED
-        cause = gi
-    return outcome, cause, n_front_steps
+        cause = G_BACK + half
+    return Fate(outcome, cause, lift_off_t, lift_off_wheel), n_front_steps
 
 
 @njit(cache=True)
-def judge_new_stance(t, y, p, g, g_min, outcome, cause, lift_off_t, lift_off_wheel,
-                     stop_on_lift_off):
+def judge_new_stance(t, y, p, g, g_min, fate, stop_on_lift_off):
     """After resets: a new stance can start with a negative normal force, which no crossing will
     show; judge the normal forces at the new state (``g`` is scratch, ``g_min`` updated). Returns
-    (outcome, cause, lift_off_t, lift_off_wheel) as :func:`judge`."""
+    the new :class:`Fate` as :func:`judge`."""
     guards(t, y, p, g)
     g_min[G_LIFT_R] = min(g_min[G_LIFT_R], g[G_LIFT_R])
     g_min[G_LIFT_F] = min(g_min[G_LIFT_F], g[G_LIFT_F])
     lifted = np.zeros(g.shape[0], dtype=np.bool_)
     lifted[G_LIFT_R] = g[G_LIFT_R] < 0.0
     lifted[G_LIFT_F] = g[G_LIFT_F] < 0.0
-    return judge(lifted, t, outcome, cause, lift_off_t, lift_off_wheel, stop_on_lift_off)
+    return judge(lifted, t, fate, stop_on_lift_off)

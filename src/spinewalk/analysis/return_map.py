@@ -20,6 +20,7 @@ from ..model.geometry import State
 from ..model.outcomes import Cause, Outcome
 from ..model.packing import pack
 from ..model.params import Config, ParameterError
+from ..simulate import kernel_options, max_steps
 from .section import N_SECTION, Y_INDEX, GaitError, SectionState, section_state
 
 # Simulated time allowed per front step in a map evaluation [s]; a step takes ~0.4 s, and a wheel
@@ -116,20 +117,19 @@ class ReturnMap:
         self.n_evaluations += 1
         r = self.config.run
         y0, feet = self.state(z).reduced()
-        result, late_interrupts = call_deferring_sigint(
+        res, late_interrupts = call_deferring_sigint(
             V.flow_map, self._p, feet, y0, with_jacobian, self.period, r.t_end,
-            r.rtol / tighter, r.atol / tighter, r.max_step, r.event_tol, r.simultaneous,
-            r.stop_on_lift_off, STANCE_EXTENSION, int(200 * r.t_end) + 64,
-            2_000_000 + int(100_000 * r.t_end))
-        (outcome, cause, t_final, y, feet_final, events, n_events, Phi, g_min, unlocated,
-         extended, _, _) = result
+            kernel_options(r, max_steps(r.t_end), tighter), r.stop_on_lift_off, STANCE_EXTENSION,
+            int(200 * r.t_end) + 64)
+        outcome, cause, t_final = res.outcome, res.cause, res.t_final
         if cause == Cause.INTERRUPTED or late_interrupts:
             redeliver_sigint()
-        events = events[:n_events]
-        end = SectionState.from_reduced(y, feet_final, self.config)
-        if outcome != K.WALKING or cause not in (V.DONE, V.NO_REAR_TOUCHDOWN):
+        events = res.events[:res.n_events]
+        end = SectionState.from_reduced(res.y_final, res.feet_final, self.config)
+        if outcome != K.WALKING or cause not in (K.EndCause.FRONT_STEPS,
+                                                 K.EndCause.NO_REAR_TOUCHDOWN):
             what = Outcome.from_code(outcome).value if outcome != K.WALKING else "did not step"
-            if with_jacobian and cause == -2:
+            if with_jacobian and cause == K.EndCause.SOLVER:
                 try:
                     self._run(z, False)
                 except GaitError:
@@ -152,15 +152,15 @@ class ReturnMap:
                             f"gap from {self.gap:.6g} m to {end.gap_m:.6g} m"
                             + (" (its touchdown crossed the front one's)" if border else ""),
                             border=border)
-        if cause == V.NO_REAR_TOUCHDOWN:  # the rear landed, but the flow back missed the section
+        if cause == K.EndCause.NO_REAR_TOUCHDOWN:  # the rear landed, but the flow back missed the section
             raise GaitError(f"the return map is undefined here: after the rear wheel's touchdown "
                             f"at t = {t_final:.6g} s, just after the front's, the flow back to the "
                             f"section did not reach it", border=True)
         orbit = poincare_states(events, self.config)[:, :N_SECTION].copy()
         orbit[-1] = end.z
-        g = float(min(g_min[K.G_LIFT_R], g_min[K.G_LIFT_F]))
-        step = MapStep(end.z, float(t_final), orbit, g, bool(extended), int(unlocated))
-        return step, Phi[np.ix_(Y_INDEX, Y_INDEX)].copy()
+        g = float(min(res.g_min[K.G_LIFT_R], res.g_min[K.G_LIFT_F]))
+        step = MapStep(end.z, float(t_final), orbit, g, bool(res.extended), int(res.n_unlocated))
+        return step, res.Phi[np.ix_(Y_INDEX, Y_INDEX)].copy()
 
     def step(self, z: np.ndarray) -> MapStep:
         """Evaluate the map at z; raises GaitError where it is undefined."""

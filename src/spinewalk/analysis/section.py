@@ -16,14 +16,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _kernel as K
 from ..model.geometry import State, along_slope
 from ..model.params import Config, ParameterError
 
 SECTION_COORDS = ("theta_r", "gamma_r", "gamma_f", "dtheta_r", "dgamma_r", "dtheta_f", "dgamma_f")
 N_SECTION = len(SECTION_COORDS)
 # Where the section coordinates sit in the kernels' reduced state y (docs: _kernel.layout);
-# y[2] = theta_f is the section's fixed coordinate.
-Y_INDEX = (0, 1, 3, 4, 5, 6, 7)
+# theta_f is the section's fixed coordinate.
+Y_INDEX = (K.TH_R, K.GA_R, K.GA_F, K.DTH_R, K.DGA_R, K.DTH_F, K.DGA_F)
 
 
 class GaitError(ParameterError):

@@ -2,7 +2,7 @@
 "Outcomes a run must tell apart").
 
 A Cause's value is the kernel's integer code (``spinewalk._kernel.layout``: the negative
-``CAUSE_*`` codes, or the index ``G_*`` of the guard that ended the run), so a stored code reads
+``EndCause`` codes, or the index ``G_*`` of the guard that ended the run), so a stored code reads
 back with ``Cause(code)``; its text is ``.message`` (and ``str()``), for people only.
 """
 
@@ -57,12 +57,14 @@ class Cause(enum.IntEnum):
     def __str__(self) -> str:
         return self.message
 
-    INTERRUPTED = K.CAUSE_INTERRUPTED, "interrupted (SIGINT, Ctrl-C)"
-    FRONT_STEPS = K.CAUSE_FRONT_STEPS, "stopped after the requested number of front steps"
-    EVENTS_FULL = K.CAUSE_EVENTS_FULL, "event buffer full (more than 200 touchdowns per second)"
-    SOLVER_FAILURE = (K.CAUSE_SOLVER,
+    INTERRUPTED = int(K.EndCause.INTERRUPTED), "interrupted (SIGINT, Ctrl-C)"
+    FRONT_STEPS = (int(K.EndCause.FRONT_STEPS),
+                   "stopped after the requested number of front steps")
+    EVENTS_FULL = (int(K.EndCause.EVENTS_FULL),
+                   "event buffer full (more than 200 touchdowns per second)")
+    SOLVER_FAILURE = (int(K.EndCause.SOLVER),
                       "integrator failure (step size underflow or non-finite state)")
-    T_END = K.CAUSE_T_END, "reached t_end"
+    T_END = int(K.EndCause.T_END), "reached t_end"
     BACK_REAR = K.G_BACK_R, "rear wheel rolled back (backward touchdown)"
     BACK_FRONT = K.G_BACK_F, "front wheel rolled back (backward touchdown)"
     FALL_REAR = K.G_FALL_R, "top of the rear rod reached the ground"
