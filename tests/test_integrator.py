@@ -47,8 +47,7 @@ def level_guards(t, y, p, g):
 
 
 @njit
-def level_guard(k, t, y, p):
-    g = np.empty(N_G)
+def level_guard(k, t, y, p, g):
     level_guards(t, y, p, g)
     return g[k]
 

@@ -174,7 +174,7 @@ def test_guards_are_the_guard_tables_functions(case):
         assert all(name.startswith(row.name) for name in K.GUARD_NAMES[first:first + n])
         first += n
     assert first == K.N_GUARDS and np.all(np.isfinite(g) | np.isposinf(g))
-    alone = [witness.guard(k, t, y, p) for k in range(K.N_GUARDS)]
+    alone = [witness.guard(k, t, y, p, np.empty(K.N_GUARDS)) for k in range(K.N_GUARDS)]
     np.testing.assert_array_equal(alone, g)
 
 

@@ -141,16 +141,17 @@ def _stopped(code, y, fate):
 def _note_switches(t, p, loop, chatter_s):
     """The chatter rule for the guards from G_SLACK on that fired at t; returns how many it
     switched off."""
-    watch = loop.watch
+    direction, active, _, fired = loop.watch
+    last_switch = loop.last_switch
     n_off = 0
     for j in range(G_SLACK, N_GUARDS):
-        if watch.fired[j]:
-            if t - loop.last_switch[j] < chatter_s:
-                watch.active[j] = False
+        if fired[j]:
+            if t - last_switch[j] < chatter_s:
+                active[j] = False
                 n_off += 1
                 if j < G_STROKE_TURN:  # a cable's switch: its force law follows its state
-                    free_cable(p, watch.direction, (j - G_SLACK) % N_CABLES)
-            loop.last_switch[j] = t
+                    free_cable(p, direction, (j - G_SLACK) % N_CABLES)
+            last_switch[j] = t
     return n_off
 
 
@@ -170,22 +171,24 @@ def _touchdowns(t, y, p, loop, fate, counts, rules):
     n_events = counts.n_events
     n_front_steps = counts.n_front_steps
     resets = loop.resets
+    fired = loop.watch.fired
+    events = loop.events
     n_resets = 0
     for half in range(N_HALVES):
         for step in (FORWARD, BACKWARD):
-            if not loop.watch.fired[(G_TOUCH if step == FORWARD else G_BACK) + half]:
+            if not fired[(G_TOUCH if step == FORWARD else G_BACK) + half]:
                 continue
-            if n_events >= loop.events.shape[0]:
+            if n_events >= events.shape[0]:
                 fate = Fate(DIVERGED, EndCause.EVENTS_FULL.value, fate.lift_off_t, fate.lift_off_wheel)
                 break
             resets.half[n_resets] = half
             resets.step[n_resets] = step
             _keep((resets.y_before, resets.data_before), n_resets, y, p.data)
-            impact_reset(y, p, half, step, loop.events[n_events])
+            impact_reset(y, p, half, step, events[n_events])
             _keep((resets.y_after, resets.data_after), n_resets, y, p.data)
             n_resets += 1
             watch_switches(loop.watch.active, p, rules.work)
-            loop.events[n_events, EV_T] = t
+            events[n_events, EV_T] = t
             n_events += 1
             fate, n_front_steps = judge_touchdown(y, p, half, step, t, fate, n_front_steps)
     return fate, Counts(n_events, n_front_steps, counts.n_unlocated), n_resets

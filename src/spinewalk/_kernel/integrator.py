@@ -8,8 +8,9 @@ reset map, the end of the run) is the caller's business: this module knows nothi
 The model functions (all numba-compiled) come as a :class:`System`:
 
 - ``rhs(t, y, p, dydt)`` writes the derivative into ``dydt``;
-- ``guards(t, y, p, g)`` writes the guard values into ``g``, and ``guard(k, t, y, p)`` returns
-  guard k alone, the same number (the root search needs one guard at a time);
+- ``guards(t, y, p, g)`` writes the guard values into ``g``, and ``guard(k, t, y, p, g)`` returns
+  guard k alone, the same number (the root search needs one guard at a time; ``g`` is scratch of
+  the guards' size it may write);
 - ``alarm(p)`` says whether the stages evaluated since its last call saw a reason to look inside
   the step (the walker: a locked cable law that no longer held at a stage) and resets it. An
   accepted step with an alarm is scanned at ``SCAN_POINTS`` points of its dense output, so that
@@ -117,6 +118,7 @@ class _Scratch(NamedTuple):
     g_a: np.ndarray  # ... at the ends of the piece of an alarmed step that holds a crossing
     g_b: np.ndarray
     roots: np.ndarray  # each guard's root as a fraction of the step (inf: none)
+    g_work: np.ndarray  # scratch of the root search's guard(k)
 
 
 @njit(cache=True, inline='always')
@@ -248,7 +250,7 @@ class _Dense(NamedTuple):
 
 
 @njit(cache=True, inline='always')
-def _locate(guard, k, p, dense, bracket, y_work, t_tol):
+def _locate(guard, k, p, dense, bracket, work, t_tol):
     """Root of guard k on the dense output of the step, bracketed by ``bracket`` = (xa, xb, ga,
     gb): the fractions xa < xb of the step with ga = g(xa) and gb = g(xb).
 
@@ -257,19 +259,21 @@ def _locate(guard, k, p, dense, bracket, y_work, t_tol):
     step, so that the guard has already crossed (or is exactly zero) there. The caller evaluates
     the state at that same fraction: converting to a time and back would round it, and the state
     could then lie ~1e-16 on the side the guard has not crossed (a restart there would find the
-    same crossing again).
+    same crossing again). ``work`` = (y_work, g_work): scratch for a state and the guards.
     """
+    t0, h, y0, F = dense  # out of the tuples once: numba counts a reference at each take
+    y_work, g_work = work
     xa, xb, fa, fb = bracket
     side = 0
-    x_tol = t_tol / abs(dense.h)
+    x_tol = t_tol / abs(h)
     for _ in range(200):
         if xb - xa <= x_tol:
             break
         x = (xa * fb - xb * fa) / (fb - fa)
         if not (xa < x < xb):
             x = 0.5 * (xa + xb)
-        dense_eval(dense.F, dense.y, x, y_work)
-        fx = guard(k, dense.t + x * dense.h, y_work, p)
+        dense_eval(F, y0, x, y_work)
+        fx = guard(k, t0 + x * h, y_work, p, g_work)
         if fx == 0.0:
             return x
         if (fx > 0.0) == (fb > 0.0):
@@ -288,51 +292,33 @@ def _locate(guard, k, p, dense, bracket, y_work, t_tol):
 
 
 @njit(cache=True, inline='always')
-def _any_crossed(watch, ga, gb):
+def _any_crossed(active, direction, ga, gb):
     """Whether an active guard crossed between the values ga and gb, in its direction."""
     crossed = False
     for i in range(ga.shape[0]):
-        if watch.active[i] and _crossed(ga[i], gb[i], watch.direction[i]):
+        if active[i] and _crossed(ga[i], gb[i], direction[i]):
             crossed = True
     return crossed
 
 
 @njit(cache=True, inline='always')
-def _attempt(system, p, options, s, t, y, h, t_end):
-    """One accepted step from (t, y), trying h first and shrinking it after each rejection:
-    (code, step, last, h_next, n_rhs) with code EVENT for an accepted step (``last``: it ends at
-    t_end) or STEP_TOO_SMALL (h_next is then the step that was too small). The stages are in
-    ``s.K``, the new state in ``s.ynew``."""
-    min_step = 10.0 * (np.nextafter(t, np.inf) - t)
+def _start(system, p, watch, options, s, t, y, h):
+    """The start of a call: rhs and guards at (t, y), the guards' minima, and the first step to
+    try (h, or Hairer's guess for h <= 0; at most h_max). Returns (h, n_rhs)."""
+    fired, g_min, g0, f0 = watch.fired, watch.g_min, s.g0, s.f0
+    for i in range(fired.shape[0]):
+        fired[i] = False
     n_rhs = 0
-    rejected = False
-    while True:
-        if h < min_step:
-            return STEP_TOO_SMALL, 0.0, False, h, n_rhs
-        step = h
-        last = False
-        if t + step >= t_end:
-            step = t_end - t
-            last = True
-        system.alarm(p)  # only this attempt's stages count
-        rk_step(system.rhs, t, y, s.f0, step, p, s.K, s.ytmp, s.ynew)
-        n_rhs += N_STAGES
-        err = error_norm(s.K, step, y, s.ynew, options.rtol, options.atol)
-        if err < 1.0:  # NaN compares false and is rejected
-            if err == 0.0:
-                factor = MAX_FACTOR
-            else:
-                factor = min(MAX_FACTOR, SAFETY * err ** ERROR_EXPONENT)
-            if rejected:
-                factor = min(1.0, factor)
-            if not last:
-                h = min(step * factor, options.h_max)
-            return EVENT, step, last, h, n_rhs
-        factor = MIN_FACTOR
-        if err == err:
-            factor = max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
-        h = step * factor
-        rejected = True
+    system.rhs(t, y, p, f0)
+    n_rhs += 1
+    system.guards(t, y, p, g0)
+    for i in range(g0.shape[0]):
+        g_min[i] = min(g_min[i], g0[i])
+    if h <= 0.0:
+        h = initial_step(system.rhs, t, y, f0, p, options.rtol, options.atol, options.h_max,
+                         s.ytmp, s.ynew)
+        n_rhs += 1
+    return min(h, options.h_max), n_rhs
 
 
 @njit(cache=True, inline='always')
@@ -340,24 +326,27 @@ def _scan(guards, p, watch, s, dense):
     """The piece [xa, xb] of an alarmed step in which to locate: the first of SCAN_POINTS pieces
     at whose ends an active guard has crossed. Returns (crossed, xa, xb); the guards at xa and xb
     are then in ``s.g_a`` and ``s.g_b``."""
-    ng = s.g0.shape[0]
+    t0, h, y0, F = dense
+    g0, g1, g_a, g_b, ytmp = s.g0, s.g1, s.g_a, s.g_b, s.ytmp
+    active, direction = watch.active, watch.direction
+    ng = g0.shape[0]
     xa = 0.0
     xb = 1.0
     for i in range(ng):
-        s.g_a[i] = s.g0[i]
+        g_a[i] = g0[i]
     for m in range(1, SCAN_POINTS + 1):
         xb = m / SCAN_POINTS
         if m == SCAN_POINTS:
             for i in range(ng):
-                s.g_b[i] = s.g1[i]
+                g_b[i] = g1[i]
         else:
-            dense_eval(dense.F, dense.y, xb, s.ytmp)
-            guards(dense.t + xb * dense.h, s.ytmp, p, s.g_b)
-        if _any_crossed(watch, s.g_a, s.g_b):
+            dense_eval(F, y0, xb, ytmp)
+            guards(t0 + xb * h, ytmp, p, g_b)
+        if _any_crossed(active, direction, g_a, g_b):
             return True, xa, xb
         xa = xb
         for i in range(ng):
-            s.g_a[i] = s.g_b[i]
+            g_a[i] = g_b[i]
     return False, xa, xb
 
 
@@ -369,76 +358,34 @@ def _fire(guard, p, watch, options, s, dense, xa, xb, ga, gb):
     The guards within simultaneous_s of the earliest root fire together, and the event is put at
     the LATEST of their roots, where every one of them has crossed: a guard returned before its
     own root would fire again."""
+    active, direction, fired = watch.active, watch.direction, watch.fired
+    roots = s.roots
+    work = (s.ytmp, s.g_work)
     ng = ga.shape[0]
     x_first = np.inf
     for i in range(ng):
-        s.roots[i] = np.inf
-        if watch.active[i] and _crossed(ga[i], gb[i], watch.direction[i]):
-            s.roots[i] = _locate(guard, i, p, dense, (xa, xb, ga[i], gb[i]), s.ytmp, options.t_tol)
-            x_first = min(x_first, s.roots[i])
+        roots[i] = np.inf
+        if active[i] and _crossed(ga[i], gb[i], direction[i]):
+            roots[i] = _locate(guard, i, p, dense, (xa, xb, ga[i], gb[i]), work, options.t_tol)
+            x_first = min(x_first, roots[i])
     x_stop = x_first
     for i in range(ng):
-        watch.fired[i] = s.roots[i] <= x_first + options.simultaneous_s / dense.h
-        if watch.fired[i]:
-            x_stop = max(x_stop, s.roots[i])
+        fired[i] = roots[i] <= x_first + options.simultaneous_s / dense.h
+        if fired[i]:
+            x_stop = max(x_stop, roots[i])
     return x_stop
-
-
-@njit(cache=True, inline='always')
-def _scratch(n, ng):
-    return _Scratch(np.empty((N_STAGES_EXTENDED, n)), np.empty((INTERPOLATOR_POWER, n)),
-                    np.empty(n), np.empty(n), np.empty(n), np.empty(ng), np.empty(ng),
-                    np.empty(ng), np.empty(ng), np.empty(ng))
-
-
-@njit(cache=True, inline='always')
-def _start(system, p, watch, options, s, t, y, h):
-    """The start of a call: rhs and guards at (t, y), the guards' minima, and the first step to
-    try (h, or Hairer's guess for h <= 0; at most h_max). Returns (h, n_rhs)."""
-    for i in range(watch.fired.shape[0]):
-        watch.fired[i] = False
-    n_rhs = 0
-    system.rhs(t, y, p, s.f0)
-    n_rhs += 1
-    system.guards(t, y, p, s.g0)
-    for i in range(s.g0.shape[0]):
-        watch.g_min[i] = min(watch.g_min[i], s.g0[i])
-    if h <= 0.0:
-        h = initial_step(system.rhs, t, y, s.f0, p, options.rtol, options.atol, options.h_max,
-                         s.ytmp, s.ynew)
-        n_rhs += 1
-    return min(h, options.h_max), n_rhs
-
-
-@njit(cache=True, inline='always')
-def _fill_samples(samples, out_k, dense, t_stop):
-    """The requested outputs up to t_stop from the step's dense output; returns the next index."""
-    while out_k < samples.times.shape[0] and samples.times[out_k] <= t_stop:
-        dense_eval(dense.F, dense.y, (samples.times[out_k] - dense.t) / dense.h, samples.y[out_k])
-        out_k += 1
-    return out_k
 
 
 @njit(cache=True, inline='always')
 def _stop_at(guards, p, watch, s, y, x_stop, t_stop):
     """y := the state at fraction x_stop of the step (time t_stop), and the guards' minima there."""
-    dense_eval(s.F, y, x_stop, s.ytmp)
+    ytmp, g1, g_min = s.ytmp, s.g1, watch.g_min
+    dense_eval(s.F, y, x_stop, ytmp)
     for j in range(y.shape[0]):
-        y[j] = s.ytmp[j]
-    guards(t_stop, y, p, s.g1)
-    for i in range(s.g1.shape[0]):
-        watch.g_min[i] = min(watch.g_min[i], s.g1[i])
-
-
-@njit(cache=True, inline='always')
-def _advance(watch, s, y):
-    """Move to the accepted step's end: its guards, state and derivative (the FSAL stage)."""
-    for i in range(s.g1.shape[0]):
-        s.g0[i] = s.g1[i]
-        watch.g_min[i] = min(watch.g_min[i], s.g1[i])
-    for j in range(y.shape[0]):
-        y[j] = s.ynew[j]
-        s.f0[j] = s.K[N_STAGES, j]
+        y[j] = ytmp[j]
+    guards(t_stop, y, p, g1)
+    for i in range(g1.shape[0]):
+        g_min[i] = min(g_min[i], g1[i])
 
 
 @njit(cache=True, inline='always')  # inlined: passing the model's functions on to a call defeats caching
@@ -450,56 +397,106 @@ def integrate_to_event(system, p, watch, options, t, y, t_end, h, samples, max_s
     ``options`` the tolerances, largest step, root width and simultaneity; ``h`` is the step to
     try first (0 lets the integrator choose); ``samples`` the requested output times, their
     buffer and the next index to fill (outputs up to the stop time are filled); ``max_steps``
-    the accepted steps allowed in this call.
+    the accepted steps allowed in this call. Returns a :class:`Segment`; ``y`` is overwritten
+    with the state at its ``t``.
 
-    Returns a :class:`Segment`; ``y`` is overwritten with the state at its ``t``.
+    The loop over accepted steps is kept whole: it runs at every step, on work arrays held in
+    local variables, since numba reference-counts an array each time it is taken out of a tuple
+    (split into helpers that took the work arrays as one tuple, the integrator's own cost per
+    step grew by a quarter on a trivial system). What only events need (:func:`_scan`,
+    :func:`_fire`, :func:`_stop_at`) and the start (:func:`_start`) are apart.
     """
-    s = _scratch(y.shape[0], watch.direction.shape[0])
+    n = y.shape[0]
+    ng = watch.direction.shape[0]
+    direction, active, g_min, fired = watch
+    out_times, out_y, out_k = samples
+    rtol, atol, h_max = options.rtol, options.atol, options.h_max
+    K = np.empty((N_STAGES_EXTENDED, n))
+    F = np.empty((INTERPOLATOR_POWER, n))
+    f0 = np.empty(n)
+    ytmp = np.empty(n)
+    ynew = np.empty(n)
+    g0 = np.empty(ng)
+    g1 = np.empty(ng)
+    s = _Scratch(K, F, f0, ytmp, ynew, g0, g1, np.empty(ng), np.empty(ng), np.empty(ng),
+                 np.empty(ng))
     h, n_rhs = _start(system, p, watch, options, s, t, y, h)
-    out_k = samples.k
     n_steps = 0
     while n_steps < max_steps:
         if t >= t_end:
             return Segment(REACHED_END, t, h, out_k, n_steps, n_rhs)
-        code, step, last, h, n_attempt = _attempt(system, p, options, s, t, y, h, t_end)
-        n_rhs += n_attempt
-        if code == STEP_TOO_SMALL:
-            return Segment(STEP_TOO_SMALL, t, h, out_k, n_steps, n_rhs)
+        min_step = 10.0 * (np.nextafter(t, np.inf) - t)
+        # One accepted step.
+        rejected = False
+        while True:
+            if h < min_step:
+                return Segment(STEP_TOO_SMALL, t, h, out_k, n_steps, n_rhs)
+            step = h
+            last = False
+            if t + step >= t_end:
+                step = t_end - t
+                last = True
+            system.alarm(p)  # only this attempt's stages count
+            rk_step(system.rhs, t, y, f0, step, p, K, ytmp, ynew)
+            n_rhs += N_STAGES
+            err = error_norm(K, step, y, ynew, rtol, atol)
+            if err < 1.0:  # NaN compares false and is rejected
+                if err == 0.0:
+                    factor = MAX_FACTOR
+                else:
+                    factor = min(MAX_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+                if rejected:
+                    factor = min(1.0, factor)
+                if not last:
+                    h = min(step * factor, h_max)
+                break
+            factor = MIN_FACTOR
+            if err == err:
+                factor = max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+            h = step * factor
+            rejected = True
         n_steps += 1
         t_new = t_end if last else t + step
         alarmed = system.alarm(p)
 
-        system.guards(t_new, s.ynew, p, s.g1)
-        any_cross = _any_crossed(watch, s.g0, s.g1)
-        need_output = out_k < samples.times.shape[0] and samples.times[out_k] <= t_new
-        dense = _Dense(t, step, y, s.F)
+        system.guards(t_new, ynew, p, g1)
+        any_cross = _any_crossed(active, direction, g0, g1)
+        need_output = out_k < out_times.shape[0] and out_times[out_k] <= t_new
         if any_cross or need_output or alarmed:
-            dense_prepare(system.rhs, t, y, s.ynew, step, p, s.K, s.ytmp, s.F)
+            dense_prepare(system.rhs, t, y, ynew, step, p, K, ytmp, F)
             n_rhs += N_STAGES_EXTENDED - N_STAGES - 1
 
         # The piece [xa, xb] of the step in which to locate: the whole step, or for an alarmed
         # step the first of SCAN_POINTS pieces at whose ends an active guard has crossed.
         xa = 0.0
         xb = 1.0
-        ga = s.g0  # views, not copies: the guards at xa and xb
-        gb = s.g1
+        ga = g0  # views, not copies: the guards at xa and xb
+        gb = g1
         if alarmed:
             ga = s.g_a
             gb = s.g_b
-            piece, xa, xb = _scan(system.guards, p, watch, s, dense)
+            piece, xa, xb = _scan(system.guards, p, watch, s, _Dense(t, step, y, F))
             if piece:
                 any_cross = True
 
         t_stop = t_new
         x_stop = 1.0
         if any_cross:
-            x_stop = _fire(system.guard, p, watch, options, s, dense, xa, xb, ga, gb)
+            x_stop = _fire(system.guard, p, watch, options, s, _Dense(t, step, y, F), xa, xb, ga, gb)
             t_stop = t_new if x_stop >= 1.0 else t + x_stop * step
-        out_k = _fill_samples(samples, out_k, dense, t_stop)
+        while out_k < out_times.shape[0] and out_times[out_k] <= t_stop:
+            dense_eval(F, y, (out_times[out_k] - t) / step, out_y[out_k])
+            out_k += 1
         if any_cross:
             _stop_at(system.guards, p, watch, s, y, x_stop, t_stop)
             return Segment(EVENT, t_stop, h, out_k, n_steps, n_rhs)
-        _advance(watch, s, y)
+
+        for i in range(ng):
+            g0[i] = g1[i]
+            g_min[i] = min(g_min[i], g1[i])
+        for j in range(n):
+            y[j] = ynew[j]
+            f0[j] = K[N_STAGES, j]
         t = t_new
         if interrupt_pending():
             return Segment(INTERRUPTED, t, h, out_k, n_steps, n_rhs)

@@ -184,13 +184,14 @@ def _fill_samples(out, k_from, k_to, first, base, p, work):
     """Complete the samples k_from <= k < k_to of one stretch: add back the quadratures' bases
     (from index ``first``), and record the stance feet and, for a run with work quadratures,
     the positive work (the stretch's W_j bases hold for them)."""
+    out_y, out_feet, out_work, data = out.y, out.feet, out.work, p.data
     for k in range(k_from, k_to):
-        for j in range(first, out.y.shape[1]):
-            out.y[k, j] += base[j]
+        for j in range(first, out_y.shape[1]):
+            out_y[k, j] += base[j]
         for j in range(N_FEET):
-            out.feet[k, j] = p.data[D_FEET + j]
+            out_feet[k, j] = data[D_FEET + j]
         if work:
-            out.work[k] = positive_work(out.y[k], p)
+            out_work[k] = positive_work(out_y[k], p)
 
 
 @njit(cache=True)

@@ -137,7 +137,7 @@ class GuardInputs(NamedTuple):
     rate: tuple
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def guard_inputs(t, y, p, level):
     """The :class:`GuardInputs` at (t, y) that ``level`` (layout.LOCATE_*) needs: none for
     LOCATE_STATE, the actuators' for LOCATE_ACTUATORS, all of them else (the dynamics then raise
@@ -153,7 +153,7 @@ def guard_inputs(t, y, p, level):
     return GuardInputs(u, du, tau, acc, force_r, force_f, stretch, rate)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def touchdown_guards(t, y, p, c):
     """Each half's forward touchdown: theta - (phi + alpha0), rising."""
     phi = p.model[P_PHI]
@@ -161,7 +161,7 @@ def touchdown_guards(t, y, p, c):
     return y[TH_R] - (phi + alpha0), y[TH_F] - (phi + alpha0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def backward_guards(t, y, p, c):
     """Each half's backward touchdown: theta - (phi - alpha0), falling."""
     phi = p.model[P_PHI]
@@ -169,7 +169,7 @@ def backward_guards(t, y, p, c):
     return y[TH_R] - (phi - alpha0), y[TH_F] - (phi - alpha0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def fall_guards(t, y, p, c):
     """Height of each rod's top above the slope."""
     phi = p.model[P_PHI]
@@ -181,7 +181,7 @@ def fall_guards(t, y, p, c):
     return xr * sp + zr * cp, xf * sp + zf * cp
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def collapse_guards(t, y, p, c):
     """Where the rods cross against each rod's cable points, times D (:func:`crossing`): > 0 while
     the crossing lies between a and L on both rods (rear low, rear high, front low, front high)."""
@@ -191,14 +191,14 @@ def collapse_guards(t, y, p, c):
     return Dsr - a * D, L * D - Dsr, Dsf - a * D, L * D - Dsf
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def lift_guards(t, y, p, c):
     """Each stance foot's normal force."""
     return (ground_reaction(y, p, REAR, c.acc, c.force_r)[0],
             ground_reaction(y, p, FRONT, c.acc, c.force_f)[0])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def runaway_guard(t, y, p, c):
     """rate_max less the fastest angular rate."""
     fastest = 0.0
@@ -207,14 +207,14 @@ def runaway_guard(t, y, p, c):
     return (p.model[P_RATE_MAX] - fastest,)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def stall_guards(t, y, p, c):
     """Time left before each wheel has gone stall_time without a forward step."""
     return (p.data[D_LAST_STEP + REAR] + p.model[P_STALL_TIME] - t,
             p.data[D_LAST_STEP + FRONT] + p.model[P_STALL_TIME] - t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def slack_guards(t, y, p, c):
     """Each cable's slack/taut switch (:func:`walker.cable_guards`)."""
     return (cable_guards(c.stretch[0], c.rate[0], p, 0)[0],
@@ -223,7 +223,7 @@ def slack_guards(t, y, p, c):
             cable_guards(c.stretch[3], c.rate[3], p, 3)[0])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def clip_guards(t, y, p, c):
     """Each cable's clip switch (:func:`walker.cable_guards`)."""
     return (cable_guards(c.stretch[0], c.rate[0], p, 0)[1],
@@ -232,32 +232,32 @@ def clip_guards(t, y, p, c):
             cable_guards(c.stretch[3], c.rate[3], p, 3)[1])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def stroke_turn_guards(t, y, p, c):
     """Each cable actuator's stroke rate du_j/dt."""
     return c.du
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def hinge_torque_guards(t, y, p, c):
     """Each hinge's torque."""
     return c.tau
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def hinge_turn_guards(t, y, p, c):
     """Each rod's rate relative to its wheel, dgamma/dt - dtheta/dt."""
     return y[DGA_R] - y[DTH_R], y[DGA_F] - y[DTH_F]
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def slow_guards(t, y, p, c):
     """Time left before the mean speed of each wheel's step under way is below stall_speed."""
     return (p.data[D_LAST_STEP + REAR] + p.model[P_SLOW_TIME] - t,
             p.data[D_LAST_STEP + FRONT] + p.model[P_SLOW_TIME] - t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def ramp_guard(t, y, p, c):
     """Time left in the ramp-in."""
     return (p.model[P_T_RAMP] - t,)
@@ -337,12 +337,11 @@ def watch_switches(active, p, work):
 
 
 @njit(cache=True)
-def guard(k, t, y, p):
+def guard(k, t, y, p, g):
     """Guard k alone: the number ``guards`` writes to g[k], computed as its group's ``locate``
     in layout.GUARD_TABLE says (the integrator's root search calls it; the actuator guards,
     located most often in driven runs, need only the controller, the cable guards no ground
-    reaction; the others are evaluated with all guards)."""
-    g = np.empty(N_GUARDS)
+    reaction; the others are evaluated with all guards). ``g`` is scratch of N_GUARDS."""
     level = GUARD_LOCATE[k]
     if level == LOCATE_ALL:
         guards(t, y, p, g)
