@@ -1,11 +1,15 @@
 """Figures of docs/active.md: a driven walker's strokes, actuator powers and work, the
 forced-frequency (resonance) scan of the sine controller, and the comparison of the cable drive
-with the hinge-torque drive on level ground (from the two committed studies).
+with the hinge-torque drive on level ground (from the two level-ground studies).
 
     .venv/bin/python bench/active_figures.py strokes --preset level-walker \
         --out docs/active/level_walker_strokes.png
     .venv/bin/python bench/active_figures.py resonance --out docs/active/resonance.png
-    .venv/bin/python bench/active_figures.py hinge-vs-cables --out docs/active/hinge_vs_cables.png
+    .venv/bin/python bench/active_figures.py hinge-vs-cables --out docs/active/hinge_vs_cables.png \
+        [--cables sqlite:///out/level.db] [--hinges sqlite:///out/hinge.db]
+
+``hinge-vs-cables`` reads the two studies that docs/active.md's ``spinewalk optimize`` commands
+write (by default to out/level.db and out/hinge.db; docs/how-to/rebuild-artefacts.md).
 """
 
 from __future__ import annotations
@@ -86,10 +90,10 @@ def resonance(out: Path, amplitude: float = 0.01) -> None:
 
 
 # The two level-ground studies of docs/active.md (same space of N and spine shape, same sampler,
-# budget, seed, objectives and constraints; the drives differ).
+# budget, seed, objectives and constraints; the drives differ): default storage, study name.
 STUDIES = {
-    "cables": ("sqlite:///docs/active/level.db", "level-ground-no-lift-off"),
-    "hinges": ("sqlite:///docs/active/hinge.db", "level-ground-hinge-no-lift-off"),
+    "cables": ("sqlite:///out/level.db", "level-ground-no-lift-off"),
+    "hinges": ("sqlite:///out/hinge.db", "level-ground-hinge-no-lift-off"),
 }
 LEVEL_BASE = {"phi": 0.0, "controller": "phase", "t_ramp": 0.3}  # the studies' --set values
 MATCHED_SPEEDS = (0.3, 0.5, 0.7)  # m/s
@@ -97,6 +101,10 @@ MATCHED_SPEEDS = (0.3, 0.5, 0.7)  # m/s
 
 def _feasible(storage: str, name: str) -> list[dict]:
     import optuna
+
+    if storage.startswith("sqlite:///") and not Path(storage[len("sqlite:///"):]).is_file():
+        raise SystemExit(f"no study database at {storage}: make it with the spinewalk optimize "
+                         f"command of study '{name}' in docs/active.md")
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.load_study(study_name=name, storage=storage)
@@ -175,8 +183,10 @@ def _design(drive: str, row: dict) -> dict:
             "window": window_budget(traj)}
 
 
-def hinge_vs_cables(out: Path) -> None:
-    feasible = {d: _feasible(*STUDIES[d]) for d in STUDIES}
+def hinge_vs_cables(out: Path, storages: dict[str, str]) -> None:
+    """``storages``: the storage URL of each drive's study (``STUDIES``' names)."""
+    studies = {d: (storages[d], STUDIES[d][1]) for d in STUDIES}
+    feasible = {d: _feasible(*studies[d]) for d in STUDIES}
     fronts = {d: _front(rows) for d, rows in feasible.items()}
     picks = []
     for v in MATCHED_SPEEDS:
@@ -206,7 +216,7 @@ def hinge_vs_cables(out: Path) -> None:
                  "0.7 m/s)", fontsize=9)
     ax.legend(fontsize=8)
     fig.savefig(out, dpi=120)
-    record = {"studies": STUDIES, "base": LEVEL_BASE,
+    record = {"studies": studies, "base": LEVEL_BASE,
               "feasible": {d: len(r) for d, r in feasible.items()},
               "fronts": {d: [{k: r[k] for k in ("trial", "speed", "cot")} for r in f]
                          for d, f in fronts.items()},
@@ -229,10 +239,14 @@ if __name__ == "__main__":
     ap.add_argument("what", choices=("strokes", "resonance", "hinge-vs-cables"))
     ap.add_argument("--preset", default="level-walker")
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--cables", default=STUDIES["cables"][0],
+                    help="storage of the cable-stroke study (hinge-vs-cables)")
+    ap.add_argument("--hinges", default=STUDIES["hinges"][0],
+                    help="storage of the hinge-torque study (hinge-vs-cables)")
     a = ap.parse_args()
     if a.what == "strokes":
         strokes(a.preset, a.out)
     elif a.what == "resonance":
         resonance(a.out)
     else:
-        hinge_vs_cables(a.out)
+        hinge_vs_cables(a.out, {"cables": a.cables, "hinges": a.hinges})
