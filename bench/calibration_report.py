@@ -18,11 +18,17 @@ the storage) and writes, over all their readings together:
   regions and walking elsewhere that explains which claims no reading reproduces.
 
     .venv/bin/python bench/calibration_report.py \\
-        --storage sqlite:///docs/reproduction/calibration.db \\
+        --storage sqlite:///out/calibration.db \\
         --study fig4-readings:tpe:11:2 --study fig4-readings-random:random:12:1 \\
         --study fig4-readings-stall-speed:random:13:1 --out docs/reproduction/calibration.md \\
-        --model-out docs/reproduction --fit-out docs/reproduction/paper-fit --workers 2 \\
+        --model-out out/reproduction --fit-out out/reproduction/paper-fit --workers 2 \\
         --note "how the studies were run (a line of the commands' section)"
+
+The studies live in ``--storage`` (default ``sqlite:///out/calibration.db``; the report's last
+section has the ``spinewalk optimize`` command of each). The ``reproduce`` runs write their sweep
+stores beside their figures, so ``--model-out`` and ``--fit-out`` belong outside docs/; copy their
+``report.md``, figures and GIF into docs/reproduction/ (and docs/reproduction/paper-fit/) and
+recompress them with tools/compress_images.py (docs/how-to/rebuild-artefacts.md).
 """
 
 from __future__ import annotations
@@ -88,8 +94,9 @@ def load_studies(storage: str, specs: list[str]) -> list[StudyInfo]:
     return out
 
 
-def command_of(info: StudyInfo) -> str:
-    """The ``spinewalk optimize`` command of a study, rebuilt from the space it stored."""
+def command_of(info: StudyInfo, storage: str) -> str:
+    """The ``spinewalk optimize`` command of a study in ``storage``, rebuilt from the space it
+    stored."""
     rec = info.study.user_attrs.get("spinewalk_search", {})
     specs = []
     for p in rec.get("space", []):
@@ -98,7 +105,7 @@ def command_of(info: StudyInfo) -> str:
         else:
             tail = {"int": ":int", "log": ":log"}.get(p["kind"], "")
             specs.append(f"{p['name']}={_fmt(p['low'])}:{_fmt(p['high'])}{tail}")
-    lines = [f"spinewalk optimize --storage sqlite:///calibration.db --study {info.name}",
+    lines = [f"spinewalk optimize --storage {storage} --study {info.name}",
              f"  --sampler {info.sampler} --seed {info.seed} --workers {info.workers} "
              f"--trials {len(info.readings)}"]
     for i in range(0, len(specs), 4):
@@ -107,11 +114,11 @@ def command_of(info: StudyInfo) -> str:
     return " \\\n".join(lines)
 
 
-def studies_section(infos: list[StudyInfo]) -> list[str]:
+def studies_section(infos: list[StudyInfo], storage: str) -> list[str]:
     total = sum(len(i.readings) for i in infos)
     lines = [f"**{total} readings** evaluated on the full 252-cell Fig. 4 grid (alpha 90..175 deg "
-             "x kappa 1/15..14/15, 40 s each), in these studies of "
-             "`docs/reproduction/calibration.db`:", "",
+             f"x kappa 1/15..14/15, 40 s each), in these studies of `{storage}` (the commands "
+             "at the end make it):", "",
              "| study | sampler | seed | workers | complete readings | trials in all | "
              "best score | parameters searched |", "| --- " * 8 + "|"]
     for i in infos:
@@ -266,7 +273,7 @@ def summary_lines(infos, readings, runs, rank: int, fit) -> list[str]:
             f"graded score is {readings[0].score:.3f} of 9, a reading that agrees with "
             f"{_agreeing(runs[1][1])} of {n_claims} claims; `paper-fit` (#{rank} by score, "
             f"{readings[rank - 1].score:.3f}) agrees with {_agreeing(fit)} of {n_claims}, "
-            f"`model` with {_agreeing(runs[0][1])}. The issue's target (all three failure "
+            f"`model` with {_agreeing(runs[0][1])}. The target of the calibration (all three failure "
             "regions, two of the three extrema, both gaits, 9 of 14 claims) is not reached. "
             f"No reading reproduced here (`model` and {len(runs) - 1} readings) agrees "
             f"on: {'; '.join(never)}. The evidence is in the last sections."]
@@ -319,7 +326,8 @@ def reproduce_runs(readings, args):
 
 def _args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--storage", required=True)
+    ap.add_argument("--storage", default="sqlite:///out/calibration.db",
+                    help="the studies' storage (default: sqlite:///out/calibration.db)")
     ap.add_argument("--study", action="append", default=[],
                     help="NAME:SAMPLER:SEED:WORKERS, repeatable (default: every study)")
     ap.add_argument("--out", type=Path, required=True)
@@ -351,7 +359,7 @@ def main() -> None:
     lines = ["# Calibration: which readings of the paper reproduce its Fig. 4-8", "",
              "Made by `bench/calibration_report.py` (its header has the command).", "",
              *summary_lines(infos, readings, runs, rank, fit), "",
-             *studies_section(infos), "", "## The best readings", "",
+             *studies_section(infos, args.storage), "", "## The best readings", "",
              *best_table(readings, f_model, args.top), "", "## Which unknowns matter", "",
              "PED-ANOVA importances of the agreement score (Optuna), per study:", "",
              *importance_lines(infos), "",
@@ -381,10 +389,10 @@ def main() -> None:
              "above, and the count after each); the claims on Fig. 6-8 need the 40 s traces "
              "and the Fig. 8 sweep, which only the reproduced readings have.", "",
              *never_agreeing(runs, fit, readings), "", "## The studies' commands", "",
-             "Run in `docs/reproduction/`, rebuilt from the space each study stored "
+             "Run from the repository root, rebuilt from the space each study stored "
              "(`--trials`: the complete readings it holds).", "", *args.note, ""]
     for info in infos:
-        lines += ["```bash", command_of(info), "```", ""]
+        lines += ["```bash", command_of(info, args.storage), "```", ""]
     lines += ["This report (its `reproduce` runs resume their stores):", "", "```bash",
               shlex.join([".venv/bin/python", "bench/calibration_report.py", *sys.argv[1:]]),
               "```", ""]

@@ -92,7 +92,7 @@ def rimless_closed_form(config):
 
 def test_rimless_wheel_limit_matches_closed_form():
     """l_c = k = c = 0, wheels out of phase: the closed-form rimless wheel (docs/model.md, Known answers).
-    Rate and step period to 1e-6, the agreement docs/model.md's Validation states; the rods stay at
+    Rate and step period to 1e-6, the agreement docs/validation.md states; the rods stay at
     rest; two multipliers eps^2 to 1e-9 (the variational Jacobian's integration error ~1e-10)."""
     config = sw.make_config(l_c=0.0, k=0.0, c=0.0)
     eps, w_plus, rate, period = rimless_closed_form(config)

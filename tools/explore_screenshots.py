@@ -1,6 +1,8 @@
-"""Take the screenshots of docs/explore.md: each panel of ``spinewalk explore`` in headless chromium.
+"""Take the screenshots of docs/how-to/explore.md: each panel of ``spinewalk explore`` in headless
+chromium.
 
-    .venv/bin/python docs/explore_screenshots.py            # writes docs/explore_*.png
+    .venv/bin/python tools/explore_screenshots.py            # writes docs/explore_*.png
+    .venv/bin/python tools/compress_images.py docs/explore_*.png
 
 Makes a small Fig. 4-like sweep store (alpha x kappa, 20 s runs) in a temporary directory, serves
 the explorer with it, and drives the page as a user would: pins the default design and types
@@ -17,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-DOCS = Path(__file__).resolve().parent
+DOCS = Path(__file__).resolve().parents[1] / "docs"
 VIEW = {"width": 1500, "height": 1050}
 
 
