@@ -7,11 +7,14 @@ import contextlib
 import multiprocessing
 import os
 import select
+import shlex
 import signal
 import sys
+import tempfile
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 from .interrupts import main_thread
 
@@ -102,6 +105,34 @@ def children_ignore_sigint():
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def spawned_children_ignore_sigint():
+    """While inside, every process that multiprocessing spawns, from any thread, starts with
+    SIGINT ignored, and this process keeps its own SIGINT handler.
+
+    A Dask LocalCluster's nannies spawn their worker processes from the cluster's threads, for
+    seconds after it was asked to start (each worker imports Dask), and a signal's disposition
+    can be changed from the main thread only: ignoring SIGINT here for that long
+    (:func:`children_ignore_sigint`) would swallow a Ctrl-C typed meanwhile. Instead the spawned
+    interpreter is started through a two-line shell script that ignores SIGINT and then execs
+    Python: an ignored signal stays ignored through exec, and Python then installs no handler for
+    it, so a worker never prints a KeyboardInterrupt (Ctrl-C reaches the whole process group; the
+    driver stops the workers). The script lives in a temporary directory for as long as the
+    block lasts (a nanny restarts a dead worker through it)."""
+    from multiprocessing import spawn
+
+    with tempfile.TemporaryDirectory(prefix="spinewalk-spawn-") as tmp:
+        wrapper = Path(tmp) / "python"
+        wrapper.write_text(f"#!/bin/sh\ntrap '' INT\nexec {shlex.quote(sys.executable)} \"$@\"\n")
+        wrapper.chmod(0o700)
+        previous = spawn.get_executable()
+        spawn.set_executable(str(wrapper))
+        try:
+            yield
+        finally:
+            spawn.set_executable(previous)
 
 
 def start_forkserver(ctx) -> None:

@@ -38,10 +38,10 @@ from typing import Any
 from .. import __version__
 from ..model.params import ParameterError
 from ._processes import (
-    children_ignore_sigint,
     follow_driver,
     kill_pool,
     mp_context,
+    spawned_children_ignore_sigint,
     start_forkserver,
     without_main,
 )
@@ -284,6 +284,7 @@ class DaskCluster(Executor):
         super().__init__()
         self.scheduler, self.n_local = scheduler, n_local
         self.client = self.cluster = None
+        self._spawning: contextlib.ExitStack | None = None  # the LocalCluster's spawn wrapper
         self._futures: dict = {}
 
     def __enter__(self):
@@ -303,12 +304,20 @@ class DaskCluster(Executor):
             # a second cluster on the machine then fights over). The nannies' worker processes
             # start with SIGINT ignored: the driver stops them on Ctrl-C. Only critical logs:
             # a task's error reaches the driver through its future, and a stopping cluster's
-            # workers log lost heartbeats as errors.
-            with without_main(), children_ignore_sigint():
-                self.cluster = LocalCluster(n_workers=self.n_local, threads_per_worker=1,
-                                            processes=True, dashboard_address=":0",
-                                            silence_logs=logging.CRITICAL)
-            self.client = Client(self.cluster)
+            # workers log lost heartbeats as errors. A Ctrl-C while the cluster starts (seconds:
+            # each worker imports Dask) waits for the start to finish, so that the cluster is
+            # whole and can be closed, then stops it.
+            self._spawning = contextlib.ExitStack()
+            self._spawning.enter_context(spawned_children_ignore_sigint())
+            try:
+                with sigint_held(), without_main():
+                    self.cluster = LocalCluster(n_workers=self.n_local, threads_per_worker=1,
+                                                processes=True, dashboard_address=":0",
+                                                silence_logs=logging.CRITICAL)
+                    self.client = Client(self.cluster)
+            except KeyboardInterrupt:
+                self.close(graceful=False)
+                raise
         return self
 
     def _check_workers(self) -> None:
@@ -335,6 +344,9 @@ class DaskCluster(Executor):
         if self.cluster is not None:
             self.cluster.close()
             self.cluster = None
+        if self._spawning is not None:
+            self._spawning.close()
+            self._spawning = None
 
     def _abort(self) -> None:
         """Cancel this caller's tasks (a shared cluster's workers go on with other work)."""
