@@ -232,13 +232,54 @@ class Run(_Checked):
                             "(diverged) [rad/s]")
     stop_on_lift_off: bool = Field(False, description="end the run when a stance foot's normal "
                                    "force turns negative (default: report it and go on)")
+    max_steps_front: int = Field(0, ge=0, le=10 ** 9, description="end the run after this many "
+                                 "forward steps of the front wheel, right after the last one's "
+                                 "impact (t_end still applies); 0: no limit")
     gait_tol: float = Field(1e-6, gt=0, description="Poincare states repeating within this "
                             "(rad, rad/s, m) define the gait period")
     max_period: int = Field(8, ge=1, le=10, description="largest gait period looked for")
 
 
+class Terrain(_Checked):
+    """The ground under the walker (docs/model.md, "Uneven ground"): the plain slope (the
+    default), random terrain added to it, a terrain profile from a CSV file, or the step terrain
+    (a new offset at every forward touchdown)."""
+
+    model_config = _STRICT
+
+    terrain: Literal["random", "steps"] = Field(
+        "random", description="random (knots every terrain_dx, heights sigma z_k; sigma = 0 is the "
+        "plain slope) or steps (each forward touchdown meets the slope line shifted by "
+        "sigma zeta; the mesh method's Markov model)")
+    terrain_sigma: float = Field(0.0, ge=0, le=10.0, description="standard deviation of the "
+                                 "terrain heights above the slope line [m]; 0: the plain slope")
+    terrain_dx: float = Field(0.1, gt=0, le=1e3, description="spacing of the random terrain's "
+                              "knots along x [m]")
+    terrain_seed: int = Field(0, ge=0, le=2 ** 63 - 1, description="seed of the terrain's "
+                              "draws (numpy.random.default_rng)")
+    terrain_start: float = Field(0.5, ge=0, le=1e3, description="plain slope ahead of the front "
+                                 "foot's start before the random terrain begins [m]")
+    terrain_file: str | None = Field(None, min_length=1, max_length=4096, description="CSV file "
+                                     "with the header x,h [m] (x strictly increasing, h added to "
+                                     "the slope line); replaces the random terrain")
+
+    @model_validator(mode="after")
+    def _one_terrain(self) -> Terrain:
+        if self.terrain == "steps" and self.terrain_file is not None:
+            raise ValueError("terrain_file gives a terrain profile, which replaces the random "
+                             "terrain; it has no meaning with terrain = steps")
+        return self
+
+    @property
+    def rough(self) -> bool:
+        """Whether the ground differs from the plain slope (a profile or steps with sigma > 0;
+        a file is read when the run is packed: a file of zeros is the plain slope too)."""
+        return self.terrain_file is not None or self.terrain_sigma > 0
+
+
 SECTIONS: dict[str, type[BaseModel]] = {"walker": Walker, "spine": Spine,
-                                         "actuation": Actuation, "run": Run}
+                                         "actuation": Actuation, "run": Run,
+                                         "terrain": Terrain}
 FIELDS: dict[str, str] = {name: section for section, model in SECTIONS.items()
                           for name in model.model_fields}
 
@@ -252,6 +293,7 @@ class Config(_Checked):
     spine: Spine = Spine()
     actuation: Actuation = Actuation()
     run: Run = Run()
+    terrain: Terrain = Terrain()
 
     @property
     def d(self) -> float:
@@ -274,7 +316,8 @@ class Config(_Checked):
     def flat(self) -> dict[str, Any]:
         """Every parameter by its docs/model.md name (unset l_c, I_l resolved)."""
         out = {**self.walker.model_dump(), **self.spine.model_dump(),
-               **self.actuation.model_dump(), **self.run.model_dump()}
+               **self.actuation.model_dump(), **self.run.model_dump(),
+               **self.terrain.model_dump()}
         out["l_c"] = self.walker.lc
         out["I_l"] = self.walker.Il
         return out
@@ -354,6 +397,10 @@ def make_config(base: Config | None = None, **params: Any) -> Config:
         parts[section] = model(**current)  # a ParameterError if a value is out of range
     config = Config(**parts)
     check_shape(config)
+    if config.terrain.terrain_file is not None:
+        from .terrain import check_terrain  # (terrain imports this module)
+
+        check_terrain(config)
     if config.spine.natural_length == "rest_shape" and config.spine.prestress == 0:
         check_strokes(config, config.rest_shape_lengths())  # else: once the lengths are known
     return config

@@ -13,13 +13,14 @@ Everything here is plain numpy, for the kernel's packing, the figures and the te
 from __future__ import annotations
 
 import csv
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .params import ParameterError
+from .params import Config, ParameterError
 
 #: The draws of the step terrain for wheel i come from ``default_rng([terrain_seed, i])``.
 REAR_STREAM, FRONT_STREAM = 0, 1
@@ -48,7 +49,8 @@ def step_offsets(sigma: float, seed: int, wheel: int, n: int) -> np.ndarray:
 
 
 def read_profile(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """The knots ``(x, h)`` [m] of a terrain CSV file with the header ``x,h``.
+    """The knots ``(x, h)`` [m] of a terrain CSV file with the header ``x,h`` (read once per
+    version of the file: its path, size and modification time).
 
     Raises ParameterError naming the file (and the line) when it cannot be read, lacks a column,
     holds a value that is not a finite number, or its ``x`` is not strictly increasing.
@@ -56,9 +58,19 @@ def read_profile(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     path = Path(path)
     where = f"terrain_file {str(path)!r}"
     try:
-        text = path.read_text()
+        st = path.resolve().stat()
     except FileNotFoundError:
         raise ParameterError(f"{where}: no such file") from None
+    except OSError as err:
+        raise ParameterError(f"{where} cannot be read: {err}") from None
+    x, h = _read_profile(str(path.resolve()), st.st_size, st.st_mtime_ns, where)
+    return x.copy(), h.copy()
+
+
+@functools.lru_cache(maxsize=8)
+def _read_profile(path: str, size: int, mtime_ns: int, where: str) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        text = Path(path).read_text()
     except (OSError, UnicodeDecodeError) as err:
         raise ParameterError(f"{where} cannot be read: {err}") from None
     rows = list(csv.reader(text.splitlines()))
@@ -147,3 +159,34 @@ def check_start_on_slope(x: np.ndarray, h: np.ndarray, x_front: float, where: st
         raise ParameterError(f"{where}: the walker starts on the plain slope, so h must be 0 up to "
                              f"the front foot's start x = {x_front:.6g} m; it reaches "
                              f"|h| = {worst:.3g} m there (docs/model.md, Uneven ground)")
+
+
+def front_start_x(config: Config) -> float:
+    """The front foot's x at the paper's start (Eq. 22): 2 d cos(phi) sin(alpha / 2) [m]."""
+    return 2 * config.d * math.cos(config.walker.phi) * math.sin(math.radians(config.spine.alpha) / 2)
+
+
+def check_terrain(config: Config) -> None:
+    """A terrain file that can be read and that starts on the plain slope (ParameterError
+    otherwise, before any work)."""
+    path = config.terrain.terrain_file
+    if path is None:
+        return
+    x, h = read_profile(path)
+    check_start_on_slope(x, h, front_start_x(config), f"terrain_file {path!r}")
+
+
+def profile_knots(config: Config, x_reach: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The knots of the ground's profile h (file or random terrain, the latter reaching at least
+    ``x_reach``), or None for the plain slope, the step terrain, and a profile of zeros."""
+    t = config.terrain
+    if t.terrain_file is not None:
+        x, h = read_profile(t.terrain_file)
+    elif t.terrain == "random" and t.terrain_sigma > 0:
+        x0 = front_start_x(config) + t.terrain_start
+        x, h = random_knots(t.terrain_sigma, t.terrain_dx, t.terrain_seed, x0, max(x_reach, x0))
+    else:
+        return None
+    if not np.any(h):
+        return None
+    return x, h
