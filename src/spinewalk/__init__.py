@@ -14,7 +14,7 @@ import sys
 import types
 from typing import TYPE_CHECKING
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 # The walker's API, by the module each name lives in: loaded on first use (PEP 562), so that
 # ``import spinewalk.cli`` (the command line's --help) does not load pydantic or numpy.

@@ -105,6 +105,16 @@ class Basin:
     classes: list[Attractor] = field(default_factory=list)
     elapsed_s: float = 0.0
 
+    @property
+    def x_label(self) -> str:
+        """The x axis's quantity in words, with its unit (:data:`AXES`)."""
+        return AXES.get(self.x_name, self.x_name)
+
+    @property
+    def y_label(self) -> str:
+        """The y axis's quantity in words, with its unit (:data:`AXES`)."""
+        return AXES.get(self.y_name, self.y_name)
+
     def fractions(self) -> dict[str, float]:
         """Share of the starts that reach each class."""
         n = self.labels.size

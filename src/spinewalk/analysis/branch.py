@@ -100,6 +100,10 @@ class Bifurcation:
     multiplier_error: float
     test_value: float  # the test function left at the located point (relative)
 
+    def coordinate(self, name: str) -> float:
+        """A section coordinate (SECTION_COORDS) of the fixed point."""
+        return float(self.fixed_point[SECTION_COORDS.index(name)])
+
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "param": self.param, "value": self.value,
                 "index": self.index, "period": self.period, "gap_m": self.gap_m,

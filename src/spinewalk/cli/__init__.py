@@ -108,7 +108,7 @@ app = typer.Typer(
 
 def _print_version(value: bool) -> None:
     if value:
-        from .. import __version__
+        from .._version import __version__
 
         typer.echo(f"spinewalk {__version__}")
         raise typer.Exit()

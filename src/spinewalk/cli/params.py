@@ -1,58 +1,20 @@
-"""``spinewalk params``: every parameter with its unit, default, allowed range and description,
-read from the pydantic models of model/params.py (so that it cannot drift from them)."""
+"""``spinewalk params``: every parameter with its unit, default, allowed range and description
+(``model.catalog.describe``, read from the pydantic models, so that it cannot drift from them);
+``spinewalk presets``: the presets."""
 
 from __future__ import annotations
 
-import re
-import typing
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
-from ..model.params import FIELDS, SECTIONS, ParameterError, _allowed
+from ..model.catalog import describe
+from ..model.params import FIELDS, ParameterError
 from ..model.presets import PRESETS, get_preset
 from .common import JsonOpt, fail, print_json
-
-_UNIT = re.compile(r"\s*\[([^\]]+)\]")  # the first "[unit]" of a description
-
-
-def _choices(annotation: Any) -> list[Any] | None:
-    if annotation is bool:
-        return [True, False]
-    if typing.get_origin(annotation) is typing.Literal:
-        return list(typing.get_args(annotation))
-    return None
-
-
-def _bounds(info: Any) -> dict[str, float]:
-    out = {}
-    for c in info.metadata:
-        for attr in ("gt", "ge", "lt", "le"):
-            if getattr(c, attr, None) is not None:
-                out[attr] = getattr(c, attr)
-    return out
-
-
-def describe(name: str) -> dict[str, Any]:
-    """One parameter as a plain dict: section, type, unit, default, allowed values, description."""
-    section = FIELDS[name]
-    info = SECTIONS[section].model_fields[name]
-    text = info.description or ""
-    match = _UNIT.search(text)
-    unit = match.group(1) if match else ""
-    description = _UNIT.sub("", text, count=1).strip() if match else text
-    choices = _choices(info.annotation)
-    allowed = (" | ".join(str(c).lower() if isinstance(c, bool) else str(c) for c in choices)
-               if choices else _allowed(name))
-    kind = info.annotation if isinstance(info.annotation, type) else None
-    return {"name": name, "section": section,
-            "type": kind.__name__ if kind is not None else
-            ("str" if choices else "float or unset"),
-            "unit": unit, "default": info.default, "allowed": allowed or "any",
-            "bounds": _bounds(info), "choices": choices, "description": description}
 
 
 def params(

@@ -1,7 +1,7 @@
 """The design panel's form: a field per model parameter, read from the pydantic models.
 
 The sections (``model.params.SECTIONS``) and their fields (``FIELDS``) make the groups and the
-rows, and ``cli.params.describe`` gives each row its unit, default, allowed range and choices, so a
+rows, and ``model.catalog.describe`` gives each row its unit, default, allowed range and choices, so a
 parameter added to a model appears here with nothing else to change. A value is checked on its
 own (its type and range) and then with the others (``make_config``: the rest shape, the rod); a
 message goes next to the field it names, or under the form when it names none.
@@ -16,7 +16,7 @@ from typing import Any
 
 import panel as pn
 
-from ..cli.params import describe
+from ..model.catalog import describe
 from ..model.params import FIELDS, SECTIONS, Config, ParameterError, make_config, parse_value
 from ..model.presets import DEFAULT, PRESETS, get_preset
 

@@ -16,8 +16,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..analysis.basins import AXES  # noqa: E402
-from ..analysis.section import SECTION_COORDS  # noqa: E402
 from .study import (  # noqa: E402
     GAIT_CLASSES,
     fig4,
@@ -42,7 +40,8 @@ BIFURCATION_MARKERS = {"fold": ("s", "fold (+1)"), "period_doubling": ("^", "per
                        "border_collision": ("X", "border collision")}
 
 
-# Units of the section coordinates (analysis.gait.SECTION_COORDS): angles, then rates.
+# Units of the section coordinates (analysis.gait.SECTION_COORDS, which tests/test_figures.py
+# checks these against): angles, then rates.
 SECTION_UNITS = {"theta_r": "rad", "gamma_r": "rad", "gamma_f": "rad", "dtheta_r": "rad/s",
                  "dgamma_r": "rad/s", "dtheta_f": "rad/s", "dgamma_f": "rad/s"}
 
@@ -97,13 +96,14 @@ def bifurcation_diagram(branches, brute=None, coordinate: str = "dtheta_f", ax=N
         x, y = brute.coordinate(coordinate)
         ax.plot(x, y, ".", color="0.35", ms=2.5, label="brute force (last steps)")
         param = brute.param
-    j = SECTION_COORDS.index(coordinate)
+    if coordinate not in SECTION_UNITS:
+        raise ValueError(f"'{coordinate}' is not a section coordinate ({', '.join(SECTION_UNITS)})")
     for n, branch in enumerate(branches):
         param = branch.param
         color = f"C{n % 10}"
         values = np.asarray(branch.values)
         stable = branch.stable
-        ys = np.array([o[:, j] for o in branch.orbits])  # (points, period)
+        ys = branch.coordinate(coordinate)  # (points, period)
         # A cycle on which a stance foot would be pulled up (normal force < 0) is outside the
         # pinned-foot model: drawn pale, not as a gait.
         lifted = np.asarray(branch.min_normal_forces, dtype=float) < 0
@@ -124,7 +124,7 @@ def bifurcation_diagram(branches, brute=None, coordinate: str = "dtheta_f", ax=N
                                                      "< 0): outside the model")
         for bif in branch.bifurcations:
             marker, _ = BIFURCATION_MARKERS.get(bif.kind, ("o", bif.kind))
-            ax.plot([bif.value], [bif.fixed_point[j]], marker, color="k", ms=7, mfc="none")
+            ax.plot([bif.value], [bif.coordinate(coordinate)], marker, color="k", ms=7, mfc="none")
     from matplotlib.lines import Line2D
 
     kinds = {b.kind for br in branches for b in br.bifurcations}
@@ -170,8 +170,8 @@ def basin_figure(basin, path: str | Path | None = None, ax=None):
     ax.legend(handles=[Patch(color=col, label=f"{c.name} ({c.count})")
                        for col, c in zip(colors, basin.classes)],
               loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, ncol=2)
-    ax.set_xlabel(AXES.get(basin.x_name, basin.x_name))
-    ax.set_ylabel(AXES.get(basin.y_name, basin.y_name))
+    ax.set_xlabel(basin.x_label)
+    ax.set_ylabel(basin.y_label)
     ax.set_title("basins of attraction (start: Eq. 22 with these set)", fontsize=10)
     if fig is not None:
         fig.tight_layout()

@@ -22,11 +22,10 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
+from ..model.codes import OUTCOMES, WALKING, labels  # noqa: E402
 from ..model.params import ParameterError  # noqa: E402
-from ..studies.sweep import OUTCOMES, labels  # noqa: E402
 from .style import OUTCOME_COLORS, category_colors, contrast, param_label, unit_of  # noqa: E402
 
-WALKING = OUTCOMES.index("walking")
 # Gait classes of Fig. 8 and their markers.
 GAIT_CLASSES = {"period-1": "o", "period-2": "s", "multi-period": "^"}
 # Fig. 8's bottom row: a marker per way of not walking (the colour stays the stiffness's).

@@ -27,7 +27,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from .. import __version__
+from .._version import __version__
 from ..model.params import ParameterError, make_config
 from ..studies.executors import MAX_TRIES, InProcess, Task, choose_executor, n_workers_hint
 from ..studies.interrupts import raise_if_interrupt, sigint_held

@@ -35,7 +35,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any
 
-from .. import __version__
+from .._version import __version__
 from ..model.params import ParameterError
 from ._processes import (
     children_ignore_sigint,
@@ -380,7 +380,7 @@ class DaskCluster(Executor):
 
 def _worker_version() -> str:
     """Runs on each Dask worker: the spinewalk it imports."""
-    from spinewalk import __version__ as version
+    from spinewalk._version import __version__ as version
 
     return version
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
+from .._version import __version__
 from ..model.params import SECTIONS, make_config
 from ..simulate import Trajectory
 from .agreement import FEATURES, agreement_score

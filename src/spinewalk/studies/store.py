@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from .. import __version__
+from .._version import __version__
 from ..model.params import FIELDS, SECTIONS, ParameterError
 from .grid import Sweep
 from .schema import CAUSES, DONE, MEASURES, OUTCOMES, SUMMARY_NAMES, VARIABLES, labels, var_attrs

@@ -1,0 +1,55 @@
+"""Every parameter described as plain data: section, type, unit, default, allowed values and
+description, read from the pydantic models of :mod:`.params` (so that it cannot drift from them).
+
+One description for both of its readers: ``spinewalk params`` (its table and ``--json``) and the
+explorer's form (each field's unit, range, slider and choices).
+"""
+
+from __future__ import annotations
+
+import re
+import typing
+from typing import Any
+
+from .params import FIELDS, SECTIONS, _allowed
+
+_UNIT = re.compile(r"\s*\[([^\]]+)\]")  # the first "[unit]" of a description
+
+
+def _choices(annotation: Any) -> list[Any] | None:
+    if annotation is bool:
+        return [True, False]
+    if typing.get_origin(annotation) is typing.Literal:
+        return list(typing.get_args(annotation))
+    return None
+
+
+def _bounds(info: Any) -> dict[str, float]:
+    out = {}
+    for c in info.metadata:
+        for attr in ("gt", "ge", "lt", "le"):
+            if getattr(c, attr, None) is not None:
+                out[attr] = getattr(c, attr)
+    return out
+
+
+def describe(name: str) -> dict[str, Any]:
+    """One parameter as a plain dict: section, type, unit, default, allowed values, description."""
+    section = FIELDS[name]
+    info = SECTIONS[section].model_fields[name]
+    text = info.description or ""
+    match = _UNIT.search(text)
+    unit = match.group(1) if match else ""
+    description = _UNIT.sub("", text, count=1).strip() if match else text
+    choices = _choices(info.annotation)
+    allowed = (" | ".join(str(c).lower() if isinstance(c, bool) else str(c) for c in choices)
+               if choices else _allowed(name))
+    kind = info.annotation if isinstance(info.annotation, type) else None
+    return {"name": name, "section": section,
+            "type": kind.__name__ if kind is not None else
+            ("str" if choices else "float or unset"),
+            "unit": unit, "default": info.default, "allowed": allowed or "any",
+            "bounds": _bounds(info), "choices": choices, "description": description}
+
+
+__all__ = ["describe"]
