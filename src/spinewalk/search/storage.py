@@ -208,35 +208,46 @@ def is_journal(storage) -> bool:
 
 
 class Heartbeat:
-    """Heartbeats of this driver's trials in flight, and the retry of dead processes' trials."""
+    """Heartbeats of this driver's trials in flight in ``study``, and the retry of dead processes'
+    trials. Trials are named by their number (``trial.number``); the storage's own trial ids,
+    which its heartbeat and attributes take, come from its public lookup
+    (``get_trial_id_from_study_id_trial_number``), once per trial and only for a storage that
+    keeps heartbeats."""
 
-    def __init__(self, storage, stale_after_s: int):
+    def __init__(self, storage, study, stale_after_s: int):
         from optuna.storages import RDBStorage
 
         self.storage = storage
+        self.study = study
         self.stale_after_s = stale_after_s
         self.mode = ("rdb" if isinstance(storage, RDBStorage) else
                      "journal" if is_journal(storage) else None)
-        self.trials: set[int] = set()
+        self.trials: dict[int, int] = {}  # number -> the storage's trial id
         self.driver = f"{socket.gethostname()}:{os.getpid()}"
+        self._study_id = (None if self.mode is None else
+                          storage.get_study_id_from_name(study.study_name))
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
-    def beat(self, trial_id: int) -> None:
-        """Record who runs ``trial_id`` and its first heartbeat now, and keep beating it until
-        :meth:`done`."""
+    def _trial_id(self, number: int) -> int:
+        return self.storage.get_trial_id_from_study_id_trial_number(self._study_id, number)
+
+    def beat(self, number: int) -> None:
+        """Record who runs trial ``number`` and its first heartbeat now, and keep beating it
+        until :meth:`done`."""
         if self.mode is None:
             return
+        trial_id = self._trial_id(number)
         with self._lock:
-            self.trials.add(trial_id)
+            self.trials[number] = trial_id
         if self.mode == "rdb":  # (a journal's heartbeat attribute says it already)
             self.storage.set_trial_system_attr(trial_id, DRIVER_ATTR, self.driver)
         self._record(trial_id)
 
-    def done(self, trial_id: int) -> None:
+    def done(self, number: int) -> None:
         with self._lock:
-            self.trials.discard(trial_id)
+            self.trials.pop(number, None)
 
     def _record(self, trial_id: int) -> None:
         try:
@@ -266,23 +277,24 @@ class Heartbeat:
     def _loop(self) -> None:
         while not self._stop.wait(heartbeat_s(self.stale_after_s)):
             with self._lock:
-                ids = list(self.trials)
+                ids = list(self.trials.values())
             for trial_id in ids:
                 self._record(trial_id)
 
-    def fail_stale(self, study) -> int:
+    def fail_stale(self) -> int:
         """Fail the RUNNING trials of dead processes and queue their retries; how many."""
         import optuna
         from optuna.trial import TrialState
 
+        study = self.study
         before = len(study.get_trials(deepcopy=False, states=(TrialState.WAITING,)))
         if self.mode == "rdb":
             optuna.storages.fail_stale_trials(study)
         if self.mode is not None:
-            self._fail_unbeaten(study)
+            self._fail_unbeaten()
         return len(study.get_trials(deepcopy=False, states=(TrialState.WAITING,))) - before
 
-    def _fail_unbeaten(self, study) -> None:
+    def _fail_unbeaten(self) -> None:
         """Fail and retry the RUNNING trials without a fresh beat: a journal's trials whose
         heartbeat attribute is older than ``stale_after_s``, and (any storage) trials that never
         got their first beat, their process killed between creating the trial in ``ask``
@@ -295,8 +307,8 @@ class Heartbeat:
             mine = set(self.trials)
         retry = retry_callback()
         mark = HEARTBEAT_ATTR if self.mode == "journal" else DRIVER_ATTR
-        for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
-            if t._trial_id in mine:
+        for t in self.study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+            if t.number in mine:
                 continue
             beat = t.system_attrs.get(mark)
             if beat is None:
@@ -305,26 +317,27 @@ class Heartbeat:
                     continue
             elif self.mode == "rdb" or now - float(beat) < self.stale_after_s:
                 continue  # (a beaten SQL trial is Optuna's fail_stale_trials' to judge)
+            trial_id = self._trial_id(t.number)
             try:
-                if not self.storage.set_trial_state_values(t._trial_id, TrialState.FAIL):
+                if not self.storage.set_trial_state_values(trial_id, TrialState.FAIL):
                     continue
             except UpdateFinishedTrialError:
                 continue  # another driver failed it first
-            retry(study, self.storage.get_trial(t._trial_id))
+            retry(self.study, self.storage.get_trial(trial_id))
 
-    def fail_now(self, study, trials: Iterable) -> None:
+    def fail_now(self, trials: Iterable) -> None:
         """This driver stops (Ctrl-C, an error): fail its trials in flight and queue their
         retries now, without waiting for them to go stale."""
         from optuna.trial import TrialState
 
         retry = retry_callback()
         for trial in trials:
-            self.done(trial._trial_id)
+            self.done(trial.number)
             try:
-                study.tell(trial, state=TrialState.FAIL)
+                failed = self.study.tell(trial, state=TrialState.FAIL)
             except Exception:  # noqa: BLE001 - finished meanwhile, or the storage is gone
                 continue
-            retry(study, self.storage.get_trial(trial._trial_id))
+            retry(self.study, failed)
 
 
 __all__ = ["DRIVER_ATTR", "HEARTBEAT_ATTR", "JOURNAL_PREFIX", "MAX_RETRIES", "STALE_AFTER_S", "Heartbeat",
