@@ -104,6 +104,10 @@ def gait(
     if as_json:
         print_json(cycle.to_dict())
         return
+    _print_cycle(cycle, period, plot)
+
+
+def _print_cycle(cycle, period: int, plot) -> None:
     console = Console()
     changed = changed_parameters(cycle.config)
     title = f"spinewalk gait: period-{period} cycle at " + (
@@ -140,39 +144,46 @@ def check_continuation(params: dict[str, Any], param: str, to: float, ds: float,
         raise ParameterError(f"--to {to:g} is outside what {param} may take: {err}") from None
 
 
+ContinueParamArg = Annotated[str, typer.Argument(
+    help="parameter to continue in: docs/model.md name (alpha, kappa, k, c, phi, m_l, ...), "
+         "mass_ratio, or an amplitude or phase of the phase controller (A_bottom, psi_top, "
+         "T_rear, ...)")]
+ToOpt = Annotated[float, typer.Option("--to", help="continue towards this value (in the "
+                                                   "parameter's unit, see spinewalk params)")]
+MaxPointsOpt = Annotated[int, typer.Option("--max-points", min=2, help="most points on the branch")]
+DsOpt = Annotated[float, typer.Option("--ds", help="first arclength step (relative) [-]")]
+DsMaxOpt = Annotated[float, typer.Option("--ds-max", help="largest arclength step [-]")]
+SwitchOpt = Annotated[bool, typer.Option("--switch", help="at the first period doubling, also "
+                                                          "continue the doubled branch")]
+BruteOpt = Annotated[int, typer.Option("--brute", min=0, help="brute-force diagram with this "
+                                       "many runs over the branch's range (0: none)")]
+FollowOpt = Annotated[bool, typer.Option("--follow", help="brute force: each run starts where "
+                                         "the previous one ended (default: from Eq. 22)")]
+CoordinateOpt = Annotated[str, typer.Option("--coordinate", help="section coordinate drawn")]
+
+
 def continue_(
-    param: Annotated[str, typer.Argument(help="parameter to continue in: docs/model.md name "
-                                              "(alpha, kappa, k, c, phi, m_l, ...), mass_ratio, or "
-                                              "an amplitude or phase of the phase controller "
-                                              "(A_bottom, psi_top, T_rear, ...)")],
-    to: Annotated[float, typer.Option("--to", help="continue towards this value (in the "
-                                                   "parameter's unit, see spinewalk params)")],
+    param: ContinueParamArg,
+    to: ToOpt,
     alpha: AlphaOpt = None,
     kappa: KappaOpt = None,
     config: ConfigOpt = None,
     preset: PresetOpt = None,
     set_: SetOpt = None,
     period: PeriodOpt = 1,
-    max_points: Annotated[int, typer.Option("--max-points", min=2,
-                                            help="most points on the branch")] = 200,
-    ds: Annotated[float, typer.Option("--ds", help="first arclength step (relative) [-]")] = 0.02,
-    ds_max: Annotated[float, typer.Option("--ds-max", help="largest arclength step [-]")] = 0.1,
-    switch: Annotated[bool, typer.Option("--switch", help="at the first period doubling, also "
-                                                          "continue the doubled branch")] = False,
-    brute: Annotated[int, typer.Option("--brute", min=0, help="brute-force diagram with this "
-                                       "many runs over the branch's range (0: none)")] = 0,
-    follow: Annotated[bool, typer.Option("--follow", help="brute force: each run starts where "
-                                         "the previous one ended (default: from Eq. 22)")] = False,
-    coordinate: Annotated[str, typer.Option("--coordinate", help="section coordinate drawn")] =
-    "dtheta_f",
+    max_points: MaxPointsOpt = 200,
+    ds: DsOpt = 0.02,
+    ds_max: DsMaxOpt = 0.1,
+    switch: SwitchOpt = False,
+    brute: BruteOpt = 0,
+    follow: FollowOpt = False,
+    coordinate: CoordinateOpt = "dtheta_f",
     plot: PlotOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Pseudo-arclength continuation of a cycle in one parameter, with fold, period-doubling and
     Neimark-Sacker detection; optionally the doubled branch and a brute-force diagram."""
-    import numpy as np
-
-    from ..analysis.gait import SECTION_COORDS, brute_force, continuation, switch_at_period_doubling
+    from ..analysis.gait import SECTION_COORDS
 
     with interruptible():
         try:
@@ -182,21 +193,8 @@ def continue_(
             params = gather_params(config, set_, preset, alpha=alpha, kappa=kappa)
             check_continuation(params, param, to, ds, ds_max)
             note_compiling()
-            branch = continuation(params, param, to, period=period, max_points=max_points, ds=ds,
-                                  ds_max=ds_max)
-            branches = [branch]
-            if switch:
-                pd = next((b for b in branch.bifurcations if b.kind == "period_doubling"), None)
-                if pd is None:
-                    raise ParameterError("--switch: no period doubling on the branch")
-                branches.append(switch_at_period_doubling(branch, pd, max_points=max_points))
-            diagram = None
-            if brute:
-                lo = min(min(b.values) for b in branches)
-                hi = max(max(b.values) for b in branches)
-                start = branch.cycle(int(np.argmin(branch.values))) if follow else None
-                diagram = brute_force(param, np.linspace(lo, hi, brute), params, start=start,
-                                      follow=follow)
+            branches = _branches(params, param, to, period, max_points, ds, ds_max, switch)
+            diagram = _brute_diagram(branches, param, params, brute, follow) if brute else None
         except ParameterError as err:
             fail(str(err))
         if plot is not None:
@@ -209,6 +207,44 @@ def continue_(
     if as_json:
         print_json(out)
         return
+    _print_branches(branches, plot)
+
+
+def _branches(params: dict[str, Any], param: str, to: float, period: int, max_points: int,
+              ds: float, ds_max: float, switch: bool) -> list:
+    """The continued branch and, with ``switch``, the doubled one from its first period
+    doubling."""
+    from ..analysis.gait import continuation, switch_at_period_doubling
+
+    branch = continuation(params, param, to, period=period, max_points=max_points, ds=ds,
+                          ds_max=ds_max)
+    branches = [branch]
+    if switch:
+        pd = next((b for b in branch.bifurcations if b.kind == "period_doubling"), None)
+        if pd is None:
+            raise ParameterError("--switch: no period doubling on the branch")
+        branches.append(switch_at_period_doubling(branch, pd, max_points=max_points))
+    return branches
+
+
+def _brute_diagram(branches: list, param: str, params: dict[str, Any], n_runs: int,
+                   follow: bool):
+    """The brute-force diagram over the branches' range of their parameter (``follow``: from
+    the first branch's cycle at its lowest value, each run where the last one ended)."""
+    import numpy as np
+
+    from ..analysis.gait import brute_force
+
+    branch = branches[0]
+    lo = min(min(b.values) for b in branches)
+    hi = max(max(b.values) for b in branches)
+    start = branch.cycle(int(np.argmin(branch.values))) if follow else None
+    return brute_force(param, np.linspace(lo, hi, n_runs), params, start=start, follow=follow)
+
+
+def _print_branches(branches: list, plot) -> None:
+    import numpy as np
+
     console = Console()
     for b in branches:
         summary = {"period": b.period, "points": len(b),
@@ -286,6 +322,10 @@ def basin(
     if as_json:
         print_json(result.to_dict())
         return
+    _print_basin(result, plot)
+
+
+def _print_basin(result, plot) -> None:
     console = Console()
     table = Table(title=f"spinewalk basin over {result.x_name} ({len(result.x_values)}) x "
                         f"{result.y_name} ({len(result.y_values)})", header_style="bold")
@@ -314,28 +354,32 @@ def _check_resonance_grid(texts: list[str], params: dict[str, Any]) -> dict[str,
     return axes
 
 
+DofsOpt = Annotated[str, typer.Option("--dofs", help="all: wheels and rods (4 modes); spine: "
+                                      "rods only, wheels held (2)")]
+GravityOpt = Annotated[bool, typer.Option("--gravity", help="include gravity's stiffness "
+                                          "(the rest shape is not its equilibrium)")]
+ResonanceGridOpt = Annotated[list[str] | None, typer.Option(
+    "--grid", help="resonance study: --grid alpha=SPEC --grid kappa=SPEC (as spinewalk "
+                   "sweep), speed against mode / step frequency; default: none")]
+StudyWorkersOpt = Annotated[int | None, typer.Option(
+    "--workers", help="worker processes of the study's sweep (default: all cores)")]
+
+
 def modes(
     alpha: AlphaOpt = None,
     kappa: KappaOpt = None,
     config: ConfigOpt = None,
     preset: PresetOpt = None,
     set_: SetOpt = None,
-    dofs: Annotated[str, typer.Option("--dofs", help="all: wheels and rods (4 modes); spine: "
-                                      "rods only, wheels held (2)")] = "all",
-    gravity: Annotated[bool, typer.Option("--gravity", help="include gravity's stiffness "
-                                          "(the rest shape is not its equilibrium)")] = False,
-    grid: Annotated[list[str] | None, typer.Option(
-        "--grid", help="resonance study: --grid alpha=SPEC --grid kappa=SPEC (as spinewalk "
-                       "sweep), speed against mode / step frequency; default: none")] = None,
-    workers: Annotated[int | None, typer.Option(
-        "--workers", help="worker processes of the study's sweep (default: all cores)")] = None,
+    dofs: DofsOpt = "all",
+    gravity: GravityOpt = False,
+    grid: ResonanceGridOpt = None,
+    workers: StudyWorkersOpt = None,
     plot: PlotOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Linearised spine modes about the rest shape (wheels in stance) against the gait's step
     frequency; with --grid, the alpha x kappa resonance study."""
-    from ..analysis.modes import resonance_report, resonance_study, spine_modes
-
     with interruptible():
         try:
             check_output(plot, "--plot", FIGURE_SUFFIXES)
@@ -343,23 +387,9 @@ def modes(
             params = gather_params(config, set_, preset, alpha=alpha, kappa=kappa)
             make_config(**params)
             if grid:
-                axes = _check_resonance_grid(grid, params)
-                base = {k: v for k, v in params.items() if k not in axes}
-                note_compiling()
-                study = resonance_study(axes["alpha"], axes["kappa"], base, workers=workers,
-                                        progress=not as_json)
-                report = resonance_report(study)
+                study, report = _resonance(grid, params, workers, progress=not as_json)
             else:
-                note_compiling()
-                result = spine_modes(params, dofs=dofs, gravity=gravity)
-                step_f = None
-                why = None
-                try:
-                    from ..analysis.gait import limit_cycle
-
-                    step_f = 1.0 / limit_cycle(params).step_period_s
-                except ParameterError as err:
-                    why = str(err)
+                result, step_f, why = _modes_and_step(params, dofs, gravity)
         except ParameterError as err:
             fail(str(err))
         if plot is not None:
@@ -375,6 +405,37 @@ def modes(
         _print_resonance(report, as_json, plot)
     else:
         _print_modes(result, step_f, why, as_json, plot)
+
+
+def _resonance(grid: list[str], params: dict[str, Any], workers: int | None, progress: bool):
+    """(the alpha x kappa resonance study, its report) over the --grid axes, the other
+    parameters fixed."""
+    from ..analysis.modes import resonance_report, resonance_study
+
+    axes = _check_resonance_grid(grid, params)
+    base = {k: v for k, v in params.items() if k not in axes}
+    note_compiling()
+    study = resonance_study(axes["alpha"], axes["kappa"], base, workers=workers,
+                            progress=progress)
+    return study, resonance_report(study)
+
+
+def _modes_and_step(params: dict[str, Any], dofs: str, gravity: bool):
+    """(the modes about the rest shape, the gait's step frequency [Hz] or None, why there is
+    none): the step frequency from the period-1 limit cycle, when there is one."""
+    from ..analysis.modes import spine_modes
+
+    note_compiling()
+    result = spine_modes(params, dofs=dofs, gravity=gravity)
+    step_f = None
+    why = None
+    try:
+        from ..analysis.gait import limit_cycle
+
+        step_f = 1.0 / limit_cycle(params).step_period_s
+    except ParameterError as err:
+        why = str(err)
+    return result, step_f, why
 
 
 def _print_resonance(report: dict[str, Any], as_json: bool, plot) -> None:

@@ -47,104 +47,135 @@ def _interrupted(storage: str, study: str) -> str:
             f"trials in flight are queued again); rerun the same command to continue")
 
 
+ParamOpt = Annotated[list[str] | None, typer.Option(
+    "--param", help="a searched parameter (docs/model.md names): NAME=LO:HI (float), "
+                    "NAME=LO:HI:log, NAME=LO:HI:int or NAME=v1,v2,... (choice); repeatable; "
+                    "fractions allowed, e.g. --param kappa=1/15:14/15")]
+ObjectiveOpt = Annotated[list[str] | None, typer.Option(
+    "--objective", help="NAME:max or NAME:min, NAME a summary field (speed_mps, "
+                        "step_period_s, ...) or spectral_radius, min_slope, robustness; "
+                        "several: a multi-objective study (NSGA-II) and its Pareto front; "
+                        "default speed_mps:max")]
+ConstraintOpt = Annotated[list[str] | None, typer.Option(
+    "--constraint", help="walking, no_lift_off, stable, or NAME<=X / NAME>=X; repeatable")]
+SpaceOpt = Annotated[Path | None, typer.Option(
+    "--space", help="TOML file with a [param] table (NAME = \"LO:HI\" or a list of choices),"
+                    " an [optimize] table (objective, constraint) and any parameters "
+                    "beside them")]
+TrialsOpt = Annotated[int, typer.Option(
+    "--trials", help="complete trials the study should hold; a rerun continues up to it")]
+SamplerOpt = Annotated[str | None, typer.Option(
+    "--sampler", help="tpe (default for one objective), cmaes, nsga2 (default for "
+                      "several), random or grid (10 values per float range)")]
+SeedOpt = Annotated[int | None, typer.Option(
+    "--seed", help="seed of the sampler: a new study with --workers 1 is reproducible; "
+                   "default: none")]
+StaleAfterOpt = Annotated[int, typer.Option(
+    "--stale-after", help="seconds without a heartbeat after which a RUNNING trial counts "
+                          "as a dead process's: failed and queued again")]
+ReportOpt = Annotated[Path | None, typer.Option(
+    "--report", help="when finished, write the study's report (tables, figures, the best "
+                     "design re-simulated, its GIF) into this directory; default: none")]
+NoProgressOpt = Annotated[bool, typer.Option("--no-progress", help="no progress bar")]
+
+
 def optimize(
-    param: Annotated[list[str] | None, typer.Option(
-        "--param", help="a searched parameter (docs/model.md names): NAME=LO:HI (float), "
-                        "NAME=LO:HI:log, NAME=LO:HI:int or NAME=v1,v2,... (choice); repeatable; "
-                        "fractions allowed, e.g. --param kappa=1/15:14/15")] = None,
-    objective: Annotated[list[str] | None, typer.Option(
-        "--objective", help="NAME:max or NAME:min, NAME a summary field (speed_mps, "
-                            "step_period_s, ...) or spectral_radius, min_slope, robustness; "
-                            "several: a multi-objective study (NSGA-II) and its Pareto front; "
-                            "default speed_mps:max")] = None,
-    constraint: Annotated[list[str] | None, typer.Option(
-        "--constraint", help="walking, no_lift_off, stable, or NAME<=X / NAME>=X; "
-                             "repeatable")] = None,
-    space: Annotated[Path | None, typer.Option(
-        "--space", help="TOML file with a [param] table (NAME = \"LO:HI\" or a list of choices),"
-                        " an [optimize] table (objective, constraint) and any parameters "
-                        "beside them")] = None,
+    param: ParamOpt = None,
+    objective: ObjectiveOpt = None,
+    constraint: ConstraintOpt = None,
+    space: SpaceOpt = None,
     config: ConfigOpt = None,
     preset: PresetOpt = None,
     set_: SetOpt = None,
-    trials: Annotated[int, typer.Option(
-        "--trials", help="complete trials the study should hold; a rerun continues up to "
-                         "it")] = 100,
-    sampler: Annotated[str | None, typer.Option(
-        "--sampler", help="tpe (default for one objective), cmaes, nsga2 (default for "
-                          "several), random or grid (10 values per float range)")] = None,
-    seed: Annotated[int | None, typer.Option(
-        "--seed", help="seed of the sampler: a new study with --workers 1 is reproducible; "
-                       "default: none")] = None,
+    trials: TrialsOpt = 100,
+    sampler: SamplerOpt = None,
+    seed: SeedOpt = None,
     storage: StorageOpt = DEFAULT_STORAGE,
     study: StudyOpt = "spinewalk",
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     dask_local: DaskLocalOpt = None,
-    stale_after: Annotated[int, typer.Option(
-        "--stale-after", help="seconds without a heartbeat after which a RUNNING trial counts "
-                              "as a dead process's: failed and queued again")] = 60,
-    report: Annotated[Path | None, typer.Option(
-        "--report", help="when finished, write the study's report (tables, figures, the best "
-                         "design re-simulated, its GIF) into this directory; default: none")] = None,
-    no_progress: Annotated[bool, typer.Option("--no-progress", help="no progress bar")] = False,
+    stale_after: StaleAfterOpt = 60,
+    report: ReportOpt = None,
+    no_progress: NoProgressOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Search designs with Optuna: any parameters, any summary field or derived measure as
     objective(s), constraints; a resumable study in SQLite, any SQL database or a journal file,
     trials on local processes or Dask."""
-    from ..search.space import load_search_toml, make_dimension, parse_param
     from ..search.study import optimize as run_optimize
 
-    url = _storage(storage)
     with interruptible(lambda: _interrupted(storage, study)):
         try:
             check_workers("--workers", workers)
             if report is not None:
                 check_output_dir(report, "--report")
-            searched = [parse_param(text) for text in param or []]
-            objectives = list(objective or [])
-            constraints = list(constraint or [])
-            base: dict[str, Any] = {}
-            if space is not None:
-                check_input(space, "--space")
-                table, objs, cons, base = load_search_toml(space)
-                given = {d.name for d in searched}  # --param overrides the file's
-                searched = [make_dimension(k, v) for k, v in table.items()
-                            if k not in given] + searched
-                objectives = objectives or objs
-                constraints = constraints or cons
-            if preset is not None:  # under the --space file's parameters, --config and --set
-                base = {**get_preset(preset).params, **base}
-            base.update(gather_params(config, set_))
-            fresh = bool(searched)
-            if not fresh and (objectives or constraints or base):
-                raise ParameterError("--objective, --constraint, --preset and --set/--config need "
-                                     "--param "
-                                     "(alone, --storage and --study continue a recorded study)")
+            searched, objectives, constraints, base = _search_request(
+                param, objective, constraint, space, config, preset, set_)
             progress = _progress(not no_progress and not as_json)
             note_compiling()
             with progress as on_trial:
                 result = run_optimize(
-                    searched if fresh else None, objectives or ["speed_mps:max"],
-                    constraints=constraints, base=base, n_trials=trials, sampler=sampler,
-                    seed=seed, storage=url, study_name=study, workers=workers,
-                    scheduler=scheduler, dask_local=dask_local, stale_after_s=stale_after,
-                    on_trial=on_trial)
-            files: list[Path] = []
-            if report is not None:
-                from ..search.report import write_report
-
-                files = write_report(result.study, result.search, report).files
+                    searched, objectives, constraints=constraints, base=base, n_trials=trials,
+                    sampler=sampler, seed=seed, storage=_storage(storage), study_name=study,
+                    workers=workers, scheduler=scheduler, dask_local=dask_local,
+                    stale_after_s=stale_after, on_trial=on_trial)
+            files = _write_report(result, report)
         except ParameterError as err:
             fail(str(err))
+    _show_result(result, files if report is not None else None, as_json)
+
+
+def _search_request(param: list[str] | None, objective: list[str] | None,
+                    constraint: list[str] | None, space: Path | None, config: Path | None,
+                    preset: str | None, set_: list[str] | None):
+    """(searched dimensions or None to continue the recorded study, objectives, constraints,
+    fixed parameters) from the flags and the --space file: --param over the file's [param],
+    --objective / --constraint over its [optimize], --config and --set over the file's
+    parameters, which are over --preset's."""
+    from ..search.space import load_search_toml, make_dimension, parse_param
+
+    searched = [parse_param(text) for text in param or []]
+    objectives = list(objective or [])
+    constraints = list(constraint or [])
+    base: dict[str, Any] = {}
+    if space is not None:
+        check_input(space, "--space")
+        table, objs, cons, base = load_search_toml(space)
+        given = {d.name for d in searched}  # --param overrides the file's
+        searched = [make_dimension(k, v) for k, v in table.items() if k not in given] + searched
+        objectives = objectives or objs
+        constraints = constraints or cons
+    if preset is not None:  # under the --space file's parameters, --config and --set
+        base = {**get_preset(preset).params, **base}
+    base.update(gather_params(config, set_))
+    fresh = bool(searched)
+    if not fresh and (objectives or constraints or base):
+        raise ParameterError("--objective, --constraint, --preset and --set/--config need "
+                             "--param "
+                             "(alone, --storage and --study continue a recorded study)")
+    return (searched if fresh else None, objectives or ["speed_mps:max"], constraints, base)
+
+
+def _write_report(result, report: Path | None) -> list[Path]:
+    """The study's report written into ``report`` (none: nothing written); its files."""
+    if report is None:
+        return []
+    from ..search.report import write_report
+
+    return write_report(result.study, result.search, report).files
+
+
+def _show_result(result, report_files: list[Path] | None, as_json: bool) -> None:
+    """The result as one JSON object (with the report's files when one was asked for), or as
+    the table, the best designs and the files written."""
     if as_json:
         out = result.to_dict()
-        if report is not None:
-            out["report"] = [str(p) for p in files]
+        if report_files is not None:
+            out["report"] = [str(p) for p in report_files]
         print_json(out)
         return
-    _print_result(result.to_dict(), files)
+    _print_result(result.to_dict(), report_files or [])
 
 
 class _progress:

@@ -95,11 +95,21 @@ def _check_sweep_paths(grid_file: Path | None, config: Path | None, store: Path 
         check_output(path, "--export", DATA_SUFFIXES)
 
 
+GridFileOpt = Annotated[Path | None, typer.Option(
+    "--grid-file", help="TOML file with a [grid] table of axes (lists, 'start:stop:step' "
+                        "or {start, stop, step}) and any parameters beside it")]
+ChunkSizeOpt = Annotated[int | None, typer.Option(
+    "--chunk-size", help="points per chunk of work and of the store (default: ~8 chunks "
+                         "per worker, at most 256)")]
+ExportOpt = Annotated[list[Path] | None, typer.Option(
+    "--export", help="when finished, also write the result to .nc (netCDF) or .csv; "
+                     "repeatable; default: none")]
+NoProgressOpt = Annotated[bool, typer.Option("--no-progress", help="no progress bar")]
+
+
 def sweep(
     grid: GridOpt = None,
-    grid_file: Annotated[Path | None, typer.Option(
-        "--grid-file", help="TOML file with a [grid] table of axes (lists, 'start:stop:step' "
-                            "or {start, stop, step}) and any parameters beside it")] = None,
+    grid_file: GridFileOpt = None,
     config: ConfigOpt = None,
     preset: PresetOpt = None,
     set_: SetOpt = None,
@@ -107,44 +117,22 @@ def sweep(
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     dask_local: DaskLocalOpt = None,
-    chunk_size: Annotated[int | None, typer.Option(
-        "--chunk-size", help="points per chunk of work and of the store (default: ~8 chunks "
-                             "per worker, at most 256)")] = None,
-    export: Annotated[list[Path] | None, typer.Option(
-        "--export", help="when finished, also write the result to .nc (netCDF) or .csv; "
-                         "repeatable; default: none")] = None,
+    chunk_size: ChunkSizeOpt = None,
+    export: ExportOpt = None,
     plot: SweepPlotOpt = None,
-    no_progress: Annotated[bool, typer.Option("--no-progress", help="no progress bar")] = False,
+    no_progress: NoProgressOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Sweep any parameters over a grid; summaries of every point as an xarray Dataset, streamed
     to a resumable Zarr store, on local processes or a Dask cluster."""
-    from ..studies.sweep import SweepError, load_sweep_toml, parse_grid_spec, run_sweep, sweep_of_store
-    from ..studies.sweep import export as export_result
+    from ..studies.sweep import SweepError, run_sweep
 
     exports = list(export or [])
     with interruptible(lambda: _interrupted_sweep(store)):
         try:
             _check_sweep_paths(grid_file, config, store, exports)
             check_workers("--workers", workers)
-            axes: dict[str, list] = {}
-            base: dict[str, Any] = {}
-            if grid_file is not None:
-                axes, base = load_sweep_toml(grid_file)
-            base.update(gather_params(config, set_, preset))
-            seen: set[str] = set()
-            for text in grid or []:
-                name, values = parse_grid_spec(text)
-                if name in seen:
-                    raise ParameterError(f"--grid '{name}' is given twice")
-                seen.add(name)
-                axes[name] = values
-            if not axes:
-                if store is None or not store.exists():
-                    raise ParameterError("nothing to sweep: give --grid NAME=SPEC (or --grid-file),"
-                                         " or --store PATH of an existing sweep to resume it")
-                recorded = sweep_of_store(store)
-                axes, base = recorded.axes, {**recorded.base, **base}
+            axes, base = _sweep_axes(grid, grid_file, config, set_, preset, store)
             check_sweep_plot(plot, axes)
             if store is None and not exports:
                 say("note: nothing will be saved (give --store PATH.zarr or --export FILE.nc to "
@@ -153,9 +141,7 @@ def sweep(
             ds = run_sweep(axes, base, store=store, workers=workers, scheduler=scheduler,
                            dask_local=dask_local, chunk_size=chunk_size,
                            progress=not no_progress and not as_json)
-            for path in exports:
-                export_result(ds, path)
-            write_sweep_plot(ds, plot)
+            _save_sweep(ds, exports, plot)
         except ParameterError as err:
             fail(str(err))
         except SweepError as err:
@@ -166,6 +152,44 @@ def sweep(
         print_json(report)
         return
     _print_sweep(report, store, exports + ([plot] if plot is not None else []))
+
+
+def _sweep_axes(grid: list[str] | None, grid_file: Path | None, config: Path | None,
+                set_: list[str] | None, preset: str | None,
+                store: Path | None) -> tuple[dict[str, list], dict[str, Any]]:
+    """(axes, fixed parameters) of the sweep: the --grid-file's, the --grid flags over them
+    (each axis once), --config / --set / --preset over the file's parameters; with no axis at
+    all, the sweep recorded in an existing --store."""
+    from ..studies.sweep import load_sweep_toml, parse_grid_spec, sweep_of_store
+
+    axes: dict[str, list] = {}
+    base: dict[str, Any] = {}
+    if grid_file is not None:
+        axes, base = load_sweep_toml(grid_file)
+    base.update(gather_params(config, set_, preset))
+    seen: set[str] = set()
+    for text in grid or []:
+        name, values = parse_grid_spec(text)
+        if name in seen:
+            raise ParameterError(f"--grid '{name}' is given twice")
+        seen.add(name)
+        axes[name] = values
+    if not axes:
+        if store is None or not store.exists():
+            raise ParameterError("nothing to sweep: give --grid NAME=SPEC (or --grid-file),"
+                                 " or --store PATH of an existing sweep to resume it")
+        recorded = sweep_of_store(store)
+        axes, base = recorded.axes, {**recorded.base, **base}
+    return axes, base
+
+
+def _save_sweep(ds, exports: list[Path], plot: Path | None) -> None:
+    """The finished sweep exported to each file asked for, and its map drawn if asked."""
+    from ..studies.sweep import export as export_result
+
+    for path in exports:
+        export_result(ds, path)
+    write_sweep_plot(ds, plot)
 
 
 def _print_sweep(report: dict[str, Any], store: Path | None, exports: list[Path]) -> None:

@@ -62,9 +62,17 @@ def _reading(params: dict[str, Any]) -> str:
 
 def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Path],
                  traces: dict[str, Trajectory]) -> Path:
-    f4, f8 = rep.fig4, rep.fig8
+    """report.md: how the model reads the paper, its claims against the model, the figures with
+    what each shows, the traces behind them, every parameter and the timings (a section each,
+    in the page's order)."""
     rel = {k: p.name for k, p in files.items()}
-    counts = outcome_counts(f4)
+    lines = [*_intro_lines(rep, plan), *_claim_lines(rep), *_run_lines(rep, plan, rel, traces),
+             *_fig8_lines(rep, plan, rel), *_table_lines(rep)]
+    path.write_text("\n".join(lines))
+    return path
+
+
+def _intro_lines(rep: Reproduction, plan: Plan) -> list[str]:
     lines = [
         "# The paper's results, reproduced with spinewalk",
         "",
@@ -81,7 +89,11 @@ def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Pat
     if plan.quick:
         lines += ["**This is the `--quick` version: a coarse grid, so the verdicts are only "
                   "indicative. Run `spinewalk reproduce` for the full study.**", ""]
-    lines += [
+    return lines
+
+
+def _claim_lines(rep: Reproduction) -> list[str]:
+    return [
         "## The paper's claims against this model", "",
         "| topic | the paper | this model | verdict |", "| --- | --- | --- | --- |",
         *[f"| {_md(c.topic)} | {_md(c.paper)} | {_md(c.ours)} | **{c.verdict}** |"
@@ -90,6 +102,15 @@ def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Pat
         VERDICT_RULES,
         "",
         *_agreement_lines(rep.agreement),
+    ]
+
+
+def _run_lines(rep: Reproduction, plan: Plan, rel: dict[str, str],
+               traces: dict[str, Trajectory]) -> list[str]:
+    """Fig. 4 to 7 and the runs behind them."""
+    f4 = rep.fig4
+    counts = outcome_counts(f4)
+    lines = [
         "## Fig. 4: walking speed over the spine's shape", "",
         f"alpha = {plan.alpha[0]:g}..{plan.alpha[-1]:g} deg ({len(plan.alpha)} values), "
         f"kappa = d/L = {', '.join(f'{k:.4g}' for k in plan.kappa)} ({len(plan.kappa)} values), "
@@ -117,7 +138,13 @@ def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Pat
     lines.append("")
     for name, traj in traces.items():
         lines.append(f"- {_trace_line(name, traj)}")
-    lines += [
+    return lines
+
+
+def _fig8_lines(rep: Reproduction, plan: Plan, rel: dict[str, str]) -> list[str]:
+    """Fig. 8 and the animation."""
+    f8 = rep.fig8
+    return [
         "",
         "## Fig. 8: the leg/spine mass ratio", "",
         f"At the paper's best shape (alpha = {PAPER_BEST[0]:g} deg, kappa = "
@@ -131,6 +158,12 @@ def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Pat
         f"![walker]({rel['gif']})", "",
         "Cables are coloured by tension (red pulls, blue pushes: docs/model.md's cables are linear).",
         "",
+    ]
+
+
+def _table_lines(rep: Reproduction) -> list[str]:
+    """Every parameter used, the data and the timings."""
+    return [
         "## Every parameter used", "",
         "All runs use these values except the swept ones (Fig. 4: alpha, kappa; Fig. 8: k, m_l "
         "at alpha = 150 deg, kappa = 80 %). Sweeps keep no time series (output_rate = 0); the "
@@ -145,6 +178,4 @@ def write_report(path: Path, rep: Reproduction, plan: Plan, files: dict[str, Pat
         *[f"- {k}: {v:.2f} s" for k, v in rep.timings.items()],
         "",
     ]
-    path.write_text("\n".join(lines))
-    return path
 
