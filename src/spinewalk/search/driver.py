@@ -122,17 +122,18 @@ class Budget:
     for the last ``EXACT_BELOW``, less those asked here since."""
 
     def __init__(self, count: Callable[..., int], n_trials: int):
+        from optuna.trial import TrialState
+
         self.count = count
         self.n_trials = n_trials
         self.left = 0
         self.read = -math.inf
+        self._asked = (TrialState.COMPLETE, TrialState.RUNNING)
 
     def take(self) -> bool:
         """Whether one more trial may be asked for (and if so, count it asked)."""
-        from optuna.trial import TrialState
-
         if self.left <= EXACT_BELOW or time.perf_counter() - self.read > BUDGET_S:
-            self.left = self.n_trials - self.count(TrialState.COMPLETE, TrialState.RUNNING)
+            self.left = self.n_trials - self.count(*self._asked)
             self.read = time.perf_counter()
         if self.left <= 0:
             return False
@@ -141,7 +142,7 @@ class Budget:
 
 
 class Driver:
-    """One :func:`optimize` call on an opened study, through Optuna's public ask-and-tell.
+    """One :func:`.study.optimize` call on an opened study, through Optuna's public ask-and-tell.
 
     Its parts: the **study** (its storage and sampler: ``ask``, ``tell``, the counts of its
     trials and the :class:`Budget` of asks), the **heartbeat** of the trials in flight
