@@ -227,18 +227,17 @@ def _branches(params: dict[str, Any], param: str, to: float, period: int, max_po
     return branches
 
 
-def _brute_diagram(branches: list, param: str, params: dict[str, Any], n_runs: int,
-                   follow: bool):
+def _brute_diagram(branches: list, param: str, params: dict[str, Any], n_runs: int, follow: bool):
     """The brute-force diagram over the branches' range of their parameter (``follow``: from
     the first branch's cycle at its lowest value, each run where the last one ended)."""
     import numpy as np
 
     from ..analysis.gait import brute_force
 
-    branch = branches[0]
+    first = branches[0]
     lo = min(min(b.values) for b in branches)
     hi = max(max(b.values) for b in branches)
-    start = branch.cycle(int(np.argmin(branch.values))) if follow else None
+    start = first.cycle(int(np.argmin(first.values))) if follow else None
     return brute_force(param, np.linspace(lo, hi, n_runs), params, start=start, follow=follow)
 
 
@@ -427,8 +426,7 @@ def _modes_and_step(params: dict[str, Any], dofs: str, gravity: bool):
 
     note_compiling()
     result = spine_modes(params, dofs=dofs, gravity=gravity)
-    step_f = None
-    why = None
+    step_f, why = None, None
     try:
         from ..analysis.gait import limit_cycle
 
