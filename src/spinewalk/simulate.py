@@ -123,6 +123,7 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
     (after running the installed SIGINT handler) when Ctrl-C arrives during the run.
     """
     r = config.run
+    stop_after_front_steps = stop_after_front_steps or r.max_steps_front
     p = pack(config, start)
     y0 = start_vector(config, start)
     if r.output_rate > 0:
