@@ -19,9 +19,9 @@ from ..model.params import Config, ParameterError, Run
 from .form import PRIMARY, DesignForm
 from .gait import GaitView
 from .report import command_line, diff_html, summary_html, to_toml
+from .rooted import RootedSweepView, RootedTrialsView
 from .runner import RunFailed, Runner, RunTimeout
-from .study import SweepView
-from .trials import TrialsView
+from .security import Root, check_token, is_local, token_auth
 from .walker import FPS, TraceView, WalkerView, extra_variables, frame_samples, new_x_range, trace_views
 
 TITLE = "spinewalk explore"
@@ -32,10 +32,14 @@ def _error_html(text: str) -> str:
 
 
 class Explorer:
-    """One session's page. ``stores``: sweep stores listed in the study panel."""
+    """One session's page. ``stores``: sweep stores listed in the study panel; ``root``: the
+    directory under which the page may open other stores and studies (default: the current
+    one)."""
 
-    def __init__(self, runner: Runner, stores: list[str] | None = None) -> None:
+    def __init__(self, runner: Runner, stores: list[str] | None = None,
+                 root: Root | None = None) -> None:
         self.runner = runner
+        root = root or Root(".")
         self.traj = None
         self.pinned = None
         self.samples = None
@@ -80,8 +84,8 @@ class Explorer:
                                                end=10, width=150)
         self.gait_table = pn.pane.HTML("", css_classes=["sw-gait-table"], width=400)
         # study
-        self.study = SweepView(list(stores or []), self._load_point)
-        self.trials = TrialsView(self._load_point)
+        self.study = RootedSweepView(list(stores or []), self._load_point, root)
+        self.trials = RootedTrialsView(self._load_point, root)
         self.rerun()
 
     # ---- runs ------------------------------------------------------------------------------
@@ -249,26 +253,56 @@ class Explorer:
         return pn.Column(pn.pane.HTML(f"<h2 style='margin:4px'>{TITLE}</h2>"), self.tabs)
 
 
-def make_app(runner: Runner, stores: list[str] | None = None):
+def make_app(runner: Runner, stores: list[str] | None = None, root: Root | None = None):
     """The Panel app function: a new Explorer per browser session."""
+    root = root or Root(".")
 
     def app():
-        return Explorer(runner, stores).page()
+        return Explorer(runner, stores, root).page()
 
     return app
 
 
+def url_of(host: str, port: int, token: str | None) -> str:
+    """The address to open: the host (localhost for a local one) and the token as ?token=."""
+    name = "localhost" if is_local(host) else f"[{host}]" if ":" in host else host
+    return f"http://{name}:{port}/" + (f"?token={token}" if token else "")
+
+
 def serve(stores: list[str] | None = None, port: int = 5006, host: str = "localhost",
           show: bool = True, timeout_s: float | None = None, threaded: bool = False,
-          runner: Runner | None = None):
-    """Serve the explorer on ``host:port`` (localhost only unless ``host`` says otherwise: the
-    server has no authentication). With ``threaded``, returns the running server thread."""
+          runner: Runner | None = None, token: str | None = None, root: str | None = None):
+    """Serve the explorer on ``host:port``. With ``token``, every request must carry it
+    (:mod:`.security`); a host other than this machine's needs one (ParameterError without).
+    The page opens stores and studies only under ``root`` (default: the current directory).
+    With ``threaded``, returns the running server thread."""
+    if token is not None:
+        check_token(token)
+    elif not is_local(host):
+        raise ParameterError(f"--host {host} shares the explorer on a network: it needs a token "
+                             f"(the default; --no-token is only for localhost)")
+    rooted = Root(root or ".")
     runner = runner or Runner(**({"timeout_s": timeout_s} if timeout_s else {}))
     runner.start()
-    # On localhost the page is reachable from this machine only; a --host on the network accepts
-    # pages from any address (there is no authentication: docs/explore.md).
-    local = host in ("localhost", "127.0.0.1")
-    origin = [f"localhost:{port}", f"127.0.0.1:{port}"] if local else ["*"]
-    return pn.serve(make_app(runner, stores), port=port, address=host, show=show,
-                    threaded=threaded, title=TITLE, websocket_origin=origin,
-                    start=True, verbose=False)
+    # On localhost the page is reachable from this machine only; on a network the token, not
+    # the origin, is what keeps others out (its cookie is SameSite=Strict: no other site's page
+    # can open the websocket with it).
+    origin = [f"localhost:{port}", f"127.0.0.1:{port}"] if is_local(host) else ["*"]
+    auth = {} if token is None else {"auth_provider": token_auth(token, port)}
+    if show:
+        import webbrowser
+
+        def open_tab():
+            webbrowser.open_new_tab(url_of(host, port, token))
+    server = pn.serve(make_app(runner, stores, rooted), port=port, address=host, show=False,
+                      threaded=threaded, title=TITLE, websocket_origin=origin,
+                      start=threaded, verbose=False, **auth)
+    if threaded:  # (started in its thread by Panel)
+        if show:
+            open_tab()
+        return server
+    if show:
+        server.io_loop.add_callback(open_tab)
+    server.start()  # (what pn.serve(start=True) does, after the tab is queued)
+    server.io_loop.start()
+    return server

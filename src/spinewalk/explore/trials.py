@@ -76,7 +76,7 @@ class TrialsView:
             self.message.object = "<div style='color:#b00020'>give a storage URL and a name</div>"
             return
         try:
-            self.trials, objectives, self.base = read_study(storage, name)
+            self.trials, objectives, self.base = self.read(storage, name)
         except ValueError as err:
             self.trials, self.plots.objects = [], []
             self.message.object = f"<div style='color:#b00020'>{_escape(str(err))}</div>"
@@ -88,6 +88,10 @@ class TrialsView:
                                f"trial to load its design</div>")
         with unlocked():
             self._draw()
+
+    def read(self, storage: str, name: str):
+        """:func:`read_study` of what the page typed (a subclass checks it first)."""
+        return read_study(storage, name)
 
     def _draw(self) -> None:
         two = len(self.objectives) >= 2
