@@ -82,9 +82,16 @@ def say(text: str) -> None:
     err_console.print(escape(text), soft_wrap=True)
 
 
+def one_line(text: str) -> str:
+    """``text`` with its line breaks and other control characters escaped (``\\n``): a message
+    that quotes what the user typed stays one line."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                   for c in text)
+
+
 def fail(message: str) -> NoReturn:
     """One line on stderr and exit code 2: the user's input cannot run."""
-    err_console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True)
+    err_console.print(f"[bold red]error:[/] {escape(one_line(message))}", soft_wrap=True)
     raise typer.Exit(code=EXIT_BAD_INPUT)
 
 

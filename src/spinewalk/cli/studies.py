@@ -26,6 +26,7 @@ from .common import (
     gather_params,
     interruptible,
     note_compiling,
+    one_line,
     print_json,
     say,
 )
@@ -80,6 +81,22 @@ def _interrupted_sweep(store: Path | None) -> str:
             f"in {store}; rerun the same command to resume")
 
 
+def _write_failed(err: OSError, store: Path | None) -> str:
+    """The line for a write that failed (a full disk): what failed, and what the store kept."""
+    target = err.filename or store
+    text = f"cannot write {target}: {err.strerror or err}" if target else f"a write failed: {err}"
+    if store is None or not store.exists():
+        return text
+    try:
+        from ..studies.sweep import open_sweep
+
+        done = open_sweep(store)["done"].values
+    except Exception:  # noqa: BLE001 - the store itself cannot be read: say so, not why
+        return f"{text}; the store {store} could not be read back"
+    return (f"{text}; {store} keeps the {int(done.sum())} of {done.size} points finished before: "
+            f"free space and rerun the same command to resume")
+
+
 def _check_sweep_paths(grid_file: Path | None, config: Path | None, store: Path | None,
                        export: list[Path]) -> None:
     if grid_file is not None:
@@ -119,7 +136,14 @@ def sweep(
 ) -> None:
     """Sweep any parameters over a grid; summaries of every point as an xarray Dataset, streamed
     to a resumable Zarr store, on local processes or a Dask cluster."""
-    from ..studies.sweep import SweepError, load_sweep_toml, parse_grid_spec, run_sweep, sweep_of_store
+    from ..studies.sweep import (
+        SweepError,
+        load_sweep_toml,
+        make_sweep,
+        parse_grid_spec,
+        run_sweep,
+        sweep_of_store,
+    )
     from ..studies.sweep import export as export_result
 
     exports = list(export or [])
@@ -146,6 +170,7 @@ def sweep(
                 recorded = sweep_of_store(store)
                 axes, base = recorded.axes, {**recorded.base, **base}
             check_sweep_plot(plot, axes)
+            make_sweep(axes, base)  # every value checked: a bad one exits 2 before the note
             if store is None and not exports:
                 say("note: nothing will be saved (give --store PATH.zarr or --export FILE.nc to "
                     "keep the results)")
@@ -160,6 +185,10 @@ def sweep(
             fail(str(err))
         except SweepError as err:
             err_console.print(f"[bold red]error:[/] {escape(str(err))}")
+            raise typer.Exit(code=1) from None
+        except OSError as err:  # a full disk, a file-size limit, a store made read-only
+            err_console.print(f"[bold red]error:[/] {escape(one_line(_write_failed(err, store)))}",
+                              soft_wrap=True)
             raise typer.Exit(code=1) from None
         report = _sweep_report(ds, store)
     if as_json:

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 import tomllib
+import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -30,10 +32,22 @@ class _Checked(BaseModel):
     naming the field, its allowed range, or the closest known name of a misspelt one."""
 
     def __init__(self, **data: Any) -> None:
+        for name, value in data.items():
+            # pydantic reads true as 1.0 for a float field: `m = true` is a mistake, not 1 kg.
+            info = type(self).model_fields.get(name)
+            if isinstance(value, bool) and info is not None and _numeric(info.annotation):
+                raise ParameterError(f"invalid '{name}' = {str(value).lower()}: expected a "
+                                     f"number, got a boolean; allowed: {_allowed(name)}")
         try:
             super().__init__(**data)
         except ValidationError as err:
             raise ParameterError(_explain(err, type(self))) from None
+
+
+def _numeric(annotation: Any) -> bool:
+    """Whether a field holds a number (``float``, ``int``, ``float | None``)."""
+    kinds = set(typing.get_args(annotation) or (annotation,)) - {type(None)}
+    return bool(kinds) and kinds <= {int, float}
 
 
 class Walker(_Checked):
@@ -59,7 +73,10 @@ class Walker(_Checked):
         if self.l_c is not None and self.l_c > self.L:
             raise ValueError(f"l_c must lie on the rod, 0 <= l_c <= L = {self.L}; got {self.l_c}")
         if self.m_l * self.lc ** 2 + self.Il <= 0:
-            raise ValueError("the rod needs inertia about the hub: I_l > 0 when l_c = 0")
+            # (with the derived l_c, I_l: a tiny L underflows m_l l_c^2 + I_l to 0 too)
+            raise ValueError(f"the rod needs inertia about the hub: I_l > 0 when l_c = 0 "
+                             f"(m_l l_c^2 + I_l > 0); got L = {self.L:g}, l_c = {self.lc:g}, "
+                             f"I_l = {self.Il:g}, m_l = {self.m_l:g}")
         return self
 
     @property
@@ -304,7 +321,7 @@ def _explain(err: ValidationError, model: type[BaseModel] | None = None) -> str:
             lines.append(unknown_name(name, known, model.__name__ if model is not None else ""))
         elif field in FIELDS:
             allowed = _allowed(field)
-            lines.append(f"invalid '{field}' = {got!r}: {msg}"
+            lines.append(f"invalid '{field}' = {_shown(got)}: {msg}"
                          + (f"; allowed: {allowed}" if allowed else "")
                          + f" ({_describe(field)})")
         elif e["loc"] and model is not None and name in model.model_fields:
@@ -312,6 +329,13 @@ def _explain(err: ValidationError, model: type[BaseModel] | None = None) -> str:
         else:
             lines.append(msg)
     return "; ".join(lines)
+
+
+def _shown(value: Any, limit: int = 80) -> str:
+    """A value as a message quotes it: its repr, cut to ``limit`` characters (a 100 kB string
+    typed by mistake must not make a 100 kB message)."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 def _allowed(name: str) -> str:
@@ -399,6 +423,8 @@ def read_toml(path: str | Path, what: str = "config file") -> dict[str, Any]:
         raise ParameterError(f"{what} not found: {path}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise ParameterError(f"{what} {path} is not valid TOML: {err}") from None
+    except RecursionError:  # tomllib recurses once per level of nested arrays and tables
+        raise ParameterError(f"{what} {path}: values nested too deeply to read") from None
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
@@ -436,6 +462,19 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     if name not in FIELDS:
         raise ParameterError(f"unknown parameter '{name}' in --set (known: {', '.join(FIELDS)})")
     return name, parse_value(raw)
+
+
+_EXPONENT = re.compile(r"[eE]([+-]?\d+)$")
+MAX_EXPONENT = 400  # beyond a float's range (1e308, 5e-324): Fraction('1e999999999') is exact,
+#                     and computing 10**999999999 takes hours
+
+
+def check_exponent(text: str, where: str) -> None:
+    """Refuse a decimal exponent beyond any float's (ParameterError), before exact arithmetic."""
+    m = _EXPONENT.search(text.strip())
+    if m and (len(m.group(1)) > 6 or abs(int(m.group(1))) > MAX_EXPONENT):
+        raise ParameterError(f"{where}: '{text.strip()}' is out of range (an exponent beyond "
+                             f"+-{MAX_EXPONENT})")
 
 
 def parse_value(raw: str) -> Any:

@@ -22,7 +22,15 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
-from ..model.params import FIELDS, SECTIONS, ParameterError, make_config, parse_value, unknown_name
+from ..model.params import (
+    FIELDS,
+    SECTIONS,
+    ParameterError,
+    check_exponent,
+    make_config,
+    parse_value,
+    unknown_name,
+)
 
 KINDS = ("float", "log", "int", "choice")
 GRID_POINTS = 10  # values per float dimension of the grid sampler (choices and ints: all)
@@ -92,11 +100,15 @@ def _is_int_field(name: str) -> bool:
 
 
 def _number(text: str, where: str) -> float:
+    check_exponent(text, where)  # (1e999999999 exactly would take hours)
     try:
         return float(Fraction(text.strip()))
     except (ValueError, ZeroDivisionError):
         raise ParameterError(f"{where}: '{text.strip()}' is not a number (a decimal or a "
                              f"fraction like 1/15)") from None
+    except OverflowError:
+        raise ParameterError(f"{where}: '{text.strip()}' is out of range (beyond a float's "
+                             f"1.8e308)") from None
 
 
 def parse_param(text: str) -> Dimension:
@@ -155,7 +167,7 @@ def make_dimension(name: str, spec: str | Sequence) -> Dimension:
     items = [s.strip() for s in spec.split(",")]
     if any(not s for s in items):
         raise ParameterError(f"{where}: an empty value in the list of choices")
-    values = [float(Fraction(s)) if "/" in s else parse_value(s) for s in items]
+    values = [_number(s, where) if "/" in s else parse_value(s) for s in items]
     if len(values) == 1:
         raise ParameterError(f"{where}: one value is no search; give --set {name}={items[0]}, "
                              f"a range LO:HI or several choices v1,v2,...")

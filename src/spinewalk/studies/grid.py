@@ -18,6 +18,7 @@ from ..model.params import (
     SECTIONS,
     Config,
     ParameterError,
+    check_exponent,
     flatten_params,
     make_config,
     parse_value,
@@ -27,11 +28,10 @@ from ..model.params import (
 MAX_POINTS = 10**9  # a grid this big is a typo, not a study
 
 _FRACTION = re.compile(r"^[+-]?\d+/\d+$")
-
-
 def _number(text: str, where: str) -> Fraction:
     """An exact number from '5', '0.1', '1e-3' or '1/15' (exact so that ranges count right)."""
     text = text.strip()
+    check_exponent(text, where)
     try:
         value = Fraction(text)
     except (ValueError, ZeroDivisionError):
