@@ -319,6 +319,32 @@ def test_the_websocket_is_refused_without_the_token(server):
                      ) == 101
 
 
+@settings(max_examples=150, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(path=st.sampled_from(["/", "/ws", "/metadata", "/autoload.js", "/token-required"]),
+       query=st.one_of(st.none(), st.text(max_size=60)),
+       cookie=st.one_of(st.none(), st.text(alphabet=string.printable.strip(";\r\n\x0b\x0c"),
+                                           max_size=60)),
+       header=st.one_of(st.none(), st.builds("{} {}".format, st.sampled_from(
+           ["token", "Token", "Bearer", "Basic", ""]), st.text(alphabet=string.printable.strip(
+               "\r\n\x0b\x0c"), max_size=60))))
+def test_any_request_without_the_token_is_refused(server, path, query, cookie, header):
+    """Any token in the URL (any text, URL-encoded), any cookie value and any Authorization
+    header other than the token's get 401 and no page from every app route; never a server
+    error. (150 requests.)"""
+    from urllib.parse import quote
+
+    target = path + ("" if query is None else f"?token={quote(query)}")
+    headers = {}
+    if cookie is not None:
+        headers["Cookie"] = f"spinewalk_token_{server}={cookie}"
+    if header is not None:
+        headers["Authorization"] = header
+    assert TOKEN not in (query, cookie) and header not in (f"token {TOKEN}", f"Token {TOKEN}")
+    status, _, body = request(server, target, headers)
+    assert status == 401 and b"Bokeh" not in body, (target, headers, status)
+
+
 def test_token_rules():
     """A new token is 32 URL-safe characters, different each time; a --token needs 16 of them;
     the comparison is exact."""
@@ -357,7 +383,8 @@ def test_a_network_host_without_a_token_is_refused():
 
 def test_the_command_prints_a_new_token_and_serves_with_it(monkeypatch, tmp_path):
     """Without --token the command makes a random one, prints the URL holding it on stderr and
-    serves with that token and the --root; with --no-token on localhost there is none."""
+    serves with that token and the --root; with --no-token on localhost there is none; the
+    environment variable SPINEWALK_TOKEN sets it."""
     import spinewalk.explore.app as explore_app
 
     calls = []
@@ -376,6 +403,44 @@ def test_the_command_prints_a_new_token_and_serves_with_it(monkeypatch, tmp_path
     assert calls[0]["root"] == str(tmp_path) and calls[0]["host"] == "0.0.0.0"
     result = CliRunner().invoke(app, ["explore", "--no-browser", "--no-token"])
     assert calls[1]["token"] is None and "token=" not in result.output
+    result = CliRunner().invoke(app, ["explore", "--no-browser"], env={"SPINEWALK_TOKEN": TOKEN})
+    assert calls[2]["token"] == TOKEN
+
+
+def test_the_printed_url_opens_the_served_page(tmp_path):
+    """``spinewalk explore`` run as a user runs it prints one address with its token on stderr;
+    that address gives the page, the bare address 401; Ctrl-C stops it (exit code 130)."""
+    import signal
+    import subprocess
+    import sys
+
+    port = _free_port()
+    script = Path(sys.executable).with_name("spinewalk")
+    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "spinewalk.cli"]
+    proc = subprocess.Popen([*cmd, "explore", "--no-browser", "--host", "127.0.0.1",
+                             "--port", str(port), "--root", str(tmp_path)],
+                            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    try:
+        line = proc.stderr.readline()
+        found = re.search(r"http://(localhost|127\.0\.0\.1):(\d+)/\?token=([\w-]+)", line)
+        assert found and int(found.group(2)) == port, line
+        token = found.group(3)
+        assert len(token) == 32
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.1)
+        assert request(port, "/")[0] == 401
+        status, _, body = request(port, f"/?token={token}")
+        assert status == 200 and b"Bokeh" in body
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 # ---- the page in a real browser, with the token ----------------------------------------------------

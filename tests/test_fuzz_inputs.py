@@ -40,14 +40,14 @@ class Reached(Exception):
 def stubs(monkeypatch):
     """The work of simulate, sweep and optimize replaced by stubs that raise Reached (after the
     sweep's own grid check and the optimizer's checks, so that those are fuzzed too)."""
-    import sys
+    import importlib
 
     from spinewalk.studies.grid import make_sweep
 
-    # (by sys.modules: the package's `simulate` attribute is the function, not the module)
-    simulate_module = sys.modules["spinewalk.simulate"]
-    sweep_module = sys.modules["spinewalk.studies.sweep"]
-    search_study = sys.modules["spinewalk.search.study"]
+    # (import_module gives the module: the package's `simulate` attribute is the function)
+    simulate_module = importlib.import_module("spinewalk.simulate")
+    sweep_module = importlib.import_module("spinewalk.studies.sweep")
+    search_study = importlib.import_module("spinewalk.search.study")
 
     reached: list = []
 

@@ -24,9 +24,11 @@ def explore(
                        "address (e.g. 0.0.0.0) shares the app on a network: every request then "
                        "needs the token printed at start")] = "localhost",
     token: Annotated[str | None, typer.Option(
-        "--token", help="the token every request must carry (?token=... in the URL, then a "
-                        "cookie); at least 16 characters of A-Z a-z 0-9 - _; default: a new "
-                        "random one, printed at start", show_default=False)] = None,
+        "--token", envvar="SPINEWALK_TOKEN",
+        help="the token every request must carry (?token=... in the URL, then a cookie); at "
+             "least 16 characters of A-Z a-z 0-9 - _; default: a new random one, printed at "
+             "start (the environment variable keeps it out of the process list)",
+        show_default=False)] = None,
     no_token: Annotated[bool, typer.Option(
         "--no-token", help="no token (only with a localhost --host): anyone with an account on "
                            "this machine can then open the page")] = False,
