@@ -1,7 +1,8 @@
 """Data kept safe under faults (docs/reliability.md): ``spinewalk sweep --store`` and ``spinewalk
 optimize`` killed with SIGKILL part-way keep every finished point and trial, and the same command
-resumes to completion; a full disk while a store is written gives one line and leaves a store
-that opens (or none at all), and the same command resumes once there is room.
+resumes to completion; a full disk while a store or a study is written gives one line and leaves
+a store that opens (or none at all) and a study that keeps its trials, and the same command
+resumes once there is room.
 
 The commands run as a user runs them, in a process of their own (the console script), killed
 with SIGKILL (kill -9: no handler runs, nothing is flushed). A full disk is made two ways: a
@@ -213,6 +214,44 @@ def test_a_full_disk_in_the_middle_of_a_sweep(tmp_path, monkeypatch, reference):
     report = json.loads(result.stdout)
     assert report["resumed"] == done.sum() and report["computed_now"] == 18 - done.sum()
     _same_points(S.open_sweep(store).load(), reference, np.ones(done.shape, dtype=bool))
+
+
+def _sqlite_trials(db: Path) -> dict[int, tuple]:
+    """Trial number -> (state, value) of every trial, read with plain sqlite3."""
+    import sqlite3
+
+    con = sqlite3.connect(db)
+    try:
+        rows = con.execute("SELECT t.number, t.state, v.value FROM trials t LEFT JOIN "
+                           "trial_values v ON v.trial_id = t.trial_id").fetchall()
+    finally:
+        con.close()
+    return {number: (state, value) for number, state, value in rows}
+
+
+def test_a_full_disk_under_an_optimize_study(tmp_path):
+    """With files limited to 200 KB (the SQLite study's write-ahead log outgrows it after a few
+    trials), ``optimize`` stops with one line naming the storage and exit code 1; the same
+    command without the limit keeps every trial completed before and completes the study."""
+    db = tmp_path / "study.db"
+    args = ["optimize", "--param", "alpha=100:170", "--set", "t_end=2", "--trials", "40",
+            "--workers", "1", "--seed", "5", "--storage", f"sqlite:///{db}", "--no-progress",
+            "--json"]
+    out = subprocess.run([sys.executable, "-c", FSIZE_LIMIT.format(limit=200_000), *args],
+                         capture_output=True, text=True, timeout=300)
+    lines = [line for line in out.stderr.splitlines() if line.strip()]
+    assert out.returncode == 1, out.stderr
+    assert len(lines) == 1 and lines[0].startswith("error: cannot write the study in sqlite:///"
+                                                   ), lines
+    assert "rerun the same command" in lines[0]
+    before = {n: t for n, t in _sqlite_trials(db).items() if t[0] == "COMPLETE"}
+    assert 1 <= len(before) < 40, "the limit came too late to test anything"
+    again = _run(args)
+    assert again.returncode == 0, again.stderr
+    after = _sqlite_trials(db)
+    for number, trial in before.items():
+        assert after[number] == trial
+    assert [t[0] for t in after.values()].count("COMPLETE") == 40
 
 
 def test_a_file_size_limit_is_what_the_tests_assume():

@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from ..model.params import ParameterError
@@ -20,10 +21,12 @@ from .common import (
     check_input,
     check_output_dir,
     check_workers,
+    err_console,
     fail,
     gather_params,
     interruptible,
     note_compiling,
+    one_line,
     print_json,
     say,
 )
@@ -40,6 +43,23 @@ StudyOpt = Annotated[str, typer.Option("--study", help="the study's name in the 
 
 def _storage(url: str) -> str | None:
     return None if url == "memory" else url
+
+
+def storage_failures() -> tuple[type[BaseException], ...]:
+    """The errors of a storage that stopped taking writes (Optuna wraps SQLAlchemy's)."""
+    from optuna.exceptions import StorageInternalError
+    from sqlalchemy.exc import SQLAlchemyError
+
+    return OSError, StorageInternalError, SQLAlchemyError
+
+
+def _storage_failed(err: BaseException, storage: str) -> str:
+    """The line for a study whose storage failed: the first line of the deepest cause."""
+    while err.__cause__ is not None:
+        err = err.__cause__
+    text = (str(err).strip().splitlines() or [type(err).__name__])[0]
+    return (f"cannot write the study in {storage}: {text}; its complete trials are kept: free "
+            f"space and rerun the same command to continue")
 
 
 def _interrupted(storage: str, study: str) -> str:
@@ -138,6 +158,10 @@ def optimize(
                 files = write_report(result.study, result.search, report).files
         except ParameterError as err:
             fail(str(err))
+        except storage_failures() as err:  # a full disk, a file-size limit, a lost database
+            err_console.print(f"[bold red]error:[/] {escape(one_line(_storage_failed(err, storage)))}",
+                              soft_wrap=True)
+            raise typer.Exit(code=1) from None
     if as_json:
         out = result.to_dict()
         if report is not None:
