@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from PIL import Image
 
@@ -101,3 +103,11 @@ def assert_driven_cycle_jacobian_is_exact(config):
     passive = gait.limit_cycle(make_config(t_end=config.run.t_end))
     assert np.max(np.abs(c.jacobian - passive.jacobian)) > 1e3 * fd_err
     return c
+
+
+FUZZ_SCALE = int(os.environ.get("SPINEWALK_FUZZ_SCALE", "1"))  # SPINEWALK_FUZZ_SCALE=10: 10x
+
+
+def budget(examples: int) -> int:
+    """The inputs a fuzz test tries: its stated budget, times SPINEWALK_FUZZ_SCALE."""
+    return examples * FUZZ_SCALE

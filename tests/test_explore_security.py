@@ -21,6 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
+from helpers import budget
 from spinewalk.cli import app
 from spinewalk.explore.security import Root, check_token, new_token, token_matches
 from spinewalk.model.params import ParameterError
@@ -28,7 +29,7 @@ from spinewalk.model.params import ParameterError
 TOKEN = "s3cret-Token_for-the-tests-0123"
 PAGE_TIMEOUT_S = 240.0  # the first page runs the default design in the worker (a cold numba
 # cache compiles the kernel first: ~20 s, more on a loaded machine)
-FUZZ = settings(max_examples=300, deadline=None,
+FUZZ = settings(max_examples=budget(300), deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
@@ -319,7 +320,7 @@ def test_the_websocket_is_refused_without_the_token(server):
                      ) == 101
 
 
-@settings(max_examples=150, deadline=None,
+@settings(max_examples=budget(150), deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(path=st.sampled_from(["/", "/ws", "/metadata", "/autoload.js", "/token-required"]),
        query=st.one_of(st.none(), st.text(max_size=60)),

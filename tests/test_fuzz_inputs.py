@@ -23,6 +23,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
+from helpers import budget
 from spinewalk.cli import app
 from spinewalk.cli.common import one_line
 from spinewalk.model.params import FIELDS, SECTIONS, ParameterError, make_config
@@ -108,7 +109,7 @@ def names_field(line: str, name: str) -> bool:
 # ---- --set ------------------------------------------------------------------------------------
 
 
-@settings(max_examples=200, **SETTINGS)
+@settings(max_examples=budget(200), **SETTINGS)
 @given(pairs=st.lists(st.tuples(NAME_TEXTS, VALUE_TEXTS), min_size=1, max_size=4))
 def test_set_values_and_names(stubs, tmp_path_factory, pairs):
     """``simulate --set NAME=VALUE ...`` with any names and values: the run is reached only with
@@ -199,14 +200,16 @@ def keys_of(doc) -> set[str]:
 
 
 def names_file_or_key(line: str, path: Path, doc, *words: str) -> bool:
-    """Whether an error about a file names the file, one of its keys (quoted; for raw bytes, a
-    word of them) or one of ``words``; and is no longer than a line can be read (the message
-    cuts a long value)."""
+    """Whether an error about a file names the file, one of its keys (for raw bytes, a word of
+    them) or one of ``words``; and is no longer than a line can be read (the message cuts a
+    long value)."""
     keys = keys_of(doc) if not isinstance(doc, bytes) else set(
         re.findall(r"\w+", doc.decode("utf-8", "replace")))
-    return len(line) < 2000 and (
-        one_line(str(path)) in line or any(f"'{one_line(k)}'" in line for k in keys)
-        or any(w in line for w in words))
+    def named(key: str) -> bool:  # as a word of the line ('l_c', l_c), not inside another
+        return bool(key) and re.search(rf"(?<!\w){re.escape(one_line(key))}(?!\w)", line) is not None
+
+    return len(line) < 2000 and (one_line(str(path)) in line or any(named(k) for k in keys)
+                                 or any(w in line for w in words))
 
 
 def write_doc(tmp: Path, doc) -> Path:
@@ -221,7 +224,7 @@ def write_doc(tmp: Path, doc) -> Path:
     return path
 
 
-@settings(max_examples=200, **SETTINGS)
+@settings(max_examples=budget(200), **SETTINGS)
 @given(doc=st.one_of(documents([]), RAW_FILES))
 def test_config_files(stubs, tmp_path_factory, doc):
     """``simulate --config FILE`` with valid TOML of wrong types, unknown names and sections,
@@ -245,7 +248,7 @@ GRID_SPECS = st.one_of(
     st.text(max_size=20))
 
 
-@settings(max_examples=200, **SETTINGS)
+@settings(max_examples=budget(200), **SETTINGS)
 @given(grids=st.lists(st.tuples(NAME_TEXTS, GRID_SPECS), min_size=1, max_size=3))
 def test_sweep_grid_options(stubs, tmp_path_factory, grids):
     """``sweep --grid NAME=SPEC ... --store S`` with any names and specs (ranges that never end,
@@ -263,7 +266,7 @@ def test_sweep_grid_options(stubs, tmp_path_factory, grids):
     assert not store.exists()
 
 
-@settings(max_examples=150, **SETTINGS)
+@settings(max_examples=budget(150), **SETTINGS)
 @given(doc=st.one_of(documents(["grid"]),
                      st.builds(lambda g, rest: {"grid": g, **rest},
                                st.dictionaries(KEYS, st.one_of(GRID_SPECS, VALUES), max_size=3),
@@ -300,7 +303,7 @@ CONSTRAINTS = st.one_of(
     st.text(max_size=20))
 
 
-@settings(max_examples=200, **SETTINGS)
+@settings(max_examples=budget(200), **SETTINGS)
 @given(params=st.lists(st.tuples(NAME_TEXTS, PARAM_SPECS), min_size=1, max_size=3),
        objectives=st.lists(OBJECTIVES, max_size=2), constraints=st.lists(CONSTRAINTS, max_size=2),
        sampler=st.sampled_from([None, "tpe", "cmaes", "nsga2", "random", "grid", "x"]))
@@ -329,7 +332,7 @@ def test_optimize_options(stubs, tmp_path_factory, params, objectives, constrain
     assert not db.exists()
 
 
-@settings(max_examples=150, **SETTINGS)
+@settings(max_examples=budget(150), **SETTINGS)
 @given(doc=st.one_of(
     documents(["param", "optimize"]),
     st.builds(lambda p, o, rest: {"param": p, "optimize": o, **rest},
@@ -363,7 +366,7 @@ def form():
     return DesignForm(lambda: None)
 
 
-@settings(max_examples=200, **SETTINGS)
+@settings(max_examples=budget(200), **SETTINGS)
 @given(entries=st.dictionaries(st.sampled_from(NAMES), VALUE_TEXTS, min_size=1, max_size=4))
 def test_form_fields(form, entries):
     """Any text typed into the design form's fields: the form gives a valid Config (the one

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import sys
 import threading
@@ -82,11 +83,16 @@ def say(text: str) -> None:
     err_console.print(escape(text), soft_wrap=True)
 
 
+_LONG_WORD = re.compile(r"\S{121,}")
+
+
 def one_line(text: str) -> str:
-    """``text`` with its line breaks and other control characters escaped (``\\n``): a message
-    that quotes what the user typed stays one line."""
-    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+    """``text`` as one readable line: line breaks and other control characters escaped
+    (``\\n``), and any run of more than 120 characters without a space (a 5000-digit number,
+    a pasted blob) cut to its first 60: a message quoting what the user typed stays short."""
+    text = "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
                    for c in text)
+    return _LONG_WORD.sub(lambda m: f"{m.group()[:60]}...({len(m.group())} characters)", text)
 
 
 def fail(message: str) -> NoReturn:
