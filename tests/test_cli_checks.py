@@ -31,8 +31,12 @@ def no_work(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("the command started its work before refusing its input")
 
+    # Every module imported before any is patched: one imported while `simulate` is patched
+    # (analysis.gait imports analysis.cycles, which binds `simulate` by name) would keep the
+    # patch for the rest of the session.
+    modules = {module: importlib.import_module(module) for module, _ in WORK.values()}
     for module, name in WORK.values():
-        monkeypatch.setattr(importlib.import_module(module), name, forbidden)
+        monkeypatch.setattr(modules[module], name, forbidden)
     monkeypatch.setattr("spinewalk.analysis.modes.resonance_study", forbidden)
 
 

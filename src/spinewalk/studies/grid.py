@@ -52,7 +52,15 @@ def _range(start: Fraction, stop: Fraction, step: Fraction, where: str) -> list:
     values = [start + i * step for i in range(n)]
     if all(v.denominator == 1 for v in (start, step)):
         return [int(v) for v in values]
-    return [float(v) for v in values]
+    return [_float(v, where) for v in values]
+
+
+def _float(value: Fraction, where: str) -> float:
+    try:
+        return float(value)
+    except OverflowError:
+        raise ParameterError(f"{where}: a value is out of range (beyond a float's "
+                             f"1.8e308)") from None
 
 
 def _list_item(text: str, where: str) -> Any:
@@ -60,7 +68,7 @@ def _list_item(text: str, where: str) -> Any:
     if not text:
         raise ParameterError(f"{where}: empty value in the list")
     if _FRACTION.match(text):
-        return float(_number(text, where))
+        return _float(_number(text, where), where)
     return parse_value(text)
 
 
