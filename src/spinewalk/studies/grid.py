@@ -18,6 +18,7 @@ from ..model.params import (
     SECTIONS,
     Config,
     ParameterError,
+    check_exponent,
     flatten_params,
     make_config,
     parse_value,
@@ -27,11 +28,10 @@ from ..model.params import (
 MAX_POINTS = 10**9  # a grid this big is a typo, not a study
 
 _FRACTION = re.compile(r"^[+-]?\d+/\d+$")
-
-
 def _number(text: str, where: str) -> Fraction:
     """An exact number from '5', '0.1', '1e-3' or '1/15' (exact so that ranges count right)."""
     text = text.strip()
+    check_exponent(text, where)
     try:
         value = Fraction(text)
     except (ValueError, ZeroDivisionError):
@@ -52,7 +52,15 @@ def _range(start: Fraction, stop: Fraction, step: Fraction, where: str) -> list:
     values = [start + i * step for i in range(n)]
     if all(v.denominator == 1 for v in (start, step)):
         return [int(v) for v in values]
-    return [float(v) for v in values]
+    return [_float(v, where) for v in values]
+
+
+def _float(value: Fraction, where: str) -> float:
+    try:
+        return float(value)
+    except OverflowError:
+        raise ParameterError(f"{where}: a value is out of range (beyond a float's "
+                             f"1.8e308)") from None
 
 
 def _list_item(text: str, where: str) -> Any:
@@ -60,7 +68,7 @@ def _list_item(text: str, where: str) -> Any:
     if not text:
         raise ParameterError(f"{where}: empty value in the list")
     if _FRACTION.match(text):
-        return float(_number(text, where))
+        return _float(_number(text, where), where)
     return parse_value(text)
 
 
