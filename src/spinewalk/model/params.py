@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 import tomllib
+import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -30,10 +32,22 @@ class _Checked(BaseModel):
     naming the field, its allowed range, or the closest known name of a misspelt one."""
 
     def __init__(self, **data: Any) -> None:
+        for name, value in data.items():
+            # pydantic reads true as 1.0 for a float field: `m = true` is a mistake, not 1 kg.
+            info = type(self).model_fields.get(name)
+            if isinstance(value, bool) and info is not None and _numeric(info.annotation):
+                raise ParameterError(f"invalid '{name}' = {str(value).lower()}: expected a "
+                                     f"number, got a boolean; allowed: {_allowed(name)}")
         try:
             super().__init__(**data)
         except ValidationError as err:
             raise ParameterError(_explain(err, type(self))) from None
+
+
+def _numeric(annotation: Any) -> bool:
+    """Whether a field holds a number (``float``, ``int``, ``float | None``)."""
+    kinds = set(typing.get_args(annotation) or (annotation,)) - {type(None)}
+    return bool(kinds) and kinds <= {int, float}
 
 
 class Walker(_Checked):
@@ -59,7 +73,10 @@ class Walker(_Checked):
         if self.l_c is not None and self.l_c > self.L:
             raise ValueError(f"l_c must lie on the rod, 0 <= l_c <= L = {self.L}; got {self.l_c}")
         if self.m_l * self.lc ** 2 + self.Il <= 0:
-            raise ValueError("the rod needs inertia about the hub: I_l > 0 when l_c = 0")
+            # (with the derived l_c, I_l: a tiny L underflows m_l l_c^2 + I_l to 0 too)
+            raise ValueError(f"the rod needs inertia about the hub: I_l > 0 when l_c = 0 "
+                             f"(m_l l_c^2 + I_l > 0); got L = {self.L:g}, l_c = {self.lc:g}, "
+                             f"I_l = {self.Il:g}, m_l = {self.m_l:g}")
         return self
 
     @property
@@ -232,13 +249,54 @@ class Run(_Checked):
                             "(diverged) [rad/s]")
     stop_on_lift_off: bool = Field(False, description="end the run when a stance foot's normal "
                                    "force turns negative (default: report it and go on)")
+    max_steps_front: int = Field(0, ge=0, le=10 ** 9, description="end the run after this many "
+                                 "forward steps of the front wheel, right after the last one's "
+                                 "impact (t_end still applies); 0: no limit")
     gait_tol: float = Field(1e-6, gt=0, description="Poincare states repeating within this "
                             "(rad, rad/s, m) define the gait period")
     max_period: int = Field(8, ge=1, le=10, description="largest gait period looked for")
 
 
+class Terrain(_Checked):
+    """The ground under the walker (docs/model.md, "Uneven ground"): the plain slope (the
+    default), random terrain added to it, a terrain profile from a CSV file, or the step terrain
+    (a new offset at every forward touchdown)."""
+
+    model_config = _STRICT
+
+    terrain: Literal["random", "steps"] = Field(
+        "random", description="random (knots every terrain_dx, heights sigma z_k; sigma = 0 is the "
+        "plain slope) or steps (each forward touchdown meets the slope line shifted by "
+        "sigma zeta; the mesh method's Markov model)")
+    terrain_sigma: float = Field(0.0, ge=0, le=10.0, description="standard deviation of the "
+                                 "terrain heights above the slope line [m]; 0: the plain slope")
+    terrain_dx: float = Field(0.1, gt=0, le=1e3, description="spacing of the random terrain's "
+                              "knots along x [m]")
+    terrain_seed: int = Field(0, ge=0, le=2 ** 63 - 1, description="seed of the terrain's "
+                              "draws (numpy.random.default_rng)")
+    terrain_start: float = Field(0.5, ge=0, le=1e3, description="plain slope ahead of the front "
+                                 "foot's start before the random terrain begins [m]")
+    terrain_file: str | None = Field(None, min_length=1, max_length=4096, description="CSV file "
+                                     "with the header x,h [m] (x strictly increasing, h added to "
+                                     "the slope line); replaces the random terrain")
+
+    @model_validator(mode="after")
+    def _one_terrain(self) -> Terrain:
+        if self.terrain == "steps" and self.terrain_file is not None:
+            raise ValueError("terrain_file gives a terrain profile, which replaces the random "
+                             "terrain; it has no meaning with terrain = steps")
+        return self
+
+    @property
+    def rough(self) -> bool:
+        """Whether the ground differs from the plain slope (a profile or steps with sigma > 0;
+        a file is read when the run is packed: a file of zeros is the plain slope too)."""
+        return self.terrain_file is not None or self.terrain_sigma > 0
+
+
 SECTIONS: dict[str, type[BaseModel]] = {"walker": Walker, "spine": Spine,
-                                         "actuation": Actuation, "run": Run}
+                                         "actuation": Actuation, "run": Run,
+                                         "terrain": Terrain}
 FIELDS: dict[str, str] = {name: section for section, model in SECTIONS.items()
                           for name in model.model_fields}
 
@@ -252,6 +310,7 @@ class Config(_Checked):
     spine: Spine = Spine()
     actuation: Actuation = Actuation()
     run: Run = Run()
+    terrain: Terrain = Terrain()
 
     @property
     def d(self) -> float:
@@ -274,7 +333,8 @@ class Config(_Checked):
     def flat(self) -> dict[str, Any]:
         """Every parameter by its docs/model.md name (unset l_c, I_l resolved)."""
         out = {**self.walker.model_dump(), **self.spine.model_dump(),
-               **self.actuation.model_dump(), **self.run.model_dump()}
+               **self.actuation.model_dump(), **self.run.model_dump(),
+               **self.terrain.model_dump()}
         out["l_c"] = self.walker.lc
         out["I_l"] = self.walker.Il
         return out
@@ -304,7 +364,7 @@ def _explain(err: ValidationError, model: type[BaseModel] | None = None) -> str:
             lines.append(unknown_name(name, known, model.__name__ if model is not None else ""))
         elif field in FIELDS:
             allowed = _allowed(field)
-            lines.append(f"invalid '{field}' = {got!r}: {msg}"
+            lines.append(f"invalid '{field}' = {_shown(got)}: {msg}"
                          + (f"; allowed: {allowed}" if allowed else "")
                          + f" ({_describe(field)})")
         elif e["loc"] and model is not None and name in model.model_fields:
@@ -312,6 +372,13 @@ def _explain(err: ValidationError, model: type[BaseModel] | None = None) -> str:
         else:
             lines.append(msg)
     return "; ".join(lines)
+
+
+def _shown(value: Any, limit: int = 80) -> str:
+    """A value as a message quotes it: its repr, cut to ``limit`` characters (a 100 kB string
+    typed by mistake must not make a 100 kB message)."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 def _allowed(name: str) -> str:
@@ -354,6 +421,10 @@ def make_config(base: Config | None = None, **params: Any) -> Config:
         parts[section] = model(**current)  # a ParameterError if a value is out of range
     config = Config(**parts)
     check_shape(config)
+    if config.terrain.terrain_file is not None:
+        from .terrain import check_terrain  # (terrain imports this module)
+
+        check_terrain(config)
     if config.spine.natural_length == "rest_shape" and config.spine.prestress == 0:
         check_strokes(config, config.rest_shape_lengths())  # else: once the lengths are known
     return config
@@ -399,6 +470,8 @@ def read_toml(path: str | Path, what: str = "config file") -> dict[str, Any]:
         raise ParameterError(f"{what} not found: {path}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise ParameterError(f"{what} {path} is not valid TOML: {err}") from None
+    except RecursionError:  # tomllib recurses once per level of nested arrays and tables
+        raise ParameterError(f"{what} {path}: values nested too deeply to read") from None
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
@@ -436,6 +509,19 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     if name not in FIELDS:
         raise ParameterError(f"unknown parameter '{name}' in --set (known: {', '.join(FIELDS)})")
     return name, parse_value(raw)
+
+
+_EXPONENT = re.compile(r"[eE]([+-]?\d+)$")
+MAX_EXPONENT = 400  # beyond a float's range (1e308, 5e-324): Fraction('1e999999999') is exact,
+#                     and computing 10**999999999 takes hours
+
+
+def check_exponent(text: str, where: str) -> None:
+    """Refuse a decimal exponent beyond any float's (ParameterError), before exact arithmetic."""
+    m = _EXPONENT.search(text.strip())
+    if m and (len(m.group(1)) > 6 or abs(int(m.group(1))) > MAX_EXPONENT):
+        raise ParameterError(f"{where}: '{text.strip()}' is out of range (an exponent beyond "
+                             f"+-{MAX_EXPONENT})")
 
 
 def parse_value(raw: str) -> Any:
