@@ -26,6 +26,11 @@ import spinewalk as sw
 from spinewalk import _kernel as K
 from spinewalk.analysis import gait
 
+# The run-state slots and guards of the layout the fingerprints were first taken with: later
+# layouts append slots and guard groups (stored cause codes are guard indices and never move), and
+# a fingerprint compares what both layouts have.
+RUN_STATE_SLOTS = 18
+GUARDS = 34
 DRIVEN = {"controller": "phase", "t_ramp": 0.3, "A_bottom": 0.005, "A_top": 0.003,
           "psi_top": 1.0}
 SIM_CASES = {
@@ -70,9 +75,10 @@ def _simulate(name: str, params) -> dict:
     ts = traj.timeseries
     observed = [(v, ts[v].values) for v in sorted(ts.data_vars)]
     summary = json.dumps(traj.summary(), sort_keys=True, default=repr)
-    return {"kernel": _digest(raw.outcome, raw.cause, raw.t_final, raw.y_final, raw.data_final,
+    return {"kernel": _digest(raw.outcome, raw.cause, raw.t_final, raw.y_final,
+                              raw.data_final[:RUN_STATE_SLOTS],
                               raw.events, raw.out_times, raw.out_y, raw.out_feet, raw.out_work,
-                              raw.g_min, raw.lift_off_t, raw.lift_off_wheel, raw.n_steps,
+                              raw.g_min[:GUARDS], raw.lift_off_t, raw.lift_off_wheel, raw.n_steps,
                               raw.n_rhs),
             "timeseries": _digest(*[x for pair in observed for x in pair]),
             "summary": _digest(summary),
@@ -119,7 +125,7 @@ def fingerprints() -> dict:
     for name, params in GAIT_CASES.items():
         out[name] = _gait(name, params)
     out["border"] = _border()
-    out["layout"] = _digest(K.GUARD_DIRECTION, K.N_GUARDS, K.EV_COLS, K.N_OBS)
+    out["layout"] = _digest(K.GUARD_DIRECTION[:GUARDS], K.EV_COLS, K.N_OBS)
     return out
 
 

@@ -53,6 +53,11 @@ class RawRun:
     lift_off_wheel: int
     n_steps: int
     n_rhs: int
+    model: np.ndarray | None = None  # the packed model vector, its ground included (layout P_*)
+
+
+#: How often a run is repeated on a terrain drawn twice as far (run_kernel).
+_MAX_DOUBLINGS = 30
 
 
 # Bytes the buffers of one run take: the kernel's time series (time, up to 15 states, 4 feet, W+)
@@ -124,7 +129,6 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
     """
     r = config.run
     stop_after_front_steps = stop_after_front_steps or r.max_steps_front
-    p = pack(config, start)
     y0 = start_vector(config, start)
     if r.output_rate > 0:
         n_out = int(math.floor(r.t_end * r.output_rate + 1e-9)) + 1
@@ -135,16 +139,26 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
     out_times = np.arange(n_out) / r.output_rate if n_out else np.empty(0)
     from ._kernel.interrupt import call_deferring_sigint, redeliver_sigint  # numba: start-up
 
-    res, late_interrupts = call_deferring_sigint(
-        K.simulate_kernel, p, y0, 0.0, r.t_end, kernel_options(r, max_steps(r.t_end)), out_times,
-        r.stop_on_lift_off, max_events, stop_after_front_steps)
-    if res.cause == Cause.INTERRUPTED or late_interrupts:
-        redeliver_sigint()
+    # A run that reaches the end of its random terrain's knots (or of its step terrain's draws)
+    # is run again on a terrain drawn twice as far: the same up to there, so that the result does
+    # not depend on how far it was first drawn.
+    for doubling in range(_MAX_DOUBLINGS):
+        p = pack(config, start, ground_scale=2 ** doubling)
+        res, late_interrupts = call_deferring_sigint(
+            K.simulate_kernel, p, y0, 0.0, r.t_end, kernel_options(r, max_steps(r.t_end)),
+            out_times, r.stop_on_lift_off, max_events, stop_after_front_steps)
+        if res.cause == Cause.INTERRUPTED or late_interrupts:
+            redeliver_sigint()
+        if res.cause != K.G_TERRAIN_END:
+            break
+    else:  # pragma: no cover - 2**30 times the first reach
+        raise ParameterError("the run outran its terrain 30 times over; lower t_end or set "
+                             "max_steps_front")
     k = res.out_k
     return RawRun(int(res.outcome), int(res.cause), float(res.t_final), res.y_final, res.data_final,
                   res.events[:res.n_events], out_times[:k], res.out_y[:k], res.out_feet[:k],
                   res.out_work[:k], res.g_min, float(res.lift_off_t), int(res.lift_off_wheel),
-                  int(res.n_steps), int(res.n_rhs))
+                  int(res.n_steps), int(res.n_rhs), p.model)
 
 
 def max_steps(t_end: float) -> int:
@@ -333,6 +347,8 @@ class Trajectory:
         raw = self.raw
         y, feet, t = raw.out_y, raw.out_feet, raw.out_times
         p0 = pack(self.config)
+        if raw.model is not None:  # the run's own ground (drawn as far as the run needed)
+            p0 = K.Packed(K.frozen(raw.model), p0.data)
         obs = K.observe(t, y, feet, p0) if len(t) else np.zeros((0, K.N_OBS))
         work = raw.out_work
         work_net = y[:, K.Y_WORK:].sum(axis=1)  # zeros without driven actuators

@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit
 
 from . import integrator as hybrid
+from .ground import ran_out
 from .impact import impact_reset
 from .integrator import Watch
 from .layout import (
@@ -41,6 +42,7 @@ from .layout import (
     G_BACK,
     G_SLACK,
     G_STROKE_TURN,
+    G_TERRAIN_END,
     G_TOUCH,
     GUARD_DIRECTION,
     N_CABLES,
@@ -191,6 +193,8 @@ def _touchdowns(t, y, p, loop, fate, counts, rules):
             events[n_events, EV_T] = t
             n_events += 1
             fate, n_front_steps = judge_touchdown(y, p, half, step, t, fate, n_front_steps)
+            if fate.outcome == WALKING and ran_out(p):  # the step terrain's draws: as its end
+                fate = Fate(WALKING, G_TERRAIN_END, fate.lift_off_t, fate.lift_off_wheel)
     return fate, Counts(n_events, n_front_steps, counts.n_unlocated), n_resets
 
 
@@ -204,14 +208,14 @@ def handle_event(code, t, y, p, loop, fate, counts, rules):
     close_work(y, p)  # every event ends a stretch in which no actuator power changed sign
     # Terminal guards first: a fall or collapse ends the run before any reset.
     fate = judge(loop.watch.fired, t, fate, rules.stop_on_lift_off)
-    if fate.outcome != WALKING:
+    if fate.outcome != WALKING or fate.cause == G_TERRAIN_END:
         return Handled(fate, counts, True, False, 0)
     n_off = _note_switches(t, p, loop, rules.chatter_s)
     counts = Counts(counts.n_events, counts.n_front_steps, counts.n_unlocated + n_off)
     if rules.lock:
         relock(t, y, p, loop.watch.direction, False)
     fate, counts, n_resets = _touchdowns(t, y, p, loop, fate, counts, rules)
-    if fate.outcome != WALKING:
+    if fate.outcome != WALKING or fate.cause == G_TERRAIN_END:
         return Handled(fate, counts, True, True, n_resets)
     if n_resets > 0:
         if rules.lock:

@@ -3,6 +3,7 @@
 import numpy as np
 from numba import njit
 
+from .ground import stance_normal, step_onto
 from .layout import (
     D_FEET,
     D_FOOT_X,
@@ -31,7 +32,6 @@ from .layout import (
     P_LC,
     P_M,
     P_ML,
-    P_PHI,
     P_R,
     THETA,
 )
@@ -110,19 +110,21 @@ def impact_reset(y, p, half, step, record):
     y[THETA[half]] = theta_n
     y[DTHETA[half]] = om
     y[DGAMMA[half]] = nu
+    old_nx, old_nz = stance_normal(p, half)
     p.data[D_FOOT_X[half]] += dx
     p.data[D_FOOT_Z[half]] += dz
+    step_onto(p, half, step)
+    new_nx, new_nz = stance_normal(p, half)
     ke1, vg1 = kinetic_gravity(y, p)
     for j in range(NY):
         record[EV_Y_AFTER + j] = y[j]
     for j in range(N_FEET):
         record[EV_FEET_AFTER + j] = p.data[D_FEET + j]
-    sp = np.sin(p.model[P_PHI])
-    cp = np.cos(p.model[P_PHI])
     record[EV_KE_LOSS] = ke0 - ke1
-    record[EV_OLD_FOOT_VN] = qd_plus[0] * sp + qd_plus[1] * cp
-    record[EV_IMPULSE_N] = impulse[0] * sp + impulse[1] * cp
-    record[EV_IMPULSE_T] = impulse[0] * cp - impulse[1] * sp
+    # Along the old foot's ground normal (its velocity) and the new foot's (the impulse on it).
+    record[EV_OLD_FOOT_VN] = qd_plus[0] * old_nx + qd_plus[1] * old_nz
+    record[EV_IMPULSE_N] = impulse[0] * new_nx + impulse[1] * new_nz
+    record[EV_IMPULSE_T] = impulse[0] * new_nz - impulse[1] * new_nx
     record[EV_WORK_POS] = positive_work(y, p)
     record[EV_WORK_NET] = 0.0
     if carries_work(y):

@@ -78,7 +78,20 @@ P_COS_PSI_T = 51  # 2 values cos(psi_T)
 # Seconds without a forward step after which that step's mean speed is below stall_speed: the
 # step's chord 2 R sin(pi/N) / stall_speed, or inf when stall_speed = 0 (off: the guard never falls).
 P_SLOW_TIME = 53
-P_SIZE = 54
+# The ground (docs/model.md, "Uneven ground"): which one, tan(phi), the size of its arrays, and the
+# x [m] that no hub may pass (the random terrain's knots run out beyond it; inf: no such end).
+# The ground's arrays follow the fixed part of the vector (P_GROUND): a profile's knots x[n] then
+# h[n] (TERRAIN_PROFILE), or the step terrain's offsets [m] of the rear wheel's forward touchdowns
+# [n] then the front's [n] (TERRAIN_STEPS). The plain slope has none.
+P_TERRAIN = 54
+P_TAN_PHI = 55
+P_N_GROUND = 56
+P_GROUND_END = 57
+P_SIZE = 58  # the fixed part
+P_GROUND = P_SIZE
+TERRAIN_SLOPE = 0.0
+TERRAIN_PROFILE = 1.0
+TERRAIN_STEPS = 2.0
 N_CABLES = 4
 N_ACTUATORS = 6  # the 4 cable actuators, then the 2 hinge torques (rear, front)
 HINGE = 4  # actuator index of the rear hinge (the front one is HINGE + 1)
@@ -105,7 +118,18 @@ D_REGIME = 13  # 4 values
 # at; the integrator reads and clears it around each step (walker.stage_alarm), and scans a step
 # whose stages saw one for the first crossing inside it.
 D_ALARM = 17
-D_SIZE = 18
+# The ground under each stance foot (by half, REAR then FRONT): a profile's local unit normal
+# (nx, nz) of the segment under the foot (D_NORMAL_X/Z), and the step terrain's offsets [m] of the
+# line through the foot (D_OFFSET), of the line its next forward touchdown meets (D_NEXT, drawn at
+# its last forward touchdown), of its previous foot's line (D_PREV, for a backward touchdown), and
+# how many offsets it has drawn (D_DRAWS).
+D_NORMAL_X = (18, 19)
+D_NORMAL_Z = (20, 21)
+D_OFFSET = (22, 23)
+D_NEXT = (24, 25)
+D_PREV = (26, 27)
+D_DRAWS = (28, 29)
+D_SIZE = 30
 
 CABLE_LINEAR = 0.0
 CABLE_TENSION_ONLY = 1.0
@@ -213,6 +237,9 @@ GUARD_TABLE = (
     # second derivative jumps there (from -pi^2 / (2 t_ramp^2) to 0), so the strokes'
     # accelerations do, and a step across it loses its order; the run steps to it and goes on.
     GuardGroup("ramp", ("",), FALLING, "ramp_guard", LOCATE_ALL),
+    # The room left on the random terrain: P_GROUND_END less the farther hub's x. The run stops
+    # there (the caller draws a longer terrain, the same up to there, and runs again).
+    GuardGroup("terrain_end", ("",), FALLING, "terrain_end_guard", LOCATE_STATE),
 )
 
 
@@ -252,6 +279,7 @@ G_HINGE_TORQUE = _guard_indices("hinge_torque")[0]  # by half
 G_HINGE_TURN = _guard_indices("hinge_turn")[0]
 G_SLOW_R, G_SLOW_F = _guard_indices("slow")
 (G_RAMP,) = _guard_indices("ramp")
+(G_TERRAIN_END,) = _guard_indices("terrain_end")
 G_TOUCH, G_BACK, G_FALL, G_LIFT, G_STALL, G_SLOW = (
     G_TOUCH_R, G_BACK_R, G_FALL_R, G_LIFT_R, G_STALL_R, G_SLOW_R)
 N_COLLAPSE = len(_guard_indices("collapse"))

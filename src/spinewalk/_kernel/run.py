@@ -7,6 +7,7 @@ import numpy as np
 from numba import njit
 
 from .events import Counts, Rules, handle_event, new_loop
+from .ground import start_normals
 from .integrator import Samples, System, integrate_to_event
 from .layout import (
     D_FEET,
@@ -108,6 +109,7 @@ def simulate_kernel(p_in, y0, t0, t_end, options, out_times, stop_on_lift_off, m
     y = y0.copy()
     p.data[D_LAST_STEP + REAR] = t0
     p.data[D_LAST_STEP + FRONT] = t0
+    start_normals(p)
     n_out = out_times.shape[0]
     out = _Output(out_times, np.empty((n_out, y.shape[0])),  # NY, or more with the actuators' work
                   np.empty((n_out, N_FEET)), np.zeros(n_out))
@@ -211,6 +213,7 @@ def observe(ts, ys, feet, p_in):
         y = ys[i]
         for j in range(N_FEET):
             p.data[D_FEET + j] = feet[i, j]
+        start_normals(p)  # a terrain profile's normals under this sample's feet
         u, du, tau = actuators(ts[i], y, p)
         acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du, tau)
         for j in range(N_CABLES):

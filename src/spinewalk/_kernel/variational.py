@@ -38,6 +38,7 @@ from numba import njit
 
 from . import integrator as hybrid
 from .events import Counts, Rules, handle_event, new_loop
+from .ground import start_normals
 from .impact import half_inertia, impact_reset
 from .integrator import Samples, System, Watch, integrate_to_event
 from .layout import (
@@ -114,7 +115,9 @@ def _new_run_state(p_in, feet, t0):
         data[D_FEET + j] = feet[j]
     data[D_LAST_STEP + REAR] = t0
     data[D_LAST_STEP + FRONT] = t0
-    return Packed(p_in.model, data)
+    q = Packed(p_in.model, data)
+    start_normals(q)  # the step terrain's offsets come with p_in's run state
+    return q
 
 
 @njit(cache=True)

@@ -6,6 +6,7 @@ import numpy as np
 from numba import njit
 
 from . import _startup  # noqa: F401  (before the first compiled call: see _startup)
+from .ground import stance_normal
 from .layout import (
     CABLE_TENSION_ONLY,
     CONTROL_NONE,
@@ -373,7 +374,9 @@ def ground_reaction(y, p, half, acc, force):
 
     The legs are massless, so the foot force is the half's rate of momentum minus gravity and the
     cable force on it; this equals the Lagrange multiplier lambda_c of Eq. 6. Normal is along the
-    slope normal (sin phi, cos phi), tangential along the downhill direction (cos phi, -sin phi).
+    ground's normal under the foot (sin psi, cos psi), tangential along its downhill direction
+    (cos psi, -sin psi): psi = phi on the slope and the step terrain, the local segment's angle on
+    a terrain profile (``ground.stance_normal``).
     """
     R = p.model[P_R]
     lc = p.model[P_LC]
@@ -389,8 +392,7 @@ def ground_reaction(y, p, half, acc, force):
     az = Mt * R * (-ath * np.sin(th) - om * om * np.cos(th)) + ml * lc * (-aga * np.sin(ga) - nu * nu * np.cos(ga))
     lx = ax - force[0]
     lz = az + Mt * p.model[P_G] - force[1]
-    sp = np.sin(p.model[P_PHI])
-    cp = np.cos(p.model[P_PHI])
+    sp, cp = stance_normal(p, half)  # the ground's normal under the foot (sin psi, cos psi)
     return lx * sp + lz * cp, lx * cp - lz * sp
 
 

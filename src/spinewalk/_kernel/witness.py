@@ -12,12 +12,16 @@ import numpy as np
 from numba import njit
 
 from .directions import EITHER, LOCKED
+from .ground import height_above
 from .layout import (
     CABLE_TENSION_ONLY,
     COLLAPSED,
     D_FOOT_X,
     D_FOOT_Z,
     D_LAST_STEP,
+    D_NEXT,
+    D_OFFSET,
+    D_PREV,
     D_REGIME,
     DGA_F,
     DGA_R,
@@ -43,6 +47,7 @@ from .layout import (
     G_SLOW,
     G_STALL,
     G_STROKE_TURN,
+    G_TERRAIN_END,
     G_TOUCH,
     GA_F,
     GA_R,
@@ -65,6 +70,7 @@ from .layout import (
     P_ALPHA0,
     P_C,
     P_CABLE,
+    P_GROUND_END,
     P_K,
     P_L,
     P_PHI,
@@ -73,6 +79,7 @@ from .layout import (
     P_SLOW_TIME,
     P_STALL_TIME,
     P_T_RAMP,
+    P_TERRAIN,
     P_WORK_INDEX,
     RATE,
     REAR,
@@ -81,8 +88,10 @@ from .layout import (
     REGIME_SLACK,
     REGIME_TAUT,
     STALLED,
+    TERRAIN_SLOPE,
     TH_F,
     TH_R,
+    THETA,
     WALKING,
 )
 from .walker import actuators, cable_guards, ground_reaction, mechanics_driven, point
@@ -153,32 +162,55 @@ def guard_inputs(t, y, p, level):
     return GuardInputs(u, du, tau, acc, force_r, force_f, stretch, rate)
 
 
+@njit(cache=True)
+def _tip_height(y, p, half, shift, line):
+    """Height above the ground (``ground.height_above``, on the step terrain the line ``line``)
+    of the tip of wheel ``half``'s leg at angle theta - shift."""
+    R = p.model[P_R]
+    th = y[THETA[half]]
+    hx = p.data[D_FOOT_X[half]] + R * np.sin(th)
+    hz = p.data[D_FOOT_Z[half]] + R * np.cos(th)
+    return height_above(p, half, hx - R * np.sin(th - shift), hz - R * np.cos(th - shift), line)
+
+
 @njit(cache=True, inline='always')
 def touchdown_guards(t, y, p, c):
-    """Each half's forward touchdown: theta - (phi + alpha0), rising."""
-    phi = p.model[P_PHI]
-    alpha0 = p.model[P_ALPHA0]
-    return y[TH_R] - (phi + alpha0), y[TH_F] - (phi + alpha0)
+    """Each half's forward touchdown, rising: on the plain slope theta - (phi + alpha0); on other
+    ground how far the ground is above the next leg's tip (at theta - 2 alpha0)."""
+    if p.model[P_TERRAIN] == TERRAIN_SLOPE:
+        phi = p.model[P_PHI]
+        alpha0 = p.model[P_ALPHA0]
+        return y[TH_R] - (phi + alpha0), y[TH_F] - (phi + alpha0)
+    shift = 2.0 * p.model[P_ALPHA0]
+    return (-_tip_height(y, p, REAR, shift, D_NEXT), -_tip_height(y, p, FRONT, shift, D_NEXT))
 
 
 @njit(cache=True, inline='always')
 def backward_guards(t, y, p, c):
-    """Each half's backward touchdown: theta - (phi - alpha0), falling."""
-    phi = p.model[P_PHI]
-    alpha0 = p.model[P_ALPHA0]
-    return y[TH_R] - (phi - alpha0), y[TH_F] - (phi - alpha0)
+    """Each half's backward touchdown, falling: on the plain slope theta - (phi - alpha0); on
+    other ground the height of the previous leg's tip (at theta + 2 alpha0) above the ground
+    (the step terrain: its previous foot's line)."""
+    if p.model[P_TERRAIN] == TERRAIN_SLOPE:
+        phi = p.model[P_PHI]
+        alpha0 = p.model[P_ALPHA0]
+        return y[TH_R] - (phi - alpha0), y[TH_F] - (phi - alpha0)
+    shift = -2.0 * p.model[P_ALPHA0]
+    return _tip_height(y, p, REAR, shift, D_PREV), _tip_height(y, p, FRONT, shift, D_PREV)
 
 
 @njit(cache=True, inline='always')
 def fall_guards(t, y, p, c):
-    """Height of each rod's top above the slope."""
-    phi = p.model[P_PHI]
-    sp = np.sin(phi)
-    cp = np.cos(phi)
+    """Height of each rod's top above the ground: the plain slope's distance x sin(phi) +
+    z cos(phi), else the height above the ground (the step terrain: the wheel's stance line)."""
     L = p.model[P_L]
     xr, zr, _, _ = point(y, p, REAR, L)
     xf, zf, _, _ = point(y, p, FRONT, L)
-    return xr * sp + zr * cp, xf * sp + zf * cp
+    if p.model[P_TERRAIN] == TERRAIN_SLOPE:
+        phi = p.model[P_PHI]
+        sp = np.sin(phi)
+        cp = np.cos(phi)
+        return xr * sp + zr * cp, xf * sp + zf * cp
+    return height_above(p, REAR, xr, zr, D_OFFSET), height_above(p, FRONT, xf, zf, D_OFFSET)
 
 
 @njit(cache=True, inline='always')
@@ -264,6 +296,15 @@ def ramp_guard(t, y, p, c):
 
 
 @njit(cache=True, inline='always')
+def terrain_end_guard(t, y, p, c):
+    """Room left on the random terrain: P_GROUND_END less the farther hub's x."""
+    R = p.model[P_R]
+    xr = p.data[D_FOOT_X[REAR]] + R * np.sin(y[TH_R])
+    xf = p.data[D_FOOT_X[FRONT]] + R * np.sin(y[TH_F])
+    return (p.model[P_GROUND_END] - max(xr, xf),)
+
+
+@njit(cache=True, inline='always')
 def _put(g, first, values):
     """A group's values into g from its first index on."""
     for m in range(len(values)):
@@ -302,6 +343,8 @@ def _evaluate(t, y, p, c, g, lo, hi):
         _put(g, G_SLOW, slow_guards(t, y, p, c))
     if lo <= G_RAMP < hi:
         _put(g, G_RAMP, ramp_guard(t, y, p, c))
+    if lo <= G_TERRAIN_END < hi:
+        _put(g, G_TERRAIN_END, terrain_end_guard(t, y, p, c))
 
 
 # The functions the table names, in its order (a renamed or missing one fails here). Each writes
@@ -334,6 +377,7 @@ def watch_switches(active, p, work):
         active[G_HINGE_TORQUE + half] = turns
         active[G_HINGE_TURN + half] = turns
     active[G_RAMP] = work and p.model[P_T_RAMP] > 0.0
+    active[G_TERRAIN_END] = p.model[P_GROUND_END] < np.inf
 
 
 @njit(cache=True)
@@ -404,7 +448,8 @@ def _violated(g):
 def judge(crossed, t, fate, stop_on_lift_off):
     """The run's fate from the guards in ``crossed``, in priority order: fall and collapse,
     runaway, lift-off (recorded once; terminal only on request), stall, then a step too slow
-    (the mean speed of the step under way below stall_speed). Touchdowns are not here:
+    (the mean speed of the step under way below stall_speed), and the end of the random
+    terrain's knots (the run stops walking, cause G_TERRAIN_END). Touchdowns are not here:
     they are resets. Returns the new :class:`Fate`."""
     outcome, cause, lift_off_t, lift_off_wheel = fate
     for half in range(N_HALVES):
@@ -433,6 +478,8 @@ def judge(crossed, t, fate, stop_on_lift_off):
         if crossed[G_SLOW + half] and outcome == WALKING:
             outcome = STALLED
             cause = G_SLOW + half
+    if crossed[G_TERRAIN_END] and outcome == WALKING:  # no failure: the run stops, still walking
+        cause = G_TERRAIN_END
     return Fate(outcome, cause, lift_off_t, lift_off_wheel)
 
 

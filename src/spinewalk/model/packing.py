@@ -12,14 +12,18 @@ import numpy as np
 from .. import _kernel as K
 from .geometry import State, natural_lengths
 from .params import Config
+from .terrain import ground_vector
 
 
-def pack(config: Config, state: State | None = None) -> K.Packed:
+def pack(config: Config, state: State | None = None, ground_scale: int = 1) -> K.Packed:
     """The kernels' arrays (layout in ``spinewalk._kernel.layout``): the read-only model vector
     from ``config`` and the run-state array, with the stance feet of ``state`` (zeros without one,
-    for kernels that set the feet themselves, e.g. per time-series sample)."""
+    for kernels that set the feet themselves, e.g. per time-series sample). The model vector ends
+    with the ground (``model.terrain.ground_vector``, drawn ``ground_scale`` times as far as a
+    run is first expected to go)."""
     w, s, r, act = config.walker, config.spine, config.run, config.actuation
-    p = np.zeros(K.P_SIZE)
+    ground = ground_vector(config, ground_scale)
+    p = np.zeros(K.P_SIZE + ground.arrays.size)
     p[K.P_M] = w.m
     p[K.P_I] = w.I
     p[K.P_R] = w.R
@@ -52,9 +56,18 @@ def pack(config: Config, state: State | None = None) -> K.Packed:
     p[K.P_WORK_INDEX:K.P_WORK_INDEX + K.N_ACTUATORS] = -1.0
     for slot, j in enumerate(act.driven_actuators):
         p[K.P_WORK_INDEX + j] = K.NY + slot
+    p[K.P_TERRAIN] = ground.code
+    p[K.P_TAN_PHI] = np.tan(w.phi)
+    p[K.P_N_GROUND] = ground.n
+    p[K.P_GROUND_END] = ground.end
+    p[K.P_GROUND:] = ground.arrays
     data = np.zeros(K.D_SIZE)
     if state is not None:
         data[K.D_FEET:K.D_FEET + 4] = state.reduced()[1]
+    if ground.code == K.TERRAIN_STEPS:  # on the plain slope, each wheel's first offset drawn
+        for half in (K.REAR, K.FRONT):
+            data[K.D_NEXT[half]] = ground.arrays[half * ground.n]
+            data[K.D_DRAWS[half]] = 1.0
     return K.Packed(K.frozen(p), data)
 
 

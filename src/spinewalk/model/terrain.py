@@ -190,3 +190,58 @@ def profile_knots(config: Config, x_reach: float) -> tuple[np.ndarray, np.ndarra
     if not np.any(h):
         return None
     return x, h
+
+
+#: Speed [m/s] that a run's terrain is first drawn for: a run that gets farther stops at the end of
+#: the knots (the kernel's terrain_end guard) and is run again on a terrain drawn twice as far,
+#: the same up to there (prefix-stable draws), so no result depends on it.
+REACH_SPEED = 3.0
+
+
+def reach(config: Config) -> float:
+    """How far downhill [m, x] a run's terrain is first drawn: the front foot's start, plus the
+    steps it can take (``max_steps_front`` chords, or ``REACH_SPEED`` for ``t_end``), plus the
+    walker's size."""
+    w, r = config.walker, config.run
+    if r.max_steps_front > 0:
+        ahead = (r.max_steps_front + 4) * w.step_length
+    else:
+        ahead = REACH_SPEED * r.t_end
+    return front_start_x(config) + config.terrain.terrain_start + ahead + 2 * (w.R + w.L)
+
+
+def draws_for(config: Config, x_reach: float) -> int:
+    """How many step-terrain offsets each wheel is first given for a run reaching ``x_reach``."""
+    return int(math.ceil(x_reach / config.walker.step_length)) + 8
+
+
+@dataclass(frozen=True)
+class GroundVector:
+    """The ground as the kernel reads it (``_kernel.layout``: P_TERRAIN ... and the arrays)."""
+
+    code: float  # TERRAIN_SLOPE, TERRAIN_PROFILE or TERRAIN_STEPS
+    arrays: np.ndarray  # profile: x then h; steps: the rear's offsets then the front's
+    n: int  # knots, or draws per wheel
+    end: float  # x no hub may pass (inf: none)
+
+
+def ground_vector(config: Config, scale: int = 1) -> GroundVector:
+    """The ground of ``config``'s run, drawn ``scale`` times as far as :func:`reach` says (the
+    run is repeated with a larger scale when it reaches the end)."""
+    from .. import _kernel as K
+
+    t, w = config.terrain, config.walker
+    x_reach = reach(config) * scale
+    if t.terrain == "steps":
+        if t.terrain_sigma == 0:
+            return GroundVector(K.TERRAIN_SLOPE, np.empty(0), 0, math.inf)
+        n = draws_for(config, x_reach)
+        rear = step_offsets(t.terrain_sigma, t.terrain_seed, REAR_STREAM, n)
+        front = step_offsets(t.terrain_sigma, t.terrain_seed, FRONT_STREAM, n)
+        return GroundVector(K.TERRAIN_STEPS, np.concatenate([rear, front]), n, math.inf)
+    knots = profile_knots(config, x_reach)
+    if knots is None:
+        return GroundVector(K.TERRAIN_SLOPE, np.empty(0), 0, math.inf)
+    x, h = knots
+    end = math.inf if t.terrain_file is not None else float(x[-1]) - (w.R + w.L) - t.terrain_dx
+    return GroundVector(K.TERRAIN_PROFILE, np.concatenate([x, h]), len(x), end)
