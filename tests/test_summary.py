@@ -73,12 +73,14 @@ def test_field_lookup_and_markdown_table():
 
 
 def test_docs_state_the_schema_as_it_is():
-    """docs/model.md's summary table is the schema's own markdown (so the docs cannot drift from
-    the fields that Trajectory.summary(), the store and the CLI use)."""
+    """The reference's summary table (docs/reference/formats.md, written by
+    tools/docs_reference.py from SUMMARY_FIELDS; tests/test_docs.py fails when it drifts) has a
+    row per field, in the schema's order, so the docs cannot drift from the fields that
+    Trajectory.summary(), the store and the CLI use."""
     from pathlib import Path
 
-    text = (Path(__file__).parents[1] / "docs/model.md").read_text()
-    start = text.index("<!-- summary-table:")
-    start = text.index("\n", start) + 1
-    end = text.index("<!-- /summary-table -->")
-    assert text[start:end] == S.markdown_table()
+    text = (Path(__file__).parents[1] / "docs/reference/formats.md").read_text()
+    section = text[text.index("## The run summary (JSON)"):text.index("## Outcomes and causes")]
+    rows = [line.split("|")[1].strip().strip("`") for line in section.splitlines()
+            if line.startswith("| `")]
+    assert rows == list(S.SUMMARY_NAMES)

@@ -193,7 +193,7 @@ def test_outcomes_and_causes_are_stored_as_the_kernels_codes(reference):
     assert -1 in causes  # walking to t_end
     assert causes & set(range(K.G_COLLAPSE, K.G_COLLAPSE + 4))  # the collapsed points' guards
     record = json.loads(reference.attrs[S.FINGERPRINT_ATTR])
-    assert record["format"] == S.STORE_FORMAT == 3
+    assert record["format"] == S.STORE_FORMAT == 4
     assert "causes" not in record and all(isinstance(c, int) for c in record["cause_codes"])
 
 
@@ -308,7 +308,7 @@ def test_a_format_1_store_is_refused_with_how_to_recompute(tmp_path):
     _as_format_1(store)
     before = _snapshot(store)
     words = (r"store .*old.zarr was written by spinewalk format 1 \(causes as indices into a "
-             r"table of texts\); this version reads format 3: delete it or use a new --store "
+             r"table of texts\); this version reads format 4: delete it or use a new --store "
              r"path to recompute")
     with pytest.raises(ParameterError, match=words):
         S.run_sweep({"alpha": [140.0, 150.0]}, SHORT, store=store, workers=1)
@@ -322,9 +322,9 @@ def test_a_format_1_store_is_refused_with_how_to_recompute(tmp_path):
     meta = store / "zarr.json"
     doc = json.loads(meta.read_text())
     record = json.loads(doc["attributes"][S.FINGERPRINT_ATTR])
-    doc["attributes"][S.FINGERPRINT_ATTR] = json.dumps({**record, "format": 4})
+    doc["attributes"][S.FINGERPRINT_ATTR] = json.dumps({**record, "format": 5})
     meta.write_text(json.dumps(doc))
-    with pytest.raises(ParameterError, match="newer spinewalk .format 4.*upgrade spinewalk"):
+    with pytest.raises(ParameterError, match="newer spinewalk .format 5.*upgrade spinewalk"):
         S.open_sweep(store)
 
 
@@ -340,7 +340,7 @@ def test_a_format_2_store_is_refused(tmp_path):
     meta.write_text(json.dumps(doc))
     with pytest.raises(ParameterError, match=r"format 2 \(summaries without the actuator's work "
                                              r"and cost of transport\); this version reads "
-                                             r"format 3"):
+                                             r"format 4"):
         S.open_sweep(store)
 
 

@@ -131,3 +131,18 @@ def gait_period(states: np.ndarray, max_period: int, tol: float,
         if np.max(np.abs(window[n:] - window[:-n])) <= tol:
             return n
     return None
+
+
+def distance(y0: np.ndarray, feet0: np.ndarray, y1: np.ndarray, feet1: np.ndarray,
+             config: Config) -> float:
+    """How far the hubs' midpoint went from the start (y0, feet0) to the end (y1, feet1), along
+    the mean slope (cos phi, -sin phi) [m] (docs/model.md, Uneven ground: ``distance_m``)."""
+    R = config.walker.R
+
+    def midpoint(y, feet):
+        hx = 0.5 * (feet[0] + R * np.sin(y[0]) + feet[2] + R * np.sin(y[2]))
+        hz = 0.5 * (feet[1] + R * np.cos(y[0]) + feet[3] + R * np.cos(y[2]))
+        return hx, hz
+
+    (x0, z0), (x1, z1) = midpoint(y0, feet0), midpoint(y1, feet1)
+    return float(along_slope(x1 - x0, z1 - z0, config.walker.phi))

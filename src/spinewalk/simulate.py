@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import _kernel as K
-from .metrics import cost_of_transport, forward_steps, gait_period, poincare_states, walking_measures
+from .metrics import cost_of_transport, distance, forward_steps, gait_period, poincare_states, walking_measures
 from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
 from .model.outcomes import Cause, Outcome
 from .model.packing import pack, start_vector
@@ -284,6 +284,7 @@ class Trajectory:
             "step_length_m": m["step_length_m"],
             "phase_lag": m["phase_lag"],
             "gait_period": self.gait_period,
+            "distance_m": self.distance_m,
             "n_steps_front": self.n_steps(1),
             "n_steps_rear": self.n_steps(0),
             "energy_residual_rel": e["residual_rel"],
@@ -295,6 +296,14 @@ class Trajectory:
             "actuator_net_work_J": self.actuator_work[1],
             **self.cost,
         })
+
+    @property
+    def distance_m(self) -> float:
+        """How far the hubs' midpoint went from the start to the end of the run, along the mean
+        slope [m]."""
+        y0, feet0 = self.start.reduced()
+        feet1 = self.raw.data_final[K.D_FEET:K.D_FEET + 4]
+        return distance(y0, feet0, self.raw.y_final, feet1, self.config)
 
     @cached_property
     def cost(self) -> dict[str, float | None]:

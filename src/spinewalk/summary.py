@@ -46,6 +46,8 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
                  "periods", float, True),
     SummaryField("gait_period", "i2", 0, "steps", "period of the gait in front steps; 0 stored "
                  "for none (not walking, or no period up to max_period: multi-period)", int, True),
+    SummaryField("distance_m", "f8", math.nan, "m", "distance the hubs' midpoint went from the "
+                 "start to the end of the run, along the mean slope", float),
     SummaryField("n_steps_front", "i4", -1, "steps", "forward steps of the front wheel"
                  + _NONE_INT, int),
     SummaryField("n_steps_rear", "i4", -1, "steps", "forward steps of the rear wheel" + _NONE_INT,

@@ -35,12 +35,13 @@ from ..model.params import FIELDS, SECTIONS, ParameterError
 from .grid import Sweep
 from .schema import CAUSES, DONE, MEASURES, OUTCOMES, SUMMARY_NAMES, VARIABLES, labels, var_attrs
 
-STORE_FORMAT = 3  # 3: with the actuator's work and cost of transport; 2: without them; 1: causes
+STORE_FORMAT = 4  # 4: with distance_m; 3: without it; 2: without the actuator's work; 1: causes
 #                   as indices into a text table
 FINGERPRINT_ATTR = "spinewalk_sweep"
 LAYOUT_ATTR = "spinewalk_store_layout"
 _FORMATS = {1: "causes as indices into a table of texts",  # what older formats held
-            2: "summaries without the actuator's work and cost of transport"}
+            2: "summaries without the actuator's work and cost of transport",
+            3: "summaries without the distance walked (distance_m) and the terrain's causes"}
 
 # ---- blocks: the unit of work and of storage ----------------------------------------------------
 
