@@ -14,7 +14,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import _kernel as K
-from .metrics import cost_of_transport, distance, forward_steps, gait_period, poincare_states, walking_measures
+from .metrics import (
+    cost_of_transport,
+    distance,
+    forward_steps,
+    gait_period,
+    poincare_states,
+    walking_measures,
+)
 from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
 from .model.outcomes import Cause, Outcome
 from .model.packing import pack, start_vector
