@@ -198,7 +198,7 @@ def _stroke(sa, ca, rate, r, dr, A, sin_psi, cos_psi, zero):
     return r * A * s + 0.0, (dr * A * s + r * A * c * rate) + 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def cable(P, Q, ln, u, du, law, regime):
     """One cable from P to Q (paper Eq. 11-15), each end given as (x, z, vx, vz), with natural
     length ln + u (stroke u, rate du), force law ``law`` = (k, c, mode) and ``regime``
@@ -351,7 +351,7 @@ def stage_alarm(p):
     return raised
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _half_acc(q, st, sg, Qth, Qga, inertia):
     """Solve one half's 2x2 mass matrix for (ddtheta, ddgamma) (Lagrange's equations), from its
     (theta, gamma, dtheta, dgamma), sin(theta), sin(gamma), generalized forces and ``inertia`` =
