@@ -142,6 +142,8 @@ def run_kernel(config: Config, start: State, stop_after_front_steps: int = 0) ->
     else:
         n_out = 0
     max_events = int(_EVENTS_PER_S * r.t_end) + 64
+    if stop_after_front_steps > 0:  # both wheels step about as often: room for twice that
+        max_events = min(max_events, 4 * stop_after_front_steps + 64)
     check_output_fits(n_out, max_events)
     out_times = np.arange(n_out) / r.output_rate if n_out else np.empty(0)
     from ._kernel.interrupt import call_deferring_sigint, redeliver_sigint  # numba: start-up

@@ -58,6 +58,10 @@ COMMANDS = {
                            "walker animated with its traces, sweep stores as clickable maps, "
                            "the limit cycle on demand, compare and export."),
     "study": ("optimize", "Work with a recorded optimisation study."),
+    "mfpt": ("mfpt", "Mean first-passage time on rough ground: Monte Carlo runs on independent "
+                     "terrains (the censored maximum-likelihood estimate, its exact Poisson 95% "
+                     "interval, the failure modes), or the mesh method on the step terrain; "
+                     "docs/model.md, Stochastic stability."),
 }
 SHORT_HELP_GIVEN = frozenset({"reproduce", "optimize"})  # registered with short_help=: not cut
 # The settings every command's help and errors are built with (the root's, for the commands).

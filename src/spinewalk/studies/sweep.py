@@ -126,11 +126,23 @@ def run_block(base: dict[str, Any], points: list[dict[str, Any]], shape: tuple[i
     (its message returned), so that one bad point never costs its block. An interrupt is no
     error: it propagates as KeyboardInterrupt, and the block is not stored.
     """
+    data, errors, _ = run_block_timed(base, points, shape)
+    return data, errors
+
+
+def run_block_timed(base: dict[str, Any], points: list[dict[str, Any]], shape: tuple[int, ...]
+                    ) -> tuple[dict[str, np.ndarray], list[str], float]:
+    """:func:`run_block`, and the seconds its runs took (their simulate() calls: the block's
+    set-up and the workers' start-up excluded)."""
     config = make_config(**base)
     rows, errors = [], []
+    seconds = 0.0
     for point in points:
         try:
-            rows.append(_row(simulate(config, **point)))
+            t0 = time.perf_counter()
+            traj = simulate(config, **point)
+            seconds += time.perf_counter() - t0
+            rows.append(_row(traj))
         except ParameterError:
             rows.append(_failed_row(INVALID, CAUSE_INVALID))
         except Exception as err:  # noqa: BLE001 - recorded per point, reported by the driver
@@ -139,7 +151,7 @@ def run_block(base: dict[str, Any], points: list[dict[str, Any]], shape: tuple[i
             errors.append(f"{point}: {type(err).__name__}: {err}")
     data = {var.name: np.array([r[var.name] for r in rows], dtype=var.dtype).reshape(shape)
             for var in VARIABLES}
-    return data, errors
+    return data, errors, seconds
 
 
 # ---- progress -----------------------------------------------------------------------------------
@@ -208,7 +220,8 @@ def run_sweep(grid: dict[str, Sequence], base: dict | None = None, *,
         result = ZarrResult.open_or_create(store, sweep, size)
     else:
         result = MemoryResult(sweep, Layout(sweep.shape, block_shape(sweep.shape, size)))
-    counts = {"total": sweep.size, "skipped": 0, "computed": 0, "not_walking": 0, "errors": 0}
+    counts = {"total": sweep.size, "skipped": 0, "computed": 0, "not_walking": 0, "errors": 0,
+              "kernel_s": 0.0}
     failed: list[int] = []
     t0 = time.perf_counter()
     with result.session():
@@ -223,9 +236,11 @@ def run_sweep(grid: dict[str, Sequence], base: dict | None = None, *,
             return Task(b, (sweep.base, sweep.points(sl), shape), math.prod(shape))
 
         with _progress_bar(progress, counts, executor, "sweep") as update:
-            def store_block(t: Task, block: tuple[dict[str, np.ndarray], list[str]]) -> None:
-                data, errors = block
+            def store_block(t: Task, block: tuple[dict[str, np.ndarray], list[str], float]
+                            ) -> None:
+                data, errors, seconds = block
                 result.write(t.key, data)
+                counts["kernel_s"] += seconds
                 counts["computed"] += data["outcome"].size
                 counts["not_walking"] += int(np.sum(data["outcome"] != WALKING))
                 counts["errors"] += int(np.sum(data["outcome"] >= INVALID))
@@ -236,7 +251,7 @@ def run_sweep(grid: dict[str, Sequence], base: dict | None = None, *,
             update()
             if todo:
                 with executor:
-                    failed = executor.map_blocks(run_block, (task(b) for b in todo),
+                    failed = executor.map_blocks(run_block_timed, (task(b) for b in todo),
                                                  store_block)
     ds = result.dataset()
     ds.attrs.update({"points_computed_now": counts["computed"],
@@ -244,7 +259,8 @@ def run_sweep(grid: dict[str, Sequence], base: dict | None = None, *,
                      "chunk_retries": executor.stats.retries,
                      "worker_restarts": executor.stats.worker_restarts,
                      "executor": executor.name,
-                     "wall_time_s": time.perf_counter() - t0})
+                     "wall_time_s": time.perf_counter() - t0,
+                     "kernel_s": counts["kernel_s"]})
     if failed:
         n = sum(layout.block_size(b) for b in failed)
         where = f"; the store {store} keeps every finished point, run the sweep again to " \
@@ -292,5 +308,5 @@ __all__ = ["CAUSES", "CAUSE_ERROR", "CAUSE_INVALID", "CAUSE_PENDING", "CONNECT_T
            "cause_message", "check_same_sweep", "choose_executor", "default_chunk_size",
            "export", "fingerprint", "labels", "load_sweep_toml", "make_sweep", "map_ordered",
            "open_sweep", "outcome_counts", "parse_grid_spec", "parse_values", "pending_points",
-           "read_fingerprint", "read_layout", "resume_sweep", "run_block", "run_sweep",
+           "read_fingerprint", "read_layout", "resume_sweep", "run_block", "run_block_timed", "run_sweep",
            "sweep_of_store"]
