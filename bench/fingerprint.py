@@ -31,6 +31,7 @@ from spinewalk.analysis import gait
 # a fingerprint compares what both layouts have.
 RUN_STATE_SLOTS = 18
 GUARDS = 34
+NEW_SUMMARY_FIELDS = {"distance_m"}  # summary fields added since (they hash apart)
 DRIVEN = {"controller": "phase", "t_ramp": 0.3, "A_bottom": 0.005, "A_top": 0.003,
           "psi_top": 1.0}
 SIM_CASES = {
@@ -74,7 +75,8 @@ def _simulate(name: str, params) -> dict:
     raw = traj.raw
     ts = traj.timeseries
     observed = [(v, ts[v].values) for v in sorted(ts.data_vars)]
-    summary = json.dumps(traj.summary(), sort_keys=True, default=repr)
+    summary = json.dumps({k: v for k, v in traj.summary().items() if k not in NEW_SUMMARY_FIELDS},
+                         sort_keys=True, default=repr)
     return {"kernel": _digest(raw.outcome, raw.cause, raw.t_final, raw.y_final,
                               raw.data_final[:RUN_STATE_SLOTS],
                               raw.events, raw.out_times, raw.out_y, raw.out_feet, raw.out_work,
@@ -82,6 +84,8 @@ def _simulate(name: str, params) -> dict:
                               raw.n_rhs),
             "timeseries": _digest(*[x for pair in observed for x in pair]),
             "summary": _digest(summary),
+            "new_summary_fields": _digest(*[traj.summary().get(k) for k in
+                                            sorted(NEW_SUMMARY_FIELDS)]),
             "outcome": traj.outcome.value, "n_rhs": raw.n_rhs}
 
 
@@ -144,7 +148,11 @@ def main() -> int:
         return 0
     with open(args.compare) as f:
         want = json.load(f)
-    changed = [k for k in sorted(set(want) | set(got)) if want.get(k) != got.get(k)]
+    def kept(case):  # fields added since the old fingerprints are not compared
+        return {k: v for k, v in case.items() if not k.startswith("new_")} \
+            if isinstance(case, dict) else case
+
+    changed = [k for k in sorted(set(want) | set(got)) if kept(want.get(k)) != kept(got.get(k))]
     for k in changed:
         print(f"CHANGED {k}:\n  before {want.get(k)}\n  now    {got.get(k)}")
     print(f"{len(got) - len(changed)} of {len(got)} cases unchanged to the bit"
