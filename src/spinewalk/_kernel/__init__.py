@@ -22,7 +22,7 @@ from .layout import *  # noqa: F403
 _LAZY = {
     "crossing": "witness", "guards": "witness", "judge": "witness",
     "half_inertia": "impact", "impact_map": "impact", "impact_reset": "impact",
-    "observe": "run", "simulate_kernel": "run", "RunResult": "run",
+    "observe": "run", "simulate_kernel": "run", "RunResult": "run", "step_batch": "run",
     "Options": "integrator",
     "cable": "walker", "cable_lengths": "walker", "cable_tension": "walker",
     "kinetic_gravity": "walker", "mechanics_driven": "walker", "ramp": "walker",

@@ -15,6 +15,9 @@ from .layout import (
     D_FOOT_Z,
     D_LAST_STEP,
     D_REGIME,
+    EV_DIR,
+    EV_WHEEL,
+    FORWARD,
     FRONT,
     G_LIFT_F,
     G_LIFT_R,
@@ -234,3 +237,48 @@ def observe(ts, ys, feet, p_in):
         out[i, OBS_GRAVITY] = gravity
         out[i, OBS_ELASTIC] = elastic
     return out
+
+
+class Steps(NamedTuple):
+    """What :func:`step_batch` returns, a row per start."""
+
+    outcome: np.ndarray  # int: layout WALKING ... (WALKING: the front wheel stepped)
+    cause: np.ndarray  # int: as RunResult.cause (EndCause.FRONT_STEPS where it stepped)
+    t_final: np.ndarray  # the step's duration [s]
+    y: np.ndarray  # (n, NY): the state right after the front wheel's next forward touchdown
+    data: np.ndarray  # (n, D_SIZE): the run state there (feet, the step terrain's offsets)
+    n_rear: np.ndarray  # int: the rear wheel's forward touchdowns on the way
+    n_done: int  # rows done (fewer than n only after Ctrl-C)
+
+
+@njit(cache=True)
+def step_batch(models, datas, ys, t_end, options, max_events):
+    """One front step (up to the front wheel's next forward touchdown, its reset applied) from
+    each start: the model vector ``models[i]`` (read-only rows: each start its own ground), the
+    run state ``datas[i]`` and the state ``ys[i]``, for the mesh method's transitions. A start
+    that fails on the way, or takes longer than ``t_end``, keeps its outcome and cause. Stops
+    after the row during which Ctrl-C arrived (``n_done``)."""
+    n = ys.shape[0]
+    outcome = np.empty(n, dtype=np.int64)
+    cause = np.empty(n, dtype=np.int64)
+    t_final = np.empty(n)
+    y_out = np.empty((n, ys.shape[1]))
+    data_out = np.empty((n, datas.shape[1]))
+    n_rear = np.zeros(n, dtype=np.int64)
+    no_samples = np.empty(0)
+    for i in range(n):
+        res = simulate_kernel(Packed(models[i], datas[i]), ys[i], 0.0, t_end, options, no_samples,
+                              False, max_events, 1)
+        outcome[i] = res.outcome
+        cause[i] = res.cause
+        t_final[i] = res.t_final
+        for j in range(ys.shape[1]):
+            y_out[i, j] = res.y_final[j]
+        for j in range(datas.shape[1]):
+            data_out[i, j] = res.data_final[j]
+        for e in range(res.n_events):
+            if res.events[e, EV_WHEEL] == REAR and res.events[e, EV_DIR] == FORWARD:
+                n_rear[i] += 1
+        if res.cause == EndCause.INTERRUPTED.value:
+            return Steps(outcome, cause, t_final, y_out, data_out, n_rear, i + 1)
+    return Steps(outcome, cause, t_final, y_out, data_out, n_rear, n)
