@@ -95,12 +95,13 @@ class _Output(NamedTuple):
 
 @njit(cache=True)
 def simulate_kernel(p_in, y0, t0, t_end, options, out_times, stop_on_lift_off, max_events,
-                    stop_after_front_steps=0):
+                    stop_after_front_steps=0, t_last_rear=np.nan):
     """The hybrid run: integrate, and at each guard crossing apply the walker's reset or end the run.
 
     ``p_in`` is a ``Packed(model, data)``: the model is only read, the run works on a copy of the
-    data (the start's feet; the last-step times are set to t0 here). ``options`` is an
-    ``integrator.Options``.
+    data (the start's feet; the last-step times are set to t0 here, the rear's to
+    ``t_last_rear`` when given: a run that goes on from a front touchdown, the mesh method's).
+    ``options`` is an ``integrator.Options``.
 
     Returns a :class:`RunResult`. Its ``cause`` is the index of the guard that ended the run, or
     one of ``layout.EndCause``: it reached t_end, the solver failed, the event buffer is full, it
@@ -110,7 +111,7 @@ def simulate_kernel(p_in, y0, t0, t_end, options, out_times, stop_on_lift_off, m
     """
     p = Packed(p_in.model, p_in.data.copy())
     y = y0.copy()
-    p.data[D_LAST_STEP + REAR] = t0
+    p.data[D_LAST_STEP + REAR] = t0 if np.isnan(t_last_rear) else t_last_rear
     p.data[D_LAST_STEP + FRONT] = t0
     start_normals(p)
     n_out = out_times.shape[0]
@@ -244,7 +245,8 @@ class Steps(NamedTuple):
 
     outcome: np.ndarray  # int: layout WALKING ... (WALKING: the front wheel stepped)
     cause: np.ndarray  # int: as RunResult.cause (EndCause.FRONT_STEPS where it stepped)
-    t_final: np.ndarray  # the step's duration [s]
+    t_final: np.ndarray  # the step's duration [s]; the rear's last forward step is at
+    # data[:, D_LAST_STEP + REAR] - t_final relative to the new touchdown
     y: np.ndarray  # (n, NY): the state right after the front wheel's next forward touchdown
     data: np.ndarray  # (n, D_SIZE): the run state there (feet, the step terrain's offsets)
     n_rear: np.ndarray  # int: the rear wheel's forward touchdowns on the way
@@ -255,9 +257,11 @@ class Steps(NamedTuple):
 def step_batch(models, datas, ys, t_end, options, max_events):
     """One front step (up to the front wheel's next forward touchdown, its reset applied) from
     each start: the model vector ``models[i]`` (read-only rows: each start its own ground), the
-    run state ``datas[i]`` and the state ``ys[i]``, for the mesh method's transitions. A start
-    that fails on the way, or takes longer than ``t_end``, keeps its outcome and cause. Stops
-    after the row during which Ctrl-C arrived (``n_done``)."""
+    run state ``datas[i]`` and the state ``ys[i]``, for the mesh method's transitions. Each
+    starts at t = 0 (the front's last step), the rear's last forward step at
+    ``datas[i, D_LAST_STEP + REAR]`` (<= 0). A start that fails on the way, or takes longer than
+    ``t_end``, keeps its outcome and cause. Stops after the row during which Ctrl-C arrived
+    (``n_done``)."""
     n = ys.shape[0]
     outcome = np.empty(n, dtype=np.int64)
     cause = np.empty(n, dtype=np.int64)
@@ -268,7 +272,7 @@ def step_batch(models, datas, ys, t_end, options, max_events):
     no_samples = np.empty(0)
     for i in range(n):
         res = simulate_kernel(Packed(models[i], datas[i]), ys[i], 0.0, t_end, options, no_samples,
-                              False, max_events, 1)
+                              False, max_events, 1, datas[i, D_LAST_STEP + REAR])
         outcome[i] = res.outcome
         cause[i] = res.cause
         t_final[i] = res.t_final

@@ -10,6 +10,9 @@ n-th front step contributes n steps, a censored one ``max_steps``; the estimate 
 :func:`spinewalk.analysis.mfpt_stats.mfpt_estimate` (S / F with its exact Poisson interval).
 
 ``method="mesh"`` computes it on the step terrain by the mesh method (:mod:`.mesh`).
+
+:func:`mfpt_grid` does the Monte Carlo for every design of a grid at once (one sweep over the
+designs and the seeds), for MFPT maps and curves: a Dataset over the grid's axes.
 """
 
 from __future__ import annotations
@@ -115,10 +118,7 @@ def mfpt(config: Config | Mapping[str, Any] | None = None, *, runs: int = RUNS,
 
         return mesh_mfpt(config, seed=seed, workers=workers, progress=progress,
                          **dict(mesh_options or {}))
-    if not isinstance(runs, int) or runs < 1:
-        raise ParameterError(f"runs must be a number of runs >= 1; got {runs!r}")
-    if not isinstance(seed, int) or seed < 0 or seed + runs - 1 > 2 ** 63 - 1:
-        raise ParameterError(f"seed must be an integer >= 0 (terrain_seed = seed + i); got {seed!r}")
+    _check_runs(runs, seed)
     from ..studies.sweep import run_sweep
 
     base = run_params(config, max_steps)
@@ -128,11 +128,70 @@ def mfpt(config: Config | Mapping[str, Any] | None = None, *, runs: int = RUNS,
     return monte_carlo_result(ds, max_steps)
 
 
-def monte_carlo_result(ds, max_steps: int) -> MfptResult:
-    """The MFPT of a finished sweep over terrain_seed (:func:`mfpt`)."""
-    from ..model.codes import cause_message
+#: Parameters a grid of designs cannot sweep (each design's runs set them).
+_NOT_ON_GRID = ("terrain_seed", "max_steps_front", "t_end", "output_rate")
 
-    outcome = np.asarray(ds["outcome"].values, dtype=int)
+
+def mfpt_grid(grid: Mapping[str, Any], config: Config | Mapping[str, Any] | None = None, *,
+              runs: int = RUNS, max_steps: int = MAX_STEPS, seed: int = 0,
+              workers: int | None = None, scheduler: str | None = None,
+              dask_local: int | None = None, store: str | Path | None = None,
+              progress: bool = False, **params: Any):
+    """The Monte Carlo MFPT of every design of ``grid`` (parameter -> values, as sweeps take
+    them), each from the same ``runs`` terrains (``terrain_seed = seed + i``) capped at
+    ``max_steps`` front steps: one sweep over the grid and terrain_seed (parallel, resumable in
+    ``store``), reduced over the seeds.
+
+    Returns an xarray Dataset over the grid's axes: ``mfpt_steps`` (NaN where no run failed),
+    ``mfpt_lower`` (S / 3.689 there, else NaN), ``ci_low``, ``ci_high`` (NaN without a failure),
+    ``steps``, ``failures``, and ``kernel_s`` in its attributes.
+    """
+    import xarray as xr
+
+    from ..studies.sweep import run_sweep
+
+    if not isinstance(grid, Mapping) or not grid:
+        raise ParameterError("mfpt_grid needs a grid: parameter -> values")
+    clash = [name for name in grid if name in _NOT_ON_GRID]
+    if clash:
+        raise ParameterError(f"the MFPT's runs set {', '.join(clash)} themselves: it cannot be a "
+                             f"grid axis (--seed and --max-steps choose the runs)")
+    config = as_config(config, params)
+    _check_runs(runs, seed)
+    base = run_params(config, max_steps)
+    axes = {**dict(grid), "terrain_seed": list(range(seed, seed + runs))}
+    ds = run_sweep(axes, base, store=store, workers=workers, scheduler=scheduler,
+                   dask_local=dask_local, progress=progress)
+    outcome = ds["outcome"].load()
+    _check_done(np.asarray(outcome.values, dtype=int))
+    failed = (outcome != WALKING).sum("terrain_seed")
+    steps = ds["n_steps_front"].load().sum("terrain_seed")
+    dims = failed.dims
+    out = {k: np.full(failed.shape, np.nan) for k in ("mfpt_steps", "mfpt_lower", "ci_low",
+                                                       "ci_high")}
+    for idx in np.ndindex(failed.shape):
+        e = mfpt_estimate(int(steps.values[idx]), int(failed.values[idx]))
+        out["mfpt_steps"][idx] = np.nan if e.mfpt_steps is None else e.mfpt_steps
+        out["mfpt_lower"][idx] = np.nan if e.mfpt_lower is None else e.mfpt_lower
+        out["ci_low"][idx] = e.ci95[0]
+        out["ci_high"][idx] = np.nan if e.ci95[1] is None else e.ci95[1]
+    coords = {d: ds.coords[d].values for d in dims}
+    result = xr.Dataset({**{k: (dims, v) for k, v in out.items()},
+                         "steps": (dims, steps.values.astype(np.int64)),
+                         "failures": (dims, failed.values.astype(np.int64))}, coords=coords)
+    result.attrs.update(runs=runs, max_steps=max_steps, seed=seed,
+                        kernel_s=float(ds.attrs.get("kernel_s", math.nan)))
+    return result
+
+
+def _check_runs(runs: Any, seed: Any) -> None:
+    if not isinstance(runs, int) or runs < 1:
+        raise ParameterError(f"runs must be a number of runs >= 1; got {runs!r}")
+    if not isinstance(seed, int) or seed < 0 or seed + runs - 1 > 2 ** 63 - 1:
+        raise ParameterError(f"seed must be an integer >= 0 (terrain_seed = seed + i); got {seed!r}")
+
+
+def _check_done(outcome: np.ndarray) -> None:
     if np.any(outcome < 0):
         raise ParameterError(f"{int(np.sum(outcome < 0))} of the {outcome.size} runs are not "
                              f"done; resume the store first")
@@ -140,6 +199,14 @@ def monte_carlo_result(ds, max_steps: int) -> MfptResult:
     if np.any(broken):
         raise ParameterError(f"{int(broken.sum())} of the {outcome.size} runs could not be run "
                              f"(invalid parameters or an exception): no MFPT from them")
+
+
+def monte_carlo_result(ds, max_steps: int) -> MfptResult:
+    """The MFPT of a finished sweep over terrain_seed (:func:`mfpt`)."""
+    from ..model.codes import cause_message
+
+    outcome = np.asarray(ds["outcome"].values, dtype=int)
+    _check_done(outcome)
     steps = np.asarray(ds["n_steps_front"].values, dtype=int)
     cause = np.asarray(ds["cause"].values, dtype=int)
     failed = outcome != WALKING
