@@ -39,7 +39,7 @@ from .common import (
 from .simulate import changed_parameters
 
 
-def _cycle_tables(cycle, title: str) -> list[Table]:
+def _cycle_tables(cycle, title: str, sensitivity: dict[str, Any]) -> list[Table]:
     d = cycle.to_dict()
     summary = {
         "period": d["period"], "stable": d["stable"], "speed_mps": d["speed_mps"],
@@ -51,6 +51,10 @@ def _cycle_tables(cycle, title: str) -> list[Table]:
     }
     if d["minimal_period"] != d["period"]:
         summary["minimal_period"] = d["minimal_period"]
+    if sensitivity["gsn"] is None:
+        summary["gsn"] = None
+    else:
+        summary.update({k: sensitivity[k] for k in ("gsn", "gsn_period", "gsn_step_length")})
     point = Table(title="fixed point (right after the front touchdown)", header_style="bold")
     point.add_column("coordinate")
     point.add_column("value", justify="right")
@@ -82,7 +86,11 @@ def gait(
     as_json: JsonOpt = False,
 ) -> None:
     """The limit cycle (Newton shooting on the return map at the front touchdown) with its
-    Floquet multipliers, from a simulated guess; finds unstable cycles too."""
+    Floquet multipliers, from a simulated guess; finds unstable cycles too. With it the gait
+    sensitivity norm (Hobbelen and Wisse 2007): the cycle's response to one front touchdown
+    offset epsilon R on the step terrain, GSN = sqrt(sum_n sum_indicators ((g_n - g_inf) /
+    epsilon)^2) over the front's step period and the hubs' midpoint step length, each relative
+    to the cycle's (gsn, and its parts gsn_period and gsn_step_length; docs/gait.md)."""
     from ..analysis.gait import JACOBIANS, limit_cycle
 
     with interruptible():
@@ -95,6 +103,7 @@ def gait(
             make_config(**params)
             note_compiling()
             cycle = limit_cycle(params, period, jacobian=jacobian)
+            sensitivity = _sensitivity(cycle)
         except ParameterError as err:
             fail(str(err))
         if plot is not None:
@@ -102,19 +111,36 @@ def gait(
 
             multipliers_figure(cycle, plot)
     if as_json:
-        print_json(cycle.to_dict())
+        print_json({**cycle.to_dict(), **sensitivity})
         return
-    _print_cycle(cycle, period, plot)
+    _print_cycle(cycle, period, plot, sensitivity)
 
 
-def _print_cycle(cycle, period: int, plot) -> None:
+def _sensitivity(cycle) -> dict[str, Any]:
+    """The cycle's gait sensitivity norm for the output, or why it has none (a cycle that is
+    not stable, or of period > 1): then gsn is None and gsn_note says why."""
+    from ..analysis.gait import GaitError
+    from ..analysis.sensitivity import gait_sensitivity
+
+    try:
+        return gait_sensitivity(cycle=cycle).to_dict()
+    except GaitError as err:
+        return {"gsn": None, "gsn_period": None, "gsn_step_length": None, "gsn_note": str(err)}
+
+
+def _print_cycle(cycle, period: int, plot, sensitivity: dict[str, Any]) -> None:
     console = Console()
     changed = changed_parameters(cycle.config)
     title = f"spinewalk gait: period-{period} cycle at " + (
         assignments(changed) if changed else "the model's defaults")
-    for table in _cycle_tables(cycle, title):
+    for table in _cycle_tables(cycle, title, sensitivity):
         console.print(table)
     console.print(f"multipliers: {cycle.method}")
+    if sensitivity["gsn"] is None:
+        console.print(f"no gait sensitivity norm: {sensitivity['gsn_note']}")
+    else:
+        console.print("gsn: the gait sensitivity norm, the response of the step period and the "
+                      "midpoint step length to one front touchdown offset (docs/gait.md)")
     if plot is not None:
         console.print(f"figure written to {plot}")
 
