@@ -349,6 +349,7 @@ API_PAGES = {
     ]),
     "api-analysis.md": ("Reference: Python API, gait analysis", [
         ("spinewalk.gait", "spinewalk.analysis.gait", None),
+        ("spinewalk.analysis.sensitivity", "spinewalk.analysis.sensitivity", None),
         ("spinewalk.basins", "spinewalk.analysis.basins", None),
         ("spinewalk.modes", "spinewalk.analysis.modes", None),
     ]),

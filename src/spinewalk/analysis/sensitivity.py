@@ -57,6 +57,10 @@ from .cycles import LimitCycle, limit_cycle
 from .return_map import MAP_TIME_S, ReturnMap, check_autonomous
 from .section import Y_INDEX, GaitError
 
+__all__ = ["FD_STEP", "INDICATORS", "MAX_TERMS", "N_X", "SETTLED", "TIGHTER_REFERENCE", "X_COORDS",
+           "BumpResponse", "GaitSensitivity", "LinearStep", "bump_response", "gait_sensitivity",
+           "impulse_response", "linear_step", "simulated_gsn", "step_length"]
+
 INDICATORS = ("period", "step_length")
 X_COORDS = ("theta_r", "gamma_r", "theta_f", "gamma_f", "dtheta_r", "dgamma_r", "dtheta_f",
             "dgamma_f", "gap_m", "front_offset_m")
