@@ -118,13 +118,13 @@ def gait(
 
 def _sensitivity(cycle) -> dict[str, Any]:
     """The cycle's gait sensitivity norm for the output, or why it has none (a cycle that is
-    not stable, or of period > 1): then gsn is None and gsn_note says why."""
-    from ..analysis.gait import GaitError
+    not stable, or of period > 1): then gsn is None and gsn_note says why. The cycle itself is
+    reported either way."""
     from ..analysis.sensitivity import gait_sensitivity
 
     try:
         return gait_sensitivity(cycle=cycle).to_dict()
-    except GaitError as err:
+    except ParameterError as err:
         return {"gsn": None, "gsn_period": None, "gsn_step_length": None, "gsn_note": str(err)}
 
 
