@@ -207,8 +207,10 @@ def front_steps(config: Config, ys: np.ndarray, datas: np.ndarray, fronts: np.nd
     run state ``datas[i]`` (at a front touchdown, t = 0), its front landing on the line at
     offset ``fronts[i]`` [m] and a second rear touchdown on ``rear_draws[i]`` (default 0), in
     this process: (outcome, cause, t_final, y, data, n_rear) arrays, a row per start, the data's
-    rear last step relative to the new touchdown. For the mesh and the gait sensitivity."""
-    check_mesh_config(config)
+    rear last step relative to the new touchdown. For the mesh and the gait sensitivity (whose
+    walker may be driven by the phase controller, clocked by the front's touchdowns)."""
+    if config.terrain.terrain != "steps":
+        raise ParameterError("front_steps needs the step terrain (terrain = steps)")
     run = config.run
     options = (float(run.rtol), float(run.atol), float(run.max_step), float(run.event_tol),
                float(run.simultaneous), 2_000_000, float(K.CHATTER_S))

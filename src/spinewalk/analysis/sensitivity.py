@@ -27,7 +27,7 @@ are known exactly (0, the gap's own 1, and 0); the seven free coordinates' block
 return map's exact Jacobian (``LimitCycle.jacobian``, variational equations with saltation
 matrices). The other columns of A (theta_f, the gap, the offset), B, C and D are central finite
 differences of one simulated step (``_kernel.run.step_batch`` through the mesh method's
-``mesh._Mesh.steps``) with relative step :data:`FD_STEP`. With ``u_0 = epsilon R``:
+``mesh.front_steps``) with relative step :data:`FD_STEP`. With ``u_0 = epsilon R``:
 ``g_0 / epsilon = D R``, ``g_n / epsilon = C A^(n-1) B R`` (n >= 1), and
 ``g_inf / epsilon = C P B R`` with P the projector onto A's multiplier 1 (the gap's direction along
 the family of cycles). The sum runs over ``d_n = (A - P)^(n-1) (I - P) B R`` until
@@ -54,6 +54,7 @@ from ..model.packing import pack, start_vector
 from ..model.params import Config, ParameterError
 from ..simulate import kernel_options, max_steps
 from .cycles import LimitCycle, limit_cycle
+from .mesh import front_steps
 from .return_map import MAP_TIME_S, ReturnMap, check_autonomous
 from .section import Y_INDEX, GaitError
 
@@ -77,7 +78,7 @@ TIGHTER_REFERENCE = 1000.0
 SETTLED = 1e-13  # the sum stops once the deviation state is this small against its first value
 MAX_TERMS = 100_000
 # Offset (any positive value) that makes ``pack`` build a step-terrain model vector; its draws are
-# replaced by zeros (mesh._Mesh._model), so it never enters a result.
+# replaced by zeros (mesh.transition_model), so it never enters a result.
 _PACK_SIGMA = 1e-3
 
 
@@ -125,14 +126,11 @@ class _StepMap:
     offsets 0): the next x and the step's indicators (tau [s], lambda [m])."""
 
     def __init__(self, config: Config, tighter: float = 1.0):
-        from .mesh import LEVELS, RADIUS, _Mesh
-
         steps_config = _steps_config(config)
         if tighter != 1.0:
             r = steps_config.run
             steps_config = steps_config.replace(rtol=r.rtol / tighter, atol=r.atol / tighter)
         self.config = steps_config
-        self.mesh = _Mesh(steps_config, LEVELS, RADIUS, np.ones(12), 0, 1, False)
         self._y_size = len(start_vector(steps_config, State(np.zeros(8), np.zeros(8))))
 
     def __call__(self, xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -146,8 +144,8 @@ class _StepMap:
             datas[i, K.D_FEET:K.D_FEET + 4] = _feet(x, phi)
             datas[i, K.D_OFFSET[K.FRONT]] = x[OFFSET]
             datas[i, K.D_PREV[K.FRONT]] = x[OFFSET]
-        outcome, cause, t_final, y_out, data_out, n_rear = self.mesh.steps(ys, datas,
-                                                                            np.asarray(us))
+        outcome, cause, t_final, y_out, data_out, n_rear = front_steps(self.config, ys, datas,
+                                                                        np.asarray(us))
         x_next = np.empty((n, N_X))
         ind = np.empty((n, 2))
         for i in range(n):

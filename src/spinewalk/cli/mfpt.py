@@ -40,7 +40,16 @@ StoreOpt = Annotated[Path | None, typer.Option(
     "--store", help="Zarr store of the runs, written as chunks finish; an existing one is "
                     "resumed; default: none, kept in memory only")]
 PlotOpt = Annotated[Path | None, typer.Option(
-    "--plot", help="write the histogram of the steps to failure to PNG, PDF or SVG")]
+    "--plot", help="write a figure to PNG, PDF or SVG: the histogram of the steps to failure; "
+                   "with --grid, the MFPT against its one axis or the map over its two")]
+GridOpt = Annotated[list[str] | None, typer.Option(
+    "--grid", help="NAME=start:stop:step or NAME=v1,v2,...: the MFPT of every design of the grid "
+                   "(Monte Carlo, the same terrains for each); repeatable, one axis each")]
+LevelsOpt = Annotated[int, typer.Option("--levels", min=2, help="mesh: levels of each quantized "
+                                        "draw of the step terrain")]
+CellOpt = Annotated[float, typer.Option("--cell", min=0.0, help="mesh: side of the grid's cells, "
+                                        "in units of each coordinate's spread (the coarse "
+                                        "check uses twice it)")]
 
 
 def _interrupted(store: Path | None) -> str:
@@ -66,12 +75,16 @@ def mfpt(
     scheduler: SchedulerOpt = None,
     dask_local: DaskLocalOpt = None,
     plot: PlotOpt = None,
+    grid: GridOpt = None,
+    levels: LevelsOpt = 7,
+    cell: CellOpt = 2.0,
     no_progress: NoProgressOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Mean first-passage time on rough ground: Monte Carlo runs on independent terrains (the
     censored maximum-likelihood estimate, its exact Poisson 95% interval, the failure modes), or
-    the mesh method on the step terrain; docs/model.md, Stochastic stability."""
+    the mesh method on the step terrain; docs/model.md, Stochastic stability. With --grid, the
+    Monte Carlo MFPT of every design of a grid."""
     from ..analysis.mfpt import METHODS
     from ..analysis.mfpt import mfpt as run_mfpt
 
@@ -88,15 +101,28 @@ def mfpt(
                 check_output_dir(store, "--store")
             params = gather_params(config, set_, preset)
             make_config(**params)  # every value checked before any work
+            axes = _grid_axes(grid, method, plot)
             note_compiling()
-            result = run_mfpt(params, runs=runs, max_steps=max_steps, seed=seed, method=method,
-                              workers=workers, scheduler=scheduler, dask_local=dask_local,
-                              store=store, progress=not no_progress and not as_json)
+            progress = not no_progress and not as_json
+            if axes:
+                from ..analysis.mfpt import mfpt_grid
+
+                ds = mfpt_grid(axes, params, runs=runs, max_steps=max_steps, seed=seed,
+                               workers=workers, scheduler=scheduler, dask_local=dask_local,
+                               store=store, progress=progress)
+            else:
+                result = run_mfpt(params, runs=runs, max_steps=max_steps, seed=seed,
+                                  method=method, workers=workers, scheduler=scheduler,
+                                  dask_local=dask_local, store=store, progress=progress,
+                                  mesh_options={"levels": levels, "cell": cell})
         except ParameterError as err:
             fail(str(err))
         except OSError as err:  # a full disk under the store
             err_console.print(f"[bold red]error:[/] {escape(one_line(str(err)))}", soft_wrap=True)
             raise typer.Exit(code=1) from None
+    if axes:
+        _grid_output(ds, plot, params, as_json)
+        return
     if plot is not None and result.estimate is not None:
         from ..plots.mfpt import mfpt_figure
 
@@ -106,6 +132,74 @@ def mfpt(
         print_json(out)
         return
     _print(out, plot)
+
+
+def _grid_axes(grid: list[str] | None, method: str, plot: Path | None) -> dict[str, list]:
+    """The --grid axes, checked (Monte Carlo only; a --plot needs one or two of them)."""
+    from ..studies.grid import parse_grid_spec
+
+    axes: dict[str, list] = {}
+    for text in grid or []:
+        name, values = parse_grid_spec(text)
+        if name in axes:
+            raise ParameterError(f"--grid '{name}' is given twice")
+        axes[name] = values
+    if axes and method != "mc":
+        raise ParameterError("--grid runs the Monte Carlo method (--method mc) for each design")
+    if axes and plot is not None and len(axes) > 2:
+        raise ParameterError("--plot draws the MFPT over one or two --grid axes")
+    return axes
+
+
+def _grid_output(ds, plot: Path | None, params: dict[str, Any], as_json: bool) -> None:
+    """The grid's MFPTs: a figure (--plot), then JSON or a table."""
+    import math
+
+    import numpy as np
+
+    axes = list(ds["mfpt_steps"].dims)
+    if plot is not None:
+        from ..plots.mfpt import mfpt_curves, mfpt_map
+
+        if len(axes) == 1:
+            mfpt_curves({_title(params): ds}, axes[0], plot)
+        else:
+            mfpt_map(ds, plot, title=_title(params))
+    points = []
+    for idx in np.ndindex(ds["mfpt_steps"].shape):
+        point = {a: ds[a].values[i].item() for a, i in zip(axes, idx)}
+        for key in ("mfpt_steps", "mfpt_lower", "ci_low", "ci_high"):
+            v = float(ds[key].values[idx])
+            point[key] = None if math.isnan(v) else v
+        point["steps"] = int(ds["steps"].values[idx])
+        point["failures"] = int(ds["failures"].values[idx])
+        points.append(point)
+    out = {"method": "mc", "grid": {a: [v.item() for v in ds[a].values] for a in axes},
+           "runs": int(ds.attrs["runs"]), "max_steps": int(ds.attrs["max_steps"]),
+           "seed": int(ds.attrs["seed"]), "kernel_s": float(ds.attrs["kernel_s"]),
+           "points": points}
+    if as_json:
+        print_json(out)
+        return
+    from rich.console import Console
+
+    table = Table(title=f"mean first-passage time over the grid ({out['runs']} runs of at most "
+                        f"{out['max_steps']} steps each)")
+    for a in axes:
+        table.add_column(a)
+    for col in ("MFPT [steps]", "95 % interval", "failures"):
+        table.add_column(col)
+    for p in points:
+        if p["mfpt_steps"] is None:
+            value, ci = f"> {p['mfpt_lower']:.4g}", "no failure"
+        else:
+            value, ci = f"{p['mfpt_steps']:.4g}", f"{p['ci_low']:.4g} .. {p['ci_high']:.4g}"
+        table.add_row(*[f"{p[a]:g}" if isinstance(p[a], float) else str(p[a]) for a in axes],
+                      value, ci, str(p["failures"]))
+    console = Console()
+    console.print(table)
+    if plot is not None:
+        console.print(f"wrote {plot}")
 
 
 def _title(params: dict[str, Any]) -> str:

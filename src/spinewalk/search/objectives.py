@@ -11,6 +11,16 @@ design's parameters, for calibrating the paper's unstated choices, docs/reproduc
 - ``min_slope``: the smallest slope phi [rad] at which the design still walks: bisection on phi
   over (0, phi of the design] to ``MIN_SLOPE_TOL``, each probe a full run from Eq. 22 (assumes one
   threshold: a design that walks at phi walks at every steeper slope up to phi).
+- ``mfpt``: the mean first-passage time [front steps] on the design's rough ground (its
+  ``terrain``, ``terrain_sigma``, ...; docs/model.md, "Stochastic stability"): Monte Carlo over
+  ``MFPT_RUNS`` terrains (``terrain_seed`` = 0, 1, ...), each capped at ``MFPT_STEPS`` front
+  steps, the estimate S / F, or its 95 % lower bound S / 3.689 when no run failed. The same
+  terrains for every design, so the value is a deterministic function of the design.
+- ``sigma_mfpt``: the largest ``terrain_sigma`` [m] at which that MFPT estimate still reaches
+  ``MFPT_TARGET`` steps: bisection over (0, ``SIGMA_MAX``] to ``SIGMA_TOL`` (assumes the MFPT
+  falls as sigma grows); 0 when it misses the target even at ``SIGMA_TOL``.
+- ``gsn``: the gait sensitivity norm of the design's period-1 cycle on the plain slope
+  (dimensionless; docs/gait.md, Gait sensitivity); smaller: a gait that a bump disturbs less.
 - ``robustness``: the fraction of ``N_PERTURBED`` perturbed starts that still walk. Each start is
   the paper's Eq. 22 with the four angular rates (both wheels, both rods) offset by
   ``PERTURBATION`` x 2 rad/s x u, u standard normal from a fixed seed (``PERTURBATION_SEED``):
@@ -57,6 +67,11 @@ DERIVED: dict[str, tuple[str, str, str]] = {
     "min_slope": ("rad", "min", "smallest slope phi at which the design still walks "
                   "(bisection)"),
     "robustness": ("1", "max", "fraction of perturbed starts that still walk"),
+    "mfpt": ("steps", "max", "mean first-passage time on the design's rough ground (Monte Carlo "
+             "over MFPT_RUNS fixed terrains, MFPT_STEPS steps each)"),
+    "sigma_mfpt": ("m", "max", "largest terrain_sigma at which the MFPT still reaches "
+                   "MFPT_TARGET steps (bisection)"),
+    "gsn": ("1", "min", "gait sensitivity norm of the period-1 cycle on the plain slope"),
     "paper_agreement": ("1", "max", "graded agreement (0..9) of the paper's Fig. 4 sweep at "
                         "these parameters (alpha x kappa, 252 runs of 40 s) with the paper's "
                         "Fig. 4 (spinewalk/studies/agreement.py); for calibrating readings"),
@@ -66,6 +81,12 @@ OBJECTIVE_NAMES = NUMERIC_FIELDS + tuple(DERIVED)
 NAMED_CONSTRAINTS = ("walking", "no_lift_off", "stable")
 
 MIN_SLOPE_TOL = 1e-3  # rad: bisection stops when the bracket is this narrow
+MFPT_RUNS = 20  # Monte Carlo runs of the mfpt objective ...
+MFPT_STEPS = 500  # ... each capped at this many front steps
+MFPT_TARGET = 1e3  # sigma_mfpt: the MFPT [front steps] the walker must still reach ...
+SIGMA_MAX = 0.2  # ... searched over (0, SIGMA_MAX] m ...
+SIGMA_TOL = 2e-3  # ... to this bracket [m]
+SIGMA_MFPT_STEPS = 2000  # sigma_mfpt's runs' cap (MFPT_RUNS x this: S can reach 20 x target)
 N_PERTURBED = 8
 PERTURBATION = 0.2  # relative size of the start-rate offsets (of the paper's 2 rad/s)
 PERTURBATION_SEED = 0
@@ -82,6 +103,9 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "phase_lag": (-1.0, 1.0),
     "robustness": (0.0, 1.0),
     "min_slope": (0.0, math.pi / 2),
+    "mfpt": (0.0, FAR * 1e3),
+    "sigma_mfpt": (0.0, SIGMA_MAX),
+    "gsn": (0.0, FAR),
     "paper_agreement": (0.0, 9.0),
 }
 
@@ -213,6 +237,12 @@ def evaluate(base: Mapping[str, Any], params: Mapping[str, Any], plan: Plan) -> 
         measures["min_slope"] = _min_slope(config) if walking else None
     if plan.needs("robustness"):
         measures["robustness"] = _robustness(config)
+    if plan.needs("mfpt"):  # defined whether or not the design walks on the plain slope
+        measures["mfpt"] = _mfpt(config, MFPT_STEPS)
+    if plan.needs("sigma_mfpt"):
+        measures["sigma_mfpt"] = _sigma_mfpt(config)
+    if plan.needs("gsn"):
+        measures["gsn"] = _gsn(config) if walking else None
     if plan.needs("paper_agreement"):  # defined whether or not this one design walks
         from ..studies.calibration import fig4_measures
 
@@ -314,11 +344,55 @@ def perturbed_starts(config) -> list:
     return starts
 
 
+def _mfpt(config, max_steps: int) -> float:
+    """The mfpt objective (module doc): in this process, on MFPT_RUNS fixed terrains."""
+    from ..analysis.mfpt import mfpt
+
+    e = mfpt(config, runs=MFPT_RUNS, max_steps=max_steps, seed=0, workers=1).estimate
+    return float(e.mfpt_steps if e.mfpt_steps is not None else e.mfpt_lower)
+
+
+def _sigma_mfpt(config) -> float:
+    """Bisection on terrain_sigma over (0, SIGMA_MAX] for the MFPT reaching MFPT_TARGET."""
+    lo, hi = 0.0, SIGMA_MAX
+    if _mfpt(config.replace(terrain_sigma=hi), SIGMA_MFPT_STEPS) >= MFPT_TARGET:
+        return hi
+    while hi - lo > SIGMA_TOL:
+        mid = (lo + hi) / 2
+        if _mfpt(config.replace(terrain_sigma=mid), SIGMA_MFPT_STEPS) >= MFPT_TARGET:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _gsn(config) -> float | None:
+    from ..analysis.section import GaitError
+    from ..analysis.sensitivity import gait_sensitivity
+
+    try:
+        plain = config.replace(terrain="random", terrain_sigma=0.0, terrain_file=None)
+        return float(gait_sensitivity(plain).gsn)
+    except (GaitError, ParameterError):
+        return None
+
+
+def check_plan(plan: Plan, base: Mapping[str, Any], space_names: Sequence[str]) -> None:
+    """ParameterError before any trial for a plan the designs cannot meet: ``mfpt`` on a plain
+    slope (no terrain_sigma in the base or the space, no terrain_file)."""
+    if plan.needs("mfpt") and not ("terrain_sigma" in space_names or "terrain_file" in base
+                                   or float(base.get("terrain_sigma", 0.0) or 0.0) > 0):
+        raise ParameterError("the mfpt objective needs rough ground: give the designs a "
+                             "terrain, e.g. --set terrain_sigma=0.03 (docs/model.md, Uneven "
+                             "ground)")
+
+
 def _robustness(config) -> float:
     return sum(_walks(config, s) for s in perturbed_starts(config)) / N_PERTURBED
 
 
-__all__ = ["BOUNDS", "DERIVED", "DIRECTIONS", "MIN_SLOPE_TOL", "NAMED_CONSTRAINTS", "N_HALF",
-           "N_PERTURBED", "NUMERIC_FIELDS", "OBJECTIVE_NAMES", "PERTURBATION",
-           "PERTURBATION_SEED", "Constraint", "Objective", "Plan", "evaluate", "make_constraints",
+__all__ = ["BOUNDS", "DERIVED", "DIRECTIONS", "MFPT_RUNS", "MFPT_STEPS", "MFPT_TARGET",
+           "MIN_SLOPE_TOL", "NAMED_CONSTRAINTS", "N_HALF", "N_PERTURBED", "NUMERIC_FIELDS",
+           "OBJECTIVE_NAMES", "PERTURBATION", "PERTURBATION_SEED", "SIGMA_MAX", "SIGMA_TOL",
+           "Constraint", "Objective", "Plan", "check_plan", "evaluate", "make_constraints",
            "make_objectives", "parse_constraint", "parse_objective", "perturbed_starts"]

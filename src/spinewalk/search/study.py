@@ -23,7 +23,15 @@ from .._version import __version__
 from ..model.params import ParameterError, make_config
 from ..studies.executors import InProcess, choose_executor, n_workers_hint
 from .driver import POLL_S, Driver, SearchResult, best_trials, in_rounds, run_trial
-from .objectives import Constraint, Objective, Plan, evaluate, make_constraints, make_objectives
+from .objectives import (
+    Constraint,
+    Objective,
+    Plan,
+    check_plan,
+    evaluate,
+    make_constraints,
+    make_objectives,
+)
 from .space import Dimension, make_space, space_of_record
 from .storage import STALE_AFTER_S, open_storage
 
@@ -64,7 +72,9 @@ def make_search(params, objectives: Sequence[str | Objective],
     """The checked :class:`Search` (every name, range and choice checked; nothing opened)."""
     base = dict(base or {})
     plan = Plan(make_objectives(objectives), make_constraints(constraints))
-    return Search(make_space(params, base), plan, base)
+    space = make_space(params, base)
+    check_plan(plan, base, [d.name for d in space])
+    return Search(space, plan, base)
 
 
 def differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
