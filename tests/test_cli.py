@@ -120,7 +120,7 @@ def test_root_help_lists_each_command_with_its_own_summary():
             group.format_commands(ctx, formatter)
             texts.append(formatter.getvalue())
     assert texts[0] == texts[1]
-    assert len(_click_commands()) == 14
+    assert len(_click_commands()) == 15
 
 
 def test_root_help_imports_neither_the_model_nor_numpy():

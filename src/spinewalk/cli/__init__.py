@@ -62,6 +62,9 @@ COMMANDS = {
                      "terrains (the censored maximum-likelihood estimate, its exact Poisson 95% "
                      "interval, the failure modes), or the mesh method on the step terrain; "
                      "docs/model.md, Stochastic stability."),
+    "robustness": ("mfpt", "Does the spine make the walker robust? The MFPT on rough ground "
+                           "for five spines against sigma, over the Fig. 4 grid, and against k "
+                           "and c; figures and report.md."),
 }
 SHORT_HELP_GIVEN = frozenset({"reproduce", "optimize"})  # registered with short_help=: not cut
 # The settings every command's help and errors are built with (the root's, for the commands).

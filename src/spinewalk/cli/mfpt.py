@@ -225,5 +225,63 @@ def _print(out: dict[str, Any], plot: Path | None) -> None:
         console.print(f"wrote {plot}")
 
 
+def robustness(
+    out: Annotated[Path, typer.Option(
+        "--out", help="directory for the figures, the stores, robustness.json and report.md"
+    )] = Path("robustness"),
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="a coarse version (3 sigmas, a 2 x 2 map, 8 runs of 100 steps)")] = False,
+    runs: Annotated[int | None, typer.Option(
+        "--runs", min=1, help="Monte Carlo runs per point (default: 40, --quick 8)")] = None,
+    max_steps: Annotated[int | None, typer.Option(
+        "--max-steps", min=1, help="front steps a run may take (default: 500, --quick 100)")
+    ] = None,
+    workers: WorkersOpt = None,
+    no_progress: NoProgressOpt = False,
+    force: Annotated[bool, typer.Option(
+        "--force", help="write into a non-empty --out directory, overwriting its figures and "
+                        "report and resuming its stores")] = False,
+    preset: PresetOpt = None,
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+) -> None:
+    """Does the spine make the walker robust? The MFPT on rough ground against sigma for five
+    spines, over the Fig. 4 grid, and against k and c; figures and report.md
+    (docs/robustness.md)."""
+    import dataclasses
+
+    from ..analysis.robustness import FULL, QUICK, run_study
+
+    def interrupted() -> str:
+        if out.is_dir() and any(out.iterdir()):
+            return (f"interrupted: the finished runs are kept in {out / 'stores'}; rerun the "
+                    f"same command with --force to resume")
+        return "interrupted: nothing was saved"
+
+    with interruptible(interrupted):
+        try:
+            check_output_dir(out, "--out")
+            check_workers("--workers", workers)
+            if not force and out.is_dir() and any(out.iterdir()):
+                raise ParameterError(f"--out {out} is not empty; give --force to overwrite its "
+                                     f"files (and resume its stores), or another directory")
+            params = gather_params(config, set_, preset)
+            make_config(**params)  # bad parameters: exit 2 before any work
+            plan = QUICK if quick else FULL
+            plan = dataclasses.replace(plan, runs=runs or plan.runs,
+                                       max_steps=max_steps or plan.max_steps)
+            note_compiling()
+            numbers = run_study(out, params, plan, workers=workers, progress=not no_progress,
+                                say=lambda text: err_console.print(escape(text)))
+        except ParameterError as err:
+            fail(str(err))
+    from rich.console import Console
+
+    console = Console()
+    console.print(f"report written to {out / 'report.md'} ({len(numbers['spines'])} spines, "
+                  f"{len(numbers['fig4'])} designs on the map)")
+
+
 def register(app: typer.Typer) -> None:
     app.command()(mfpt)
+    app.command()(robustness)
