@@ -44,7 +44,7 @@ class Explorer:
         self.pinned = None
         self.samples = None
         self.last_run_s = float("nan")
-        self.form = DesignForm(self.rerun)
+        self.form = DesignForm(self.rerun, root)
         self.summary = pn.pane.HTML("", css_classes=["sw-summary-pane"], width=330)
         self.status = pn.pane.HTML("", css_classes=["sw-status"], width=520)
         self.walker = WalkerView()

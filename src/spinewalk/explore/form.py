@@ -4,7 +4,8 @@ The sections (``model.params.SECTIONS``) and their fields (``FIELDS``) make the 
 rows, and ``model.catalog.describe`` gives each row its unit, default, allowed range and choices, so a
 parameter added to a model appears here with nothing else to change. A value is checked on its
 own (its type and range) and then with the others (``make_config``: the rest shape, the rod); a
-message goes next to the field it names, or under the form when it names none.
+message goes next to the field it names, or under the form when it names none. A
+``terrain_file`` is read only from under the explorer's root (``security.Root``), like a store.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import panel as pn
 from ..model.catalog import describe
 from ..model.params import FIELDS, SECTIONS, Config, ParameterError, make_config, parse_value
 from ..model.presets import DEFAULT, PRESETS, get_preset
+from .security import Root
 
 # A primary button's style: Panel 1.5+ names it `color` (its old `button_type` warns that it
 # goes away in 2.0); Panel 1.4, the lowest supported, knows only `button_type`.
@@ -181,10 +183,12 @@ class ParamField:
 
 class DesignForm:
     """Every parameter, grouped by section, with the preset menu; ``config()`` checks them all
-    and puts each message next to its field. ``on_change()`` is called after each edit."""
+    and puts each message next to its field. ``on_change()`` is called after each edit; ``root``
+    (default: the current directory) is where a ``terrain_file`` may be read from."""
 
-    def __init__(self, on_change: Callable[[], None]) -> None:
+    def __init__(self, on_change: Callable[[], None], root: Root | None = None) -> None:
         self.on_change = on_change
+        self.root = root or Root(".")
         self.fields = {name: ParamField(name, self._edited) for name in FIELDS}
         self.preset = pn.widgets.Select(name="preset", options=list(PRESETS), value=DEFAULT,
                                         description="start from a named set of parameters "
@@ -226,9 +230,16 @@ class DesignForm:
                 errors[name] = text
         general = ""
         config = None
+        values = self.values()
+        if not errors and "terrain_file" in values:
+            try:  # a file under the root only, named by its real path
+                values["terrain_file"] = str(self.root.existing_file(str(values["terrain_file"]),
+                                                                     "terrain_file"))
+            except ParameterError as err:
+                errors["terrain_file"] = str(err)
         if not errors:
             try:
-                config = make_config(**self.values())
+                config = make_config(**values)
             except ParameterError as err:
                 text = str(err)
                 name = self.named(text)

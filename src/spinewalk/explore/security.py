@@ -12,12 +12,12 @@ page. A websocket is checked the same way during its handshake (Panel's ``WSHand
 asks for the user before the upgrade), so an unauthenticated one is refused with 401 and never
 opens. The cookie is ``HttpOnly`` and ``SameSite=Strict``, so another site's page cannot use it.
 
-**The root.** :class:`Root` turns what the page types (a store path, a study's storage URL)
-into a real path under the root directory, or a :class:`ParameterError` naming the field: paths
-are resolved (``os.path.realpath``: ``..`` and symlinks followed) before they are compared with
-the resolved root, so no spelling leaves it. Studies open only from files that exist under the
-root (``sqlite:///FILE`` read-only, with Optuna's table creation off, or ``journal:FILE``): no
-other database URL, and opening creates no file.
+**The root.** :class:`Root` turns what the page types (a store path, a study's storage URL, a
+``terrain_file``) into a real path under the root directory, or a :class:`ParameterError` naming
+the field: paths are resolved (``os.path.realpath``: ``..`` and symlinks followed) before they are
+compared with the resolved root, so no spelling leaves it. Studies open only from files that exist
+under the root (``sqlite:///FILE`` read-only, with Optuna's table creation off, or
+``journal:FILE``): no other database URL, and opening creates no file.
 """
 
 from __future__ import annotations
@@ -149,8 +149,8 @@ class Root:
             raise ParameterError(f"{field}: not a usable path ({_shorten(text)!r})") from None
         if not real.is_relative_to(self.path):
             raise ParameterError(f"{field} {_shorten(text)!r} is outside the explorer's root "
-                                 f"{self.path} (spinewalk explore --root): only stores and "
-                                 f"studies under it can be opened")
+                                 f"{self.path} (spinewalk explore --root): only stores, "
+                                 f"studies and terrain files under it can be opened")
         return real
 
     def existing_file(self, text: str, field: str) -> Path:

@@ -5,6 +5,11 @@ geometry: ``hubs``, ``rod_point``, ``cable_endpoints``), so the picture is the r
 same one ``spinewalk animate`` draws; the cables are coloured by tension on the run's symmetric
 scale (:func:`~spinewalk.plots.animation.tension_norm`). A frame change moves only a few points
 and the traces' cursor, so playing costs little.
+
+The ground is the run's own, from :func:`spinewalk.plots.ground.ground_lines` as the animation
+draws it: the plain slope as a straight line, a terrain profile as its polyline over the x range
+the run covers (``sw-ground``), the step terrain as one short segment per foothold in the wheel's
+colour (``sw-ground-steps``). It is sent once per run, not per frame.
 """
 
 from __future__ import annotations
@@ -19,12 +24,13 @@ from matplotlib.colors import to_hex
 
 from ..model.geometry import CABLES, WHEELS
 from ..plots.animation import TENSION_CMAP, tension_norm, walker_geometry
+from ..plots.ground import SLOPE_EXTENT_M, WHEEL_COLORS, ground_lines, is_flat, run_extent
 
 FPS = 20  # frames per second of simulated time when playing (the Player's interval is 1/FPS)
 MAX_TRACE_POINTS = 1500  # a trace is drawn from at most this many samples (a display, not data)
 VIEW_WIDTH_M = 4.0  # width of the walker's view, which follows the hubs [m]
 _PALETTE = [to_hex(colormaps[TENSION_CMAP](x)) for x in np.linspace(0, 1, 256)]
-_WHEEL_COLORS = {"rear": "#1f77b4", "front": "#d62728"}
+_WHEEL_COLORS = dict(zip(WHEELS, WHEEL_COLORS))
 _CABLE_COLORS = ("#9467bd", "#2ca02c", "#ff7f0e", "#8c564b")
 
 #: The traces: (title, time-series variable(s)); a variable the run has not is left out, and
@@ -51,13 +57,16 @@ class WalkerView:
         self.cables = ColumnDataSource({"xs": [], "ys": [], "color": [], "tension": [],
                                         "cable": []}, name="sw-cables")
         self.hubs = ColumnDataSource({"x": [], "y": []}, name="sw-hubs")
-        self.ground = ColumnDataSource({"x": [-1e3, 1e3], "y": [0.0, 0.0]}, name="sw-ground")
+        self.ground = ColumnDataSource({"x": [-SLOPE_EXTENT_M, SLOPE_EXTENT_M], "y": [0.0, 0.0]},
+                                       name="sw-ground")
+        self.steps = ColumnDataSource({"xs": [], "ys": [], "color": []}, name="sw-ground-steps")
         self.x_range, self.y_range = Range1d(-2, 2), Range1d(-1, 2)
         self.aspect = height / width
         f = figure(height=height, width=width, x_range=self.x_range, y_range=self.y_range,
                    toolbar_location=None, title="walker", match_aspect=True,
                    x_axis_label="x [m] (downhill)", y_axis_label="z [m]", name="sw-walker")
         f.line("x", "y", source=self.ground, color="#555555", line_width=1.5)
+        f.multi_line("xs", "ys", source=self.steps, color="color", line_width=2)
         f.multi_line("xs", "ys", source=self.legs, color="color", line_width="width")
         f.multi_line("xs", "ys", source=self.cables, color="color", line_width=3)
         f.scatter("x", "y", source=self.hubs, size=8, color="black")
@@ -68,12 +77,22 @@ class WalkerView:
         self.norm = None
 
     def show_run(self, traj) -> None:
-        """Take a new run: its tension scale and its ground line."""
+        """Take a new run: its tension scale and its ground (module docstring)."""
         self.traj = traj
         self.norm = tension_norm(traj)
         self.mapper.update(low=self.norm.vmin, high=self.norm.vmax)
-        x = np.array([-1e3, 1e3])
-        self.ground.data = {"x": x, "y": -x * math.tan(traj.config.walker.phi)}
+        if is_flat(traj):
+            x = np.array([-SLOPE_EXTENT_M, SLOPE_EXTENT_M])
+            self.ground.data = {"x": x, "y": -x * math.tan(traj.config.walker.phi)}
+            self.steps.data = {"xs": [], "ys": [], "color": []}
+            return
+        lines = ground_lines(traj, *run_extent(traj, VIEW_WIDTH_M / 2 + traj.config.walker.R))
+        shared = [line for line in lines if line.wheel is None]
+        steps = [line for line in lines if line.wheel is not None]
+        self.ground.data = ({"x": shared[0].x, "y": shared[0].z} if shared else
+                            {"x": np.zeros(0), "y": np.zeros(0)})
+        self.steps.data = {"xs": [line.x for line in steps], "ys": [line.z for line in steps],
+                           "color": [WHEEL_COLORS[line.wheel] for line in steps]}
 
     def show_frame(self, sample: int) -> dict:
         """Draw time sample ``sample`` of the run; returns its geometry."""

@@ -6,6 +6,12 @@ actuated spine each cable's width and a line of text show its actuator's stroke.
 :func:`draw_walker` puts them on Axes; :func:`animate` writes a GIF (matplotlib's Pillow writer)
 or an MP4 (its FFmpeg writer: ffmpeg on the PATH, or the one of the optional ``imageio-ffmpeg``
 package, ``pip install spinewalk[video]``). The camera follows the hubs down the slope.
+
+The ground is the run's own (:func:`spinewalk.plots.ground.ground_lines`): the plain slope as a
+straight line, a terrain profile as its polyline over the x range the run covered, the step
+terrain as one short segment per foothold in the wheel's colour (rear blue, front red).
+:func:`walker_snapshot` draws one sample on its ground with the hubs' paths and the footholds
+before it, the panel ``spinewalk simulate --plot`` adds for a run on uneven ground.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 
 from ..model.geometry import CABLES, State, cable_endpoints, hubs, rod_point  # noqa: E402
 from ..model.params import ParameterError  # noqa: E402
+from .ground import SLOPE_EXTENT_M, WHEEL_COLORS, draw_ground, footholds, is_flat, run_extent  # noqa: E402
 from .trajectory import ending  # noqa: E402
 
 FORMATS = (".gif", ".mp4")
@@ -84,15 +91,23 @@ def tension_norm(traj) -> TwoSlopeNorm:
 
 def draw_walker(ax, traj, i: int, artists: dict | None = None, norm=None,
                 half_width: float = 2.0) -> dict:
-    """Draw (or, given ``artists`` from an earlier call, update) sample ``i`` on ``ax``."""
+    """Draw (or, given ``artists`` from an earlier call, update) sample ``i`` on ``ax``.
+
+    The ground is drawn once, with the first call (``artists["ground"]``): the plain slope as the
+    straight line it always was, uneven ground as :func:`~spinewalk.plots.ground.draw_ground`
+    draws it over the x range the whole run covers (so the camera never leaves it)."""
     geo = walker_geometry(traj, i)
     norm = norm or tension_norm(traj)
     cmap = plt.get_cmap(TENSION_CMAP)
     if artists is None:
-        phi = traj.config.walker.phi
-        x = np.array([-1e3, 1e3])
-        ax.plot(x, -x * math.tan(phi), color="0.35", lw=1.5)
+        if is_flat(traj):
+            phi = traj.config.walker.phi
+            x = np.array([-SLOPE_EXTENT_M, SLOPE_EXTENT_M])
+            ground = [ax.plot(x, -x * math.tan(phi), color="0.35", lw=1.5)[0]]
+        else:
+            ground = draw_ground(ax, traj, *run_extent(traj, half_width + traj.config.walker.R))
         artists = {
+            "ground": ground,
             "legs": [ax.plot([], [], color=c, lw=1.4)[0] for c in ("0.25", "0.45")
                      for _ in range(traj.config.walker.N)],
             "rods": [ax.plot([], [], color="k", lw=3, solid_capstyle="round")[0]
@@ -126,6 +141,47 @@ def draw_walker(ax, traj, i: int, artists: dict | None = None, norm=None,
     ax.set_xlim(cx - half_width, cx + half_width)
     ax.set_ylim(cz - 1.0, cz + traj.config.walker.L + 0.4)
     return artists
+
+
+SNAPSHOT_MARGIN_M = 0.3  # room around the legs and rods in a snapshot [m]
+
+
+def walker_snapshot(traj, ax=None, seconds: float = 3.0, i: int | None = None):
+    """The walker at time sample ``i`` (default: the last) on the run's ground
+    (:func:`draw_walker`), with the hubs' paths over the ``seconds`` before it (rear blue, front
+    red) and, on the step terrain, the footholds placed then (dots). The view is wide enough for
+    those paths. Returns the Figure."""
+    from .trajectory import require_timeseries
+
+    require_timeseries(traj)
+    ts = traj.timeseries
+    t = ts["time"].values
+    i = len(t) - 1 if i is None else i
+    part = (t >= t[i] - seconds) & (t <= t[i])
+    hub_x, hub_z = ts["hub_x"].values[part], ts["hub_z"].values[part]
+    w = traj.config.walker
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
+    draw_walker(ax, traj, i)
+    # The view holds the hubs' paths with a wheel's reach around them, and the walker drawn.
+    geo = walker_geometry(traj, i)
+    drawn = np.concatenate([geo["legs"].reshape(-1, 2), geo["rods"].reshape(-1, 2),
+                            np.column_stack([hub_x.ravel(), hub_z.ravel() - w.R]),
+                            np.column_stack([hub_x.ravel(), hub_z.ravel() + w.R])])
+    lo, hi = drawn.min(axis=0) - SNAPSHOT_MARGIN_M, drawn.max(axis=0) + SNAPSHOT_MARGIN_M
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    for wheel in range(2):
+        ax.plot(hub_x[:, wheel], hub_z[:, wheel], color=WHEEL_COLORS[wheel], lw=0.8, alpha=0.7,
+                zorder=1)
+    placed_then = [f for f in footholds(traj) if t[i] - seconds <= f.t <= t[i]]
+    for wheel in range(2):
+        placed = [f for f in placed_then if f.wheel == wheel]
+        ax.plot([f.x for f in placed], [f.z for f in placed], "o", color=WHEEL_COLORS[wheel],
+                ms=3, zorder=3)
+    ax.set_title(f"the walker at t = {t[i]:.2f} s on its ground, hub paths over the "
+                 f"{seconds:g} s before", fontsize=9)
+    return ax.figure
 
 
 def ffmpeg_available() -> bool:

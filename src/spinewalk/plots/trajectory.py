@@ -128,13 +128,28 @@ def angles(traj, ax=None, seconds: float = 3.0):
 
 
 def trajectory_figure(traj, path: str | Path | None = None, seconds: float = 3.0):
-    """Fig. 5 and Fig. 6 of the paper for one run: phase planes, tensions and angles."""
+    """Fig. 5 and Fig. 6 of the paper for one run: phase planes, tensions and angles.
+
+    A run on uneven ground (a terrain profile or the step terrain) gets a third row: the walker
+    at its last sample on the ground it walked on, with the hubs' paths over the last ``seconds``
+    (:func:`spinewalk.plots.animation.walker_snapshot`). A run on the plain slope is drawn as
+    always, without it."""
+    from .animation import walker_snapshot  # (animation imports this module)
+    from .ground import is_flat
+
     require_timeseries(traj)
-    fig = plt.figure(figsize=(13, 7), constrained_layout=True)
-    grid = fig.add_gridspec(2, 2, width_ratios=[1, 1.6])
+    flat = is_flat(traj)
+    if flat:
+        fig = plt.figure(figsize=(13, 7), constrained_layout=True)
+        grid = fig.add_gridspec(2, 2, width_ratios=[1, 1.6])
+    else:
+        fig = plt.figure(figsize=(13, 10), constrained_layout=True)
+        grid = fig.add_gridspec(3, 2, width_ratios=[1, 1.6], height_ratios=[1, 1, 1.2])
     phase_plane(traj, [fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])])
     tensions(traj, fig.add_subplot(grid[0, 1]), seconds)
     angles(traj, fig.add_subplot(grid[1, 1]), seconds)
+    if not flat:
+        walker_snapshot(traj, fig.add_subplot(grid[2, :]), seconds)
     s = traj.summary()
     c = traj.config
     speed = "no speed" if s["speed_mps"] is None else f"speed {s['speed_mps']:.4f} m/s"
