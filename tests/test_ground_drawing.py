@@ -13,13 +13,12 @@ from matplotlib.colors import to_rgba
 from typer.testing import CliRunner
 
 import spinewalk as sw
+from helpers import assert_png, gif_frames
 from spinewalk import _kernel as K
 from spinewalk.cli import app
 from spinewalk.plots import animation as A
 from spinewalk.plots import ground as G
 from spinewalk.plots.trajectory import trajectory_figure
-
-from helpers import assert_png, gif_frames
 
 T_END = 2.0  # [s]: a couple of steps of each wheel, on the terrain past terrain_start
 SIGMA = 0.02  # [m]
@@ -238,7 +237,7 @@ def test_the_explorer_walker_view_draws_the_same_ground(rough, steps, flat):
         view.show_frame(0)
 
 
-def test_the_form_takes_the_terrain_parameters(tmp_path, profile_file, monkeypatch):
+def test_the_form_takes_the_terrain_parameters(tmp_path, profile_file):
     """The explorer's form has a field for every terrain parameter, in the terrain card; typed
     values give the Config make_config gives; a terrain_file outside the explorer's root is
     refused next to its field (the file is not read), one under it is used by its real path."""
@@ -262,7 +261,6 @@ def test_the_form_takes_the_terrain_parameters(tmp_path, profile_file, monkeypat
     assert "sw-error" in message and "outside the explorer's root" in message
     inside = tmp_path / "ground.csv"
     inside.write_text(profile_file.read_text())
-    monkeypatch.chdir(tmp_path)
-    form.fields["terrain_file"].input.value = "ground.csv"
+    form.fields["terrain_file"].input.value = "ground.csv"  # (relative: to the root)
     config = form.config()
     assert config is not None and config.terrain.terrain_file == str(inside.resolve())

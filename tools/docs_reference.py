@@ -367,6 +367,7 @@ API_PAGES = {
     "api-plots.md": ("Reference: Python API, figures and animations", [
         ("spinewalk.figures", "spinewalk.plots.figures", None),
         ("spinewalk.animation", "spinewalk.plots.animation", None),
+        ("spinewalk.plots.ground", "spinewalk.plots.ground", None),
     ]),
 }
 

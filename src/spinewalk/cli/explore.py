@@ -33,7 +33,8 @@ def explore(
         "--no-token", help="no token (only with a localhost --host): anyone with an account on "
                            "this machine can then open the page")] = False,
     root: Annotated[Path, typer.Option(
-        "--root", help="the page opens stores and studies only under this directory")] = Path("."),
+        "--root", help="the page opens stores, studies and terrain files only under this "
+        "directory")] = Path("."),
     no_browser: Annotated[bool, typer.Option("--no-browser",
                                              help="do not open a browser tab")] = False,
     timeout: Annotated[float, typer.Option(
@@ -67,7 +68,7 @@ def explore(
     if secret is not None and token is None:
         say("open that URL (it holds the token, which every request needs; a cookie keeps it "
             "after the first page)")
-    say(f"stores and studies open from under {Root(root).path} (--root)")
+    say(f"stores, studies and terrain files open from under {Root(root).path} (--root)")
     try:
         # Returns when Ctrl-C stops the server's loop (Bokeh's server handles the SIGINT itself).
         serve([str(p) for p in stores or []], port=port, host=host, show=not no_browser,

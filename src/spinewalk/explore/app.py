@@ -274,7 +274,8 @@ def serve(stores: list[str] | None = None, port: int = 5006, host: str = "localh
           runner: Runner | None = None, token: str | None = None, root: str | None = None):
     """Serve the explorer on ``host:port``. With ``token``, every request must carry it
     (:mod:`.security`); a host other than this machine's needs one (ParameterError without).
-    The page opens stores and studies only under ``root`` (default: the current directory).
+    The page opens stores, studies and terrain files only under ``root`` (default: the current
+    directory).
     With ``threaded``, returns the running server thread."""
     if token is not None:
         check_token(token)
