@@ -210,9 +210,9 @@ def report(numbers: Mapping[str, Any]) -> str:
         other = spines[label]["points"]
         better = [s for s, a, b in zip(sigmas, other, best) if _separated(a, b)]
         worse = [s for s, a, b in zip(sigmas, other, best) if _separated(b, a)]
-        ratio = [(_estimate(a) / _estimate(b)) if _estimate(b) else math.nan
-                 for a, b in zip(other, best)]
-        text = ", ".join(f"{r:.2g}x" for r in ratio)
+        text = ", ".join(f"{a['mfpt_steps'] / b['mfpt_steps']:.2g}x"
+                         if a["mfpt_steps"] and b["mfpt_steps"] else "n/a (a bound only)"
+                         for a, b in zip(other, best))
         verdict = _verdict(better, worse)
         lines.append(f"- {label}: {verdict}; MFPT ratio to the best per sigma: {text}.")
     fig4 = numbers["fig4"]

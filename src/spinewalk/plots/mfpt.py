@@ -54,13 +54,17 @@ def mfpt_curves(curves, axis: str, path: str | Path | None = None, title: str = 
     """MFPT (log scale) against one grid axis for several designs: ``curves`` maps a label to a
     1-D Dataset of ``analysis.mfpt.mfpt_grid`` over ``axis``. Each estimate is drawn with its
     95 % interval; where no run failed, only the lower bound is known and is drawn as an open
-    upward triangle, never joined to the estimates."""
+    upward triangle, never joined to the estimates. With several designs, each is shifted
+    sideways by under 2 % of the axis' range so that the intervals do not hide each other."""
     import numpy as np
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2), constrained_layout=True)
+    n = len(curves)
     for i, (label, ds) in enumerate(curves.items()):
         color = f"C{i}"
         x = np.asarray(ds[axis].values, dtype=float)
+        if n > 1 and len(x) > 1:  # each design a little aside, so that the intervals show
+            x = x + (i - (n - 1) / 2) * 0.008 * (x.max() - x.min())
         value, censored = _values(ds)
         est = ~censored & (value > 0)
         lo = np.asarray(ds["ci_low"].values, dtype=float)
