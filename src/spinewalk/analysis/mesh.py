@@ -67,7 +67,8 @@ def quantized_normal(levels: int) -> tuple[np.ndarray, np.ndarray]:
     sum to 1 and the mean is 0."""
     if not isinstance(levels, int) or isinstance(levels, bool) or levels < 2:
         raise ParameterError(f"the mesh needs at least 2 levels of the draws; got {levels!r}")
-    edges = np.concatenate([[-np.inf], np.linspace(-Z_MAX, Z_MAX, levels - 1), [np.inf]])
+    inner = np.linspace(-Z_MAX, Z_MAX, levels - 1) if levels > 2 else np.zeros(1)  # 2: halves
+    edges = np.concatenate([[-np.inf], inner, [np.inf]])
     mass = np.diff(ndtr(edges))
     finite = np.isfinite(edges)
     pdf = np.where(finite, np.exp(-0.5 * np.where(finite, edges, 0.0) ** 2), 0.0)

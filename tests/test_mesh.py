@@ -1,0 +1,106 @@
+"""The mesh method's parts (spinewalk.analysis.mesh) against independent facts: the quantized
+draws keep the normal's mass, mean and variance; a chain of one-step transitions from touchdown
+to touchdown retraces a simulated run on the step terrain; the chain's solution is the closed form
+of a small absorbing chain; and bad requests are refused."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.sparse import csr_matrix
+
+from spinewalk import _kernel as K
+from spinewalk import make_config, simulate
+from spinewalk.analysis import mesh as M
+from spinewalk.model.geometry import rest_state
+from spinewalk.model.packing import pack, start_vector
+from spinewalk.model.params import ParameterError
+from spinewalk.model.terrain import step_offsets
+
+
+@pytest.mark.parametrize("levels", [2, 5, 7, 11])
+def test_quantized_draws_keep_the_normals_mass_mean_and_variance(levels):
+    """Bin masses are the normal's (they sum to 1, symmetric), the values' mean is 0 and their
+    variance 1: the quantized terrain is as rough as the one it stands for."""
+    z, p = M.quantized_normal(levels)
+    assert len(z) == len(p) == levels
+    assert p.sum() == pytest.approx(1.0, abs=1e-14)
+    assert np.allclose(p, p[::-1], atol=1e-15) and np.allclose(z, -z[::-1], atol=1e-14)
+    assert float(np.sum(p * z)) == pytest.approx(0.0, abs=1e-14)
+    assert float(np.sum(p * z * z)) == pytest.approx(1.0, abs=1e-12)
+    assert np.all(np.diff(z) > 0)
+
+
+def test_too_few_levels_are_refused():
+    with pytest.raises(ParameterError, match="at least 2 levels"):
+        M.quantized_normal(1)
+
+
+@pytest.mark.numerics
+def test_one_step_transitions_retrace_a_simulated_run_on_the_step_terrain():
+    """From the start, one front step at a time, each with the offsets the run met (the front's
+    k-th draw, the rear's pending one carried in the state, a second rear touchdown's draw),
+    the transitions land where the whole run's front touchdowns did. Each transition restarts
+    the integrator at the touchdown, so the two differ by the integrator's error, a few rtol
+    (1e-10) over a step: 1e-7 leaves room on any CPU while a wrong offset or stall clock moves
+    the state by 1e-3 or more."""
+    sigma, seed = 0.03, 5
+    config = make_config(terrain="steps", terrain_sigma=sigma, terrain_seed=seed,
+                         max_steps_front=12, t_end=30, output_rate=0.0)
+    run = simulate(config)
+    ev = run.raw.events
+    fronts = ev[(ev[:, K.EV_WHEEL] == K.FRONT) & (ev[:, K.EV_DIR] == K.FORWARD)]
+    assert len(fronts) == 12
+    rear_draws = step_offsets(sigma, seed, 0, 100)
+    front_draws = step_offsets(sigma, seed, 1, 100)
+    start = rest_state(config)
+    y = start_vector(config, start)
+    data = np.array(pack(config, start).data)
+    data[K.D_LAST_STEP + K.REAR] = 0.0
+    data[K.D_NEXT[K.REAR]] = rear_draws[0]
+    used = 0  # the rear's forward touchdowns so far
+    twice = 0
+    for k, record in enumerate(fronts):
+        outcome, cause, _, y_out, d_out, n_rear = M.front_steps(
+            config, y[None], data[None], np.array([front_draws[k]]),
+            np.array([rear_draws[used + 1]]))
+        assert outcome[0] == K.WALKING and cause[0] == K.EndCause.FRONT_STEPS.value
+        n = int(n_rear[0])
+        twice += n >= 2
+        y, data = y_out[0], d_out[0]
+        if n >= 1:  # the rear's next pending offset: what the mesh branches over
+            data[K.D_NEXT[K.REAR]] = rear_draws[used + n]
+        used += n
+        assert np.max(np.abs(y[:K.N_MECH] - record[K.EV_Y_AFTER_COLS][:K.N_MECH])) < 1e-7
+        assert np.allclose(data[:4], record[K.EV_FEET_AFTER_COLS], atol=1e-7)
+    assert twice >= 1  # the second rear touchdown's draw was exercised
+
+
+def test_the_chain_solution_is_a_small_absorbing_chains_closed_form():
+    """Two transient states, a -> b w.p. 0.5 (else absorbed), b -> a w.p. 0.8, b -> b w.p. 0.1:
+    lambda_2 is the largest eigenvalue of Q, the expected visits are (I - Q)^-1 1, the start
+    distribution's average of them the steps from the start."""
+    chain = M.Chain(points=2, rows=[(np.array([0, 1, 1]), np.array([1, 0, 1]),
+                                     np.array([0.5, 0.8, 0.1]))],
+                    initial=(np.array([0, 1]), np.array([0.3, 0.6])))
+    Q = np.array([[0.0, 0.5], [0.8, 0.1]])
+    out = M.solve(chain)
+    lam = max(abs(np.linalg.eigvals(Q)))
+    visits = np.linalg.solve(np.eye(2) - Q, np.ones(2))
+    assert out["lambda2"] == pytest.approx(lam, rel=1e-12)
+    assert out["mfpt_stationary"] == pytest.approx(1 / (1 - lam), rel=1e-12)
+    assert out["mfpt_steps"] == pytest.approx(0.3 * visits[0] + 0.6 * visits[1], rel=1e-12)
+    assert isinstance(chain.matrix(), csr_matrix)
+
+
+def test_the_mesh_refuses_what_it_cannot_mesh():
+    with pytest.raises(ParameterError, match="step terrain"):
+        M.mesh_mfpt(make_config(terrain_sigma=0.03))
+    with pytest.raises(ParameterError, match="step terrain"):
+        M.mesh_mfpt(make_config(terrain="steps"))
+    with pytest.raises(ParameterError, match="passive spine"):
+        M.mesh_mfpt(make_config(terrain="steps", terrain_sigma=0.03, controller="phase",
+                                A_top=0.005))
+    with pytest.raises(ParameterError, match="cell > 0"):
+        M.mesh_mfpt(make_config(terrain="steps", terrain_sigma=0.03), cell=-1.0)
+    assert math.isfinite(M.Z_MAX)
