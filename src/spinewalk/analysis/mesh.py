@@ -16,10 +16,11 @@ step meets the draw's mean, 0; such steps are counted.)
 The draws are quantized: ``levels`` bins of equal width over [-Z_MAX, Z_MAX] standard deviations
 (the outer two open to infinity), each drawn as its conditional mean with its probability.
 
-The mesh covers the reachable set only. The state space is cut into the cells of a regular grid
-of side ``cell`` in scaled coordinates (each coordinate over its spread in a short Monte Carlo
-pilot, the three offsets over sigma); a mesh point is a cell that some transition reached,
-represented by the exact state that reached it first. From the start's first touchdowns, every
+The mesh covers the reachable set only. The three offsets take the quantized values only, and
+are kept exactly: states with different offsets are never merged. The other coordinates are cut
+into the cells of a regular grid of side ``cell`` in scaled coordinates (each over its spread in
+a short Monte Carlo pilot). A mesh point is a cell (with its three offsets) that some transition
+reached, represented by the exact state that reached it first. From the start's first touchdowns, every
 quantized transition of every mesh point is simulated, generation by generation, and each
 result goes to its cell's point (a new point if the cell is new), until no new cell turns up. A
 transition that fails goes to the absorbing state.
@@ -128,7 +129,10 @@ class _Mesh:
 
     def assign(self, y: np.ndarray, data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each state's mesh point (its cell's), and the rows that made new points."""
-        keys = np.floor(self.coordinates(y, data) / self.cell).astype(np.int64)
+        c = self.coordinates(y, data)
+        n = N_CONTINUOUS
+        keys = np.column_stack([np.floor(c[:, :n] / self.cell),
+                                np.round(c[:, n:] * 1e6)]).astype(np.int64)
         keys = np.ascontiguousarray(keys).view(np.dtype((np.void, 8 * keys.shape[1]))).ravel()
         unique, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
         ids = np.empty(len(unique), dtype=np.int64)
@@ -157,6 +161,11 @@ class _Mesh:
                                   weight[kept]])
         sources = np.concatenate([np.repeat(source[landed], L), source[kept]])
         return ys, datas, weights, sources
+
+
+#: The Markov coordinates gridded in cells (the angles and rates, the gap, the rear's clock); the
+#: three offsets after them are kept exactly.
+N_CONTINUOUS = 10
 
 
 def markov_coordinates(y: np.ndarray, data: np.ndarray, phi: float) -> np.ndarray:
@@ -316,23 +325,52 @@ def build_chain(mesh: _Mesh, executor, progress=None) -> Chain:
 def solve(chain: Chain) -> dict[str, float]:
     """lambda_2 (the largest eigenvalue of the transient block Q), the metastable MFPT
     1 / (1 - lambda_2), and the expected front steps from the start (module docstring)."""
-    from scipy.sparse import identity
-    from scipy.sparse.linalg import eigs, spsolve
-
     n = chain.points
     if n == 0:  # every start fails before its first front touchdown
         return {"lambda2": 0.0, "mfpt_stationary": 1.0, "mfpt_steps": 0.0}
     Q = chain.matrix()
-    if n > 16:
-        lam = eigs(Q, k=1, which="LM", return_eigenvectors=False, tol=1e-13, maxiter=50 * n)
-        lam2 = float(np.max(np.abs(lam)))
-    else:
-        lam2 = float(np.max(np.abs(np.linalg.eigvals(Q.toarray()))))
-    visits = spsolve(identity(n, format="csc") - Q.tocsc(), np.ones(n))
+    lam2 = _perron(Q)
+    visits = expected_visits(Q)
     to, p = chain.initial if chain.initial else (np.empty(0, dtype=int), np.empty(0))
     steps = float(np.sum(p * visits[to]))
     stationary = math.inf if lam2 >= 1.0 else 1.0 / (1.0 - lam2)
     return {"lambda2": lam2, "mfpt_stationary": stationary, "mfpt_steps": steps}
+
+
+def _perron(Q) -> float:
+    """The largest eigenvalue of the nonnegative Q (real, its spectral radius: Perron-Frobenius),
+    by ARPACK; dense for small chains."""
+    from scipy.sparse.linalg import eigs
+
+    n = Q.shape[0]
+    if n <= 64:
+        return float(np.max(np.abs(np.linalg.eigvals(Q.toarray()))))
+    lam = eigs(Q, k=1, which="LM", return_eigenvectors=False, tol=1e-12, ncv=min(n - 1, 40),
+               maxiter=100 * n)
+    return float(np.max(np.abs(lam)))
+
+
+def expected_visits(Q, rtol: float = 1e-12) -> np.ndarray:
+    """(I - Q)^-1 1: the expected visits to transient states before absorption, from each.
+    Direct (SuperLU) for small chains; for large ones GMRES with an incomplete-LU
+    preconditioner (I - Q is an M-matrix, which ILU handles well), checked by its residual."""
+    from scipy.sparse import identity
+    from scipy.sparse.linalg import LinearOperator, gmres, spilu, spsolve
+
+    n = Q.shape[0]
+    A = (identity(n, format="csc") - Q.tocsc()).tocsc()
+    b = np.ones(n)
+    if n <= 4000:
+        return np.asarray(spsolve(A, b))
+    ilu = spilu(A, drop_tol=1e-7, fill_factor=20)
+    M = LinearOperator((n, n), ilu.solve)
+    x, info = gmres(A, b, x0=ilu.solve(b), M=M, rtol=rtol, atol=0.0, restart=100,
+                    maxiter=200)
+    residual = float(np.linalg.norm(A @ x - b) / np.linalg.norm(b))
+    if info != 0 and residual > 1e3 * rtol:
+        raise RuntimeError(f"the mesh's visits did not converge (GMRES: {info}, relative "
+                           f"residual {residual:.2e})")
+    return x
 
 
 def _pilot_scale(config: Config, seed: int) -> np.ndarray:
