@@ -18,6 +18,7 @@ import re
 import string
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -423,3 +424,45 @@ def test_a_huge_exponent_fails_at_once():
         with pytest.raises(ParameterError, match="grid 'alpha|--param 'alpha"):
             call()
         assert time.perf_counter() - t0 < 1.0
+
+
+# ---- terrain files -----------------------------------------------------------------------------
+
+CSV_HEADERS = st.one_of(st.sampled_from(["x,h", "h,x", "x,h,extra", " x , h ", "x", "h", "x,z",
+                                         "X,H", "x;h", "", "x,h,x"]),
+                        st.text(alphabet="xhz, ;\t", max_size=8))
+CSV_CELLS = st.one_of(NUMBER_TEXTS, WORD_TEXTS,
+                      st.floats(allow_nan=True, allow_infinity=True).map(repr),
+                      st.integers(-5, 60).map(str))
+CSV_ROWS = st.lists(st.lists(CSV_CELLS, min_size=0, max_size=3).map(",".join), max_size=8)
+# Profiles that may well be valid: increasing x from before the walker's start (2.3 m) with h = 0
+# there, then small bumps, so that the valid path (the run reached) is fuzzed too.
+VALID_PROFILES = st.lists(st.floats(-0.05, 0.05), min_size=1, max_size=6).map(
+    lambda hs: "x,h\n-1,0\n2.5,0\n" + "".join(f"{3 + k},{h!r}\n" for k, h in enumerate(hs)))
+
+
+@settings(max_examples=budget(150), **SETTINGS)
+@given(content=st.one_of(
+    st.builds(lambda head, rows: "\n".join([head, *rows]) + "\n", CSV_HEADERS, CSV_ROWS),
+    VALID_PROFILES, st.binary(max_size=200)))
+def test_terrain_files(stubs, tmp_path_factory, content):
+    """``simulate --set terrain_file=FILE`` with CSV of any header (missing, reordered or extra
+    columns), any cells (numbers that overflow, nan, inf, words, empty), rows of any length, valid
+    profiles with bumps, and bytes that are not text: the run is reached only with a profile
+    whose x strictly increases, whose values are finite and which is 0 under the walker's start;
+    otherwise one line naming terrain_file and the file. (150 examples.)"""
+    path = tmp_path_factory.mktemp("terrain") / "ground.csv"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content, encoding="utf-8", errors="surrogatepass")
+    kind, line = invoke(["simulate", "--set", f"terrain_file={path}"])
+    if kind == "ok":
+        from spinewalk.model.terrain import front_start_x, read_profile
+
+        config = make_config(**stubs[-1])  # what reached the run is valid
+        x, h = read_profile(path)
+        assert np.all(np.isfinite(x)) and np.all(np.isfinite(h)) and np.all(np.diff(x) > 0)
+        assert np.interp(front_start_x(config), x, h) == 0 and np.all(h[x <= 2.3] == 0)
+    else:
+        assert "terrain_file" in line and one_line(str(path)) in line, line
