@@ -1,8 +1,8 @@
-"""Data kept safe under faults (docs/reliability.md): ``spinewalk sweep --store`` and ``spinewalk
-optimize`` killed with SIGKILL part-way keep every finished point and trial, and the same command
-resumes to completion; a full disk while a store or a study is written gives one line and leaves
-a store that opens (or none at all) and a study that keeps its trials, and the same command
-resumes once there is room.
+"""Data kept safe under faults (docs/reliability.md): ``spinewalk sweep --store``, ``spinewalk mfpt
+--store`` and ``spinewalk optimize`` killed with SIGKILL part-way keep every finished point, run
+and trial, and the same command resumes to completion; a full disk while a store or a study is
+written gives one line and leaves a store that opens (or none at all) and a study that keeps its
+trials, and the same command resumes once there is room.
 
 The commands run as a user runs them, in a process of their own (the console script), killed
 with SIGKILL (kill -9: no handler runs, nothing is flushed). A full disk is made two ways: a
@@ -143,6 +143,48 @@ def test_a_killed_optimize_command_keeps_its_trials_and_resumes(tmp_path):
     assert states.count("COMPLETE") == 12
     assert "RUNNING" not in states and "WAITING" not in states
     assert json.loads(out.stdout)["n_trials"] == 12
+
+
+MFPT_ARGS = ["mfpt", "--runs", "24", "--max-steps", "150", "--workers", "1", "--set",
+             "terrain_sigma=0.04", "--no-progress", "--json"]  # 8 blocks of 3 runs, ~0.1 s a run
+
+
+def test_a_killed_mfpt_command_keeps_its_runs_and_resumes(tmp_path):
+    """``spinewalk mfpt --store`` (Monte Carlo runs on terrain_seed 0 .. 23, a sweep over it)
+    killed with SIGKILL once at least 3 of its 8 blocks are in the store: the store opens, each
+    finished run equals the same run computed in-process, and the same command resumes it without
+    writing the finished blocks again, to the result of an uninterrupted run (every number but
+    kernel_s, the seconds of the runs it made)."""
+    from spinewalk.analysis.mfpt import mfpt, run_params
+    from spinewalk.model.params import make_config
+
+    store = tmp_path / "mc.zarr"
+    args = [*MFPT_ARGS, "--store", str(store)]
+    proc = subprocess.Popen([*SPINEWALK, *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    _kill_when(proc, lambda: _done_chunks(store) >= 3)
+    partial = S.open_sweep(store).load()
+    done = partial["done"].values.astype(bool)
+    assert 3 <= done.sum() < done.size, "the kill came too late to test anything"
+    seeds = list(range(24))
+    reference = S.run_sweep({"terrain_seed": seeds},
+                            run_params(make_config(terrain_sigma=0.04), 150), workers=1).load()
+    _same_points(partial, reference, done)
+    kept = {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in (store / "n_steps_front" / "c")
+            .iterdir() if p.is_file()}
+    assert len(kept) >= 3
+    out = _run(args)
+    assert out.returncode == 0, out.stderr
+    resumed = json.loads(out.stdout)
+    uninterrupted = mfpt(terrain_sigma=0.04, runs=24, max_steps=150, workers=1).to_dict()
+    assert uninterrupted["failures"] > 0  # the estimate S / F and its interval are compared too
+    resumed.pop("kernel_s"), uninterrupted.pop("kernel_s")
+    assert resumed == json.loads(json.dumps(uninterrupted))
+    final = S.open_sweep(store).load()
+    assert final["done"].values.all()
+    _same_points(final, reference, np.ones(done.shape, dtype=bool))
+    for path, stamp in kept.items():  # finished blocks were not computed or written again
+        assert (path.stat().st_ino, path.stat().st_mtime_ns) == stamp, path
 
 
 # ---- a full disk --------------------------------------------------------------------------------
