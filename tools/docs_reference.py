@@ -347,11 +347,15 @@ API_PAGES = {
         ("spinewalk.impact", "spinewalk.model.impact", None),
         ("spinewalk.summary", "spinewalk.summary", None),
     ]),
-    "api-analysis.md": ("Reference: Python API, gait analysis", [
+    "api-analysis.md": ("Reference: Python API, gait analysis and rough ground", [
         ("spinewalk.gait", "spinewalk.analysis.gait", None),
         ("spinewalk.analysis.sensitivity", "spinewalk.analysis.sensitivity", None),
         ("spinewalk.basins", "spinewalk.analysis.basins", None),
         ("spinewalk.modes", "spinewalk.analysis.modes", None),
+        ("spinewalk.analysis.mfpt", "spinewalk.analysis.mfpt", None),
+        ("spinewalk.analysis.mfpt_stats", "spinewalk.analysis.mfpt_stats", None),
+        ("spinewalk.analysis.mesh", "spinewalk.analysis.mesh", None),
+        ("spinewalk.analysis.robustness", "spinewalk.analysis.robustness", None),
     ]),
     "api-studies.md": ("Reference: Python API, sweeps and the paper's reproduction", [
         ("spinewalk.sweep", "spinewalk.studies.sweep", None),
@@ -369,6 +373,7 @@ API_PAGES = {
         ("spinewalk.figures", "spinewalk.plots.figures", None),
         ("spinewalk.animation", "spinewalk.plots.animation", None),
         ("spinewalk.plots.ground", "spinewalk.plots.ground", None),
+        ("spinewalk.plots.mfpt", "spinewalk.plots.mfpt", None),
     ]),
 }
 
