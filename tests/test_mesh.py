@@ -18,7 +18,7 @@ from spinewalk.model.params import ParameterError
 from spinewalk.model.terrain import step_offsets
 
 
-@pytest.mark.parametrize("levels", [2, 5, 7, 11])
+@pytest.mark.parametrize("levels", [5, 7, 11, 21])
 def test_quantized_draws_keep_the_normals_mass_mean_and_variance(levels):
     """Bin masses are the normal's (they sum to 1, symmetric), the values' mean is 0 and their
     variance 1: the quantized terrain is as rough as the one it stands for."""
@@ -32,8 +32,8 @@ def test_quantized_draws_keep_the_normals_mass_mean_and_variance(levels):
 
 
 def test_too_few_levels_are_refused():
-    with pytest.raises(ParameterError, match="at least 2 levels"):
-        M.quantized_normal(1)
+    with pytest.raises(ParameterError, match="at least 5 levels"):
+        M.quantized_normal(3)
 
 
 @pytest.mark.numerics

@@ -95,12 +95,13 @@ class _Output(NamedTuple):
 
 @njit(cache=True)
 def simulate_kernel(p_in, y0, t0, t_end, options, out_times, stop_on_lift_off, max_events,
-                    stop_after_front_steps=0, t_last_rear=np.nan):
+                    stop_after_front_steps=0, t_last_rear=np.inf):
     """The hybrid run: integrate, and at each guard crossing apply the walker's reset or end the run.
 
     ``p_in`` is a ``Packed(model, data)``: the model is only read, the run works on a copy of the
     data (the start's feet; the last-step times are set to t0 here, the rear's to
-    ``t_last_rear`` when given: a run that goes on from a front touchdown, the mesh method's).
+    ``t_last_rear`` when given (finite; the default, inf, is none: not NaN, which numba's cache
+    could never match, NaN being unequal to itself): a run that goes on from a front touchdown, the mesh method's).
     ``options`` is an ``integrator.Options``.
 
     Returns a :class:`RunResult`. Its ``cause`` is the index of the guard that ended the run, or
@@ -111,7 +112,7 @@ def simulate_kernel(p_in, y0, t0, t_end, options, out_times, stop_on_lift_off, m
     """
     p = Packed(p_in.model, p_in.data.copy())
     y = y0.copy()
-    p.data[D_LAST_STEP + REAR] = t0 if np.isnan(t_last_rear) else t_last_rear
+    p.data[D_LAST_STEP + REAR] = t0 if t_last_rear == np.inf else t_last_rear
     p.data[D_LAST_STEP + FRONT] = t0
     start_normals(p)
     n_out = out_times.shape[0]

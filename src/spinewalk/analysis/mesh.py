@@ -5,24 +5,25 @@ On the step terrain (``terrain = steps``) the walker is a Markov chain on the fr
 touchdowns. Its state right after one: the angles and rates (8), the feet's gap along the slope,
 the time since the rear's last forward touchdown (its stall clock), the offsets of the two stance
 feet's lines and the rear wheel's pending offset (the one its next forward touchdown meets, drawn
-at its last one). One front-to-front transition draws the front's
-next offset, which decides where the front lands, and at the rear's touchdown in between the
-rear's next pending offset, which the step does not feel (it only enters the next state). So a
-mesh point costs one simulated step per front offset, and each result branches over the rear's
-draws for free. A rear wheel that lands twice in one front step meets a draw inside the step:
-such a step is simulated again for each level of that draw. (A third rear touchdown in one front
-step meets the draw's mean, 0; such steps are counted.)
+at its last one). One front-to-front transition draws the front's next offset, which decides
+where the front lands, and at each rear touchdown in between the rear's next offset. That one
+steers the rest of the step (the rear's next leg must not have met its line by the front's
+touchdown), so it is drawn inside the step, never set afterwards: a mesh point costs a simulated
+step for each level of the front's offset, again for each level of the rear's draw where the rear
+landed, and where it landed twice, for each level of the second draw. (A third rear touchdown in
+one front step meets the draw's mean, 0; such steps are counted.)
 
 The draws are quantized: ``levels`` bins of equal width over [-Z_MAX, Z_MAX] standard deviations
-(the outer two open to infinity), each drawn as its conditional mean with its probability.
+(the outer two open to infinity), each drawn as its conditional mean, rescaled to keep the
+variance, with its probability.
 
-The mesh covers the reachable set only. The three offsets take the quantized values only, and
-are kept exactly: states with different offsets are never merged. The other coordinates are cut
-into the cells of a regular grid of side ``cell`` in scaled coordinates (each over its spread in
-a short Monte Carlo pilot). A mesh point is a cell (with its three offsets) that some transition
-reached, represented by the exact state that reached it first. From the start's first touchdowns, every
-quantized transition of every mesh point is simulated, generation by generation, and each
-result goes to its cell's point (a new point if the cell is new), until no new cell turns up. A
+The mesh covers the reachable set only, as Saglam and Byl build it. Its first points are the
+states at the front touchdowns of ``samples`` steps of walkers on the real (unquantized) step
+terrain, restarted at the start when they fail: they are dense where the chain spends its time.
+Distances are measured in scaled coordinates (each coordinate over its spread among those
+states, the offsets over sigma). Every quantized transition of every point is simulated, and a
+result goes to its nearest point (scipy's cKDTree), or, farther than ``radius`` from all of them,
+becomes a new point whose transitions are simulated in turn, until no result is that far. A
 transition that fails goes to the absorbing state.
 
 With Q the transition matrix among the mesh points, the metastable MFPT is 1 / (1 - lambda_2),
@@ -30,8 +31,8 @@ lambda_2 the largest eigenvalue of Q (the second of the whole chain, whose first
 absorbing state's); and the expected number of front steps from the start, counted as
 ``n_steps_front`` counts them (the first front touchdown is step 1), is the average of
 (I - Q)^-1 1 over the start's first touchdowns, 0 for a start that fails before it: what Monte
-Carlo from the start estimates. The mesh's own convergence is the same numbers at ``coarse``
-times the cell.
+Carlo from the start estimates. The mesh's own convergence is the same numbers from a quarter of
+the samples.
 """
 
 from __future__ import annotations
@@ -50,11 +51,12 @@ from ..model.params import Config, ParameterError
 
 Z_MAX = 3.5  # the quantized draws' inner bins cover [-Z_MAX, Z_MAX] standard deviations
 LEVELS = 7
-CELL = 1.0  # the grid's side in scaled coordinates
-COARSE = 2.0  # the convergence check's cell, as a multiple of CELL
+MIN_LEVELS = 5
+SAMPLES = 20_000  # sampled front touchdowns: the mesh's first points
+RADIUS = 1.0  # a result farther than this from every point (scaled units) becomes a new one
+COARSE = 4  # the convergence check uses SAMPLES / COARSE samples
+WALKERS = 500  # walkers sampled side by side
 MAX_POINTS = 400_000
-PILOT_RUNS = 8
-PILOT_STEPS = 60
 _DRAWS = 3  # offsets per wheel in a transition's model vector (all 0: see _Mesh.steps)
 _CHUNK = 512  # transitions per task on the workers
 
@@ -66,10 +68,11 @@ def quantized_normal(levels: int) -> tuple[np.ndarray, np.ndarray]:
     alone lose the spread within each bin: at 7 levels a quarter of it, and the walker then
     meets smoother ground than the one it is meant to), and its probability mass. The masses
     sum to 1 and the mean is 0."""
-    if not isinstance(levels, int) or isinstance(levels, bool) or levels < 2:
-        raise ParameterError(f"the mesh needs at least 2 levels of the draws; got {levels!r}")
-    inner = np.linspace(-Z_MAX, Z_MAX, levels - 1) if levels > 2 else np.zeros(1)  # 2: halves
-    edges = np.concatenate([[-np.inf], inner, [np.inf]])
+    if not isinstance(levels, int) or isinstance(levels, bool) or levels < MIN_LEVELS:
+        raise ParameterError(f"the mesh needs at least {MIN_LEVELS} levels of the draws; got "
+                             f"{levels!r} (fewer bins either lose the draws' spread or keep it "
+                             f"by rare, huge steps)")
+    edges = np.concatenate([[-np.inf], np.linspace(-Z_MAX, Z_MAX, levels - 1), [np.inf]])
     mass = np.diff(ndtr(edges))
     finite = np.isfinite(edges)
     pdf = np.where(finite, np.exp(-0.5 * np.where(finite, edges, 0.0) ** 2), 0.0)
@@ -103,69 +106,60 @@ class Chain:
 
 
 class _Mesh:
-    """One walker's chain at one cell size (module docstring)."""
+    """One walker's chain (module docstring): its points' states and coordinates, and the tree
+    that finds a state's nearest point."""
 
-    def __init__(self, config: Config, levels: int, cell: float, scale: np.ndarray,
-                 max_points: int):
+    def __init__(self, config: Config, levels: int, radius: float, max_points: int):
         self.config = config
         self.sigma = config.terrain.terrain_sigma
         self.phi = config.walker.phi
         self.z, self.p = quantized_normal(levels)
-        self.cell = cell
-        self.scale = scale
+        self.radius = radius
         self.max_points = max_points
-        self.cells: dict[bytes, int] = {}
         self.model = transition_model(config)
         run = config.run
         self.options = (float(run.rtol), float(run.atol), float(run.max_step),
                         float(run.event_tol), float(run.simultaneous), 2_000_000,
                         float(K.CHATTER_S))
         self.t_step = 2 * run.stall_time + 1.0  # a step takes less, or the walker stalled
+        self.spread = np.ones(13)
+        self.coords = np.empty((0, 13))
+        self.tree = None
 
     def coordinates(self, y: np.ndarray, data: np.ndarray) -> np.ndarray:
         """Scaled coordinates of states at a front touchdown (rows): :func:`markov_coordinates`
-        over the mesh's units."""
-        return markov_coordinates(y, data, self.phi) / self.scale
+        over their spread among the samples (the offsets over sigma)."""
+        return markov_coordinates(y, data, self.phi) / self.spread
+
+    def add(self, coords: np.ndarray) -> np.ndarray:
+        """New points at ``coords``; their indices."""
+        from scipy.spatial import cKDTree
+
+        first = len(self.coords)
+        self.coords = np.concatenate([self.coords, coords])
+        if len(self.coords) > self.max_points:
+            raise ParameterError(f"the mesh grew past {self.max_points} points before covering "
+                                 f"the reachable set: use a larger radius or fewer levels")
+        self.tree = cKDTree(self.coords)
+        return np.arange(first, len(self.coords))
 
     def assign(self, y: np.ndarray, data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each state's mesh point (its cell's), and the rows that made new points."""
+        """Each state's mesh point (its nearest), and the rows that made new points: those
+        farther than ``radius`` from every point, thinned among themselves to one per cell of
+        side ``radius`` (the others of a cell go to its new point)."""
         c = self.coordinates(y, data)
-        n = N_CONTINUOUS
-        keys = np.column_stack([np.floor(c[:, :n] / self.cell),
-                                np.round(c[:, n:] * 1e6)]).astype(np.int64)
+        dist, to = self.tree.query(c)
+        far = np.flatnonzero(dist > self.radius)
+        if len(far) == 0:
+            return to, np.empty(0, dtype=np.int64)
+        keys = np.floor(c[far] / self.radius).astype(np.int64)
         keys = np.ascontiguousarray(keys).view(np.dtype((np.void, 8 * keys.shape[1]))).ravel()
-        unique, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-        ids = np.empty(len(unique), dtype=np.int64)
-        new_rows = []
-        for u, (key, row) in enumerate(zip(unique.tolist(), first.tolist())):
-            j = self.cells.get(key)
-            if j is None:
-                j = self.cells[key] = len(self.cells)
-                new_rows.append(row)
-            ids[u] = j
-        if len(self.cells) > self.max_points:
-            raise ParameterError(f"the mesh grew past {self.max_points} points before covering "
-                                 f"the reachable set: use a larger cell or fewer levels")
-        return ids[inverse.ravel()], np.asarray(new_rows, dtype=np.int64)
+        _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        new = far[first]
+        ids = self.add(c[new])
+        to[far] = ids[inverse.ravel()]
+        return to, new
 
-    def branches(self, y, data, n_rear, weight, source):
-        """The next states of simulated steps that ended at a front touchdown: over the rear's
-        draws where the rear landed (its pending offset is then new), as they are where not."""
-        landed = np.flatnonzero(n_rear > 0)
-        kept = np.flatnonzero(n_rear == 0)
-        L = len(self.z)
-        ys = np.concatenate([np.repeat(y[landed], L, axis=0), y[kept]])
-        datas = np.concatenate([np.repeat(data[landed], L, axis=0), data[kept]])
-        datas[:len(landed) * L, K.D_NEXT[K.REAR]] = np.tile(self.sigma * self.z, len(landed))
-        weights = np.concatenate([np.repeat(weight[landed], L) * np.tile(self.p, len(landed)),
-                                  weight[kept]])
-        sources = np.concatenate([np.repeat(source[landed], L), source[kept]])
-        return ys, datas, weights, sources
-
-
-#: The Markov coordinates gridded in cells (the angles and rates, the gap, the rear's clock); the
-#: three offsets after them are kept exactly.
-N_CONTINUOUS = 10
 
 
 def markov_coordinates(y: np.ndarray, data: np.ndarray, phi: float) -> np.ndarray:
@@ -197,7 +191,8 @@ def _step_chunk(model, rear_draws, datas, ys, t_end, options):
     from .._kernel.interrupt import call_deferring_sigint, redeliver_sigint
 
     models = np.repeat(np.asarray(model)[None, :], len(ys), axis=0)
-    models[:, K.P_GROUND] = rear_draws  # the offset a second rear touchdown meets
+    draws = np.asarray(rear_draws, dtype=float).reshape(len(ys), -1)
+    models[:, K.P_GROUND:K.P_GROUND + draws.shape[1]] = draws  # the rear's next offsets
     models.flags.writeable = False
     t0 = time.perf_counter()
     res, late = call_deferring_sigint(K.step_batch, models, np.ascontiguousarray(datas),
@@ -215,7 +210,8 @@ def front_steps(config: Config, ys: np.ndarray, datas: np.ndarray, fronts: np.nd
                 rear_draws: np.ndarray | None = None):
     """One front step of ``config``'s walker on the step terrain from each state ``ys[i]`` with
     run state ``datas[i]`` (at a front touchdown, t = 0), its front landing on the line at
-    offset ``fronts[i]`` [m] and a second rear touchdown on ``rear_draws[i]`` (default 0), in
+    offset ``fronts[i]`` [m], the rear drawing ``rear_draws[i]`` (default 0; a row of two: its
+    next two) at its touchdowns there, in
     this process: (outcome, cause, t_final, y, data, n_rear) arrays, a row per start, the data's
     rear last step relative to the new touchdown. For the mesh and the gait sensitivity (whose
     walker may be driven by the phase controller, clocked by the front's touchdowns)."""
@@ -235,9 +231,9 @@ def front_steps(config: Config, ys: np.ndarray, datas: np.ndarray, fronts: np.nd
 
 
 def _simulate(mesh: _Mesh, executor, ys, datas, fronts, rear_draws, chain: Chain):
-    """One front step from each (ys[i], datas[i]), the front landing on offset fronts[i] and a
-    second rear touchdown on rear_draws[i], in chunks on the executor; the rear's next draw after
-    its (last) touchdown is 0 (the caller branches it)."""
+    """One front step from each (ys[i], datas[i]), the front landing on offset fronts[i] and the
+    rear drawing rear_draws[i] = (its next offset after its first touchdown, after its second) at
+    its touchdowns there, in chunks on the executor."""
     from ..studies.executors import Task
 
     datas = datas.copy()
@@ -261,28 +257,42 @@ def _simulate(mesh: _Mesh, executor, ys, datas, fronts, rear_draws, chain: Chain
 
 
 def _advance(mesh, chain, executor, ys, datas, fronts, weights, sources):
-    """Simulate one step from each row (again, over the draw a second rear touchdown meets, for
-    the rows where the rear landed twice), send its results to their mesh points, record the
-    transitions (source -1: the start's) and return the new points' states."""
+    """Simulate one step from each row, over the rear's draws at its touchdowns in the step,
+    send its results to their mesh points, record the transitions (source -1: the start's) and
+    return the new points' states.
+
+    The rear's next offset is drawn at its touchdown and steers the rest of the step (its next
+    leg must not have met that line when the front lands), so it is drawn inside the step, never
+    set afterwards. A row is simulated with the rear's draws 0; where the rear landed, again for
+    each level of its first draw; where it then landed twice, for each level of the second (a
+    third touchdown meets 0)."""
     L = len(mesh.z)
-    res = _simulate(mesh, executor, ys, datas, fronts, np.zeros(len(ys)), chain)
-    twice = np.flatnonzero(res[4] >= 2)
-    if len(twice):
-        chain.double_rear += len(twice)
-        again = np.repeat(twice, L)
-        res2 = _simulate(mesh, executor, ys[again], datas[again], fronts[again],
-                         np.tile(mesh.sigma * mesh.z, len(twice)), chain)
-        once = np.flatnonzero(res[4] < 2)
-        res = [np.concatenate([a[once], b]) for a, b in zip(res, res2)]
-        weights = np.concatenate([weights[once], weights[again] * np.tile(mesh.p, len(twice))])
-        sources = np.concatenate([sources[once], sources[again]])
-    outcome, cause, y_out, data_out, n_rear = res
+    levels = mesh.sigma * mesh.z
+    done = []
+    rows = (ys, datas, fronts, np.zeros((len(ys), 2)), weights, sources)
+    for stage in range(3):
+        y, d, f, draws, w, src = rows
+        if len(y) == 0:
+            break
+        outcome, cause, y1, d1, n_rear = _simulate(mesh, executor, y, d, f, draws, chain)
+        final = n_rear <= stage if stage < 2 else np.ones(len(y), dtype=bool)
+        done.append((outcome[final], cause[final], y1[final], d1[final], w[final], src[final],
+                     n_rear[final]))
+        more = np.flatnonzero(~final)
+        chain.double_rear += len(more) if stage == 1 else 0
+        rep = np.repeat(more, L)
+        next_draws = draws[rep].copy()
+        next_draws[:, stage] = np.tile(levels, len(more))
+        rows = (y[rep], d[rep], f[rep], next_draws,
+                np.repeat(w[more], L) * np.tile(mesh.p, len(more)), src[rep])
+    outcome, cause, y_out, data_out, wb, sb, n_rear = (np.concatenate([part[k] for part in done])
+                                                       for k in range(7))
     stepped = (outcome == K.WALKING) & (cause == K.EndCause.FRONT_STEPS.value)
     chain.triple_rear += int(np.sum(n_rear[stepped] > 2))
     s = np.flatnonzero(stepped)
-    yb, db, wb, sb = mesh.branches(y_out[s], data_out[s], n_rear[s], weights[s], sources[s])
+    yb, db, wb, sb = y_out[s], data_out[s], wb[s], sb[s]
     to, new = mesh.assign(yb, db)
-    chain.points = len(mesh.cells)
+    chain.points = len(mesh.coords)
     start = sb < 0
     if np.any(start):
         chain.initial = (to[start], wb[start])
@@ -291,31 +301,76 @@ def _advance(mesh, chain, executor, ys, datas, fronts, weights, sources):
     return yb[new], db[new]
 
 
-def build_chain(mesh: _Mesh, executor, progress=None) -> Chain:
-    """The chain over the reachable set (module docstring)."""
-    chain = Chain()
+def _start(mesh: _Mesh):
+    """The start's rows: its state, with each pair of quantized first offsets (rear, front) and
+    their probability."""
     start = rest_state(mesh.config)
     d0 = np.array(pack(mesh.config, start).data)
     d0[K.D_LAST_STEP + K.REAR] = 0.0  # the rear's stall clock starts with the run
     y0 = start_vector(mesh.config, start)
     L = len(mesh.z)
     ys = np.repeat(y0[None, :], L * L, axis=0)
-    datas = np.repeat(np.asarray(d0)[None, :], L * L, axis=0)
-    datas[:, K.D_NEXT[K.REAR]] = np.tile(mesh.sigma * mesh.z, L)  # the rear's first offset
-    fronts = np.repeat(mesh.sigma * mesh.z, L)  # ... and the front's
+    datas = np.repeat(d0[None, :], L * L, axis=0)
+    datas[:, K.D_NEXT[K.REAR]] = np.tile(mesh.sigma * mesh.z, L)
+    fronts = np.repeat(mesh.sigma * mesh.z, L)
     weights = np.repeat(mesh.p, L) * np.tile(mesh.p, L)
+    return y0, d0, ys, datas, fronts, weights
+
+
+def sample(mesh: _Mesh, executor, n: int, seed: int, chain: Chain):
+    """The states at ``n`` front touchdowns of WALKERS walkers on the unquantized step terrain,
+    each restarted at the start when it fails (their draws from ``default_rng(seed)``)."""
+    rng = np.random.default_rng(seed)
+    y0, d0, *_ = _start(mesh)
+    walkers = min(WALKERS, n)
+    ys = np.repeat(y0[None, :], walkers, axis=0)
+    datas = np.repeat(d0[None, :], walkers, axis=0)
+    datas[:, K.D_NEXT[K.REAR]] = mesh.sigma * rng.standard_normal(walkers)
+    out_y, out_d = [], []
+    got = 0
+    while got < n:
+        fronts = mesh.sigma * rng.standard_normal(walkers)
+        draws = mesh.sigma * rng.standard_normal((walkers, 2))
+        outcome, cause, y1, d1, _ = _simulate(mesh, executor, ys, datas, fronts, draws, chain)
+        ok = (outcome == K.WALKING) & (cause == K.EndCause.FRONT_STEPS.value)
+        out_y.append(y1[ok])
+        out_d.append(d1[ok])
+        got += int(ok.sum())
+        ys = np.where(ok[:, None], y1, y0[None, :])
+        datas = np.where(ok[:, None], d1, d0[None, :])
+        restart = np.flatnonzero(~ok)
+        datas[restart, K.D_NEXT[K.REAR]] = mesh.sigma * rng.standard_normal(len(restart))
+    return np.concatenate(out_y)[:n], np.concatenate(out_d)[:n]
+
+
+def build_chain(mesh: _Mesh, executor, samples: int, seed: int, progress=None) -> Chain:
+    """The chain over the reachable set (module docstring)."""
+    chain = Chain()
+    y_s, d_s = sample(mesh, executor, samples, seed, chain)
+    raw = markov_coordinates(y_s, d_s, mesh.phi)
+    spread = np.maximum(raw.std(axis=0), 1e-3 * np.maximum(np.abs(raw).max(axis=0), 1e-9))
+    spread[-3:] = mesh.sigma
+    mesh.spread = spread
+    ids = mesh.add(mesh.coordinates(y_s, d_s))
+    chain.points = len(ids)
+    L = len(mesh.z)
+    _, _, ys, datas, fronts, weights = _start(mesh)
+    start_y, start_d = _advance(mesh, chain, executor, ys, datas, fronts, weights,
+                                np.full(L * L, -1, np.int64))
+    # the samples, then the start's new points, are the first generation
+    frontier_y = np.concatenate([y_s, start_y])
+    frontier_d = np.concatenate([d_s, start_d])
     first_id = 0
-    y_new, d_new = _advance(mesh, chain, executor, ys, datas, fronts, weights,
-                            np.full(L * L, -1, dtype=np.int64))
-    while len(y_new):
-        ids = np.arange(first_id, first_id + len(y_new))
-        first_id += len(y_new)
+    while len(frontier_y):
+        ids = np.arange(first_id, first_id + len(frontier_y))
+        first_id += len(frontier_y)
         chain.generations += 1
         if progress is not None:
             progress(chain)
-        y_new, d_new = _advance(mesh, chain, executor, np.repeat(y_new, L, axis=0),
-                                np.repeat(d_new, L, axis=0), np.tile(mesh.sigma * mesh.z, len(ids)),
-                                np.tile(mesh.p, len(ids)), np.repeat(ids, L))
+        frontier_y, frontier_d = _advance(
+            mesh, chain, executor, np.repeat(frontier_y, L, axis=0),
+            np.repeat(frontier_d, L, axis=0), np.tile(mesh.sigma * mesh.z, len(ids)),
+            np.tile(mesh.p, len(ids)), np.repeat(ids, L))
     return chain
 
 
@@ -373,37 +428,6 @@ def expected_visits(Q, rtol: float = 1e-12) -> np.ndarray:
     return x
 
 
-def _pilot_scale(config: Config, seed: int) -> np.ndarray:
-    """Each Markov coordinate's spread over the front touchdowns of a few short Monte Carlo runs
-    (angles, rates, the gap, the rear's stall clock), sigma for the offsets: the mesh's units."""
-    from ..simulate import simulate
-
-    rows = []
-    for i in range(PILOT_RUNS):
-        traj = simulate(config.replace(terrain_seed=seed + i, max_steps_front=PILOT_STEPS,
-                                       t_end=(PILOT_STEPS + 2) * config.run.stall_time + 1.0,
-                                       output_rate=0.0))
-        last_rear = 0.0
-        for row in traj.raw.events:
-            if row[K.EV_DIR] != K.FORWARD:
-                continue
-            if row[K.EV_WHEEL] == K.REAR:
-                last_rear = row[K.EV_T]
-                continue
-            y = row[K.EV_Y_AFTER_COLS]
-            f = row[K.EV_FEET_AFTER_COLS]
-            gap = along_slope(f[2] - f[0], f[3] - f[1], config.walker.phi)
-            rows.append(np.concatenate([y[:K.N_MECH], [gap, row[K.EV_T] - last_rear]]))
-    if len(rows) < 4:
-        raise ParameterError("the mesh's pilot runs fail at once on this terrain: too few front "
-                             "touchdowns to scale the mesh (lower terrain_sigma)")
-    rows = np.array(rows)
-    spread = np.std(rows, axis=0)
-    spread = np.maximum(spread, 1e-3 * np.maximum(np.max(np.abs(rows), axis=0), 1e-9))
-    sigma = config.terrain.terrain_sigma
-    return np.concatenate([spread, [sigma, sigma, sigma]])
-
-
 def check_mesh_config(config: Config) -> None:
     t = config.terrain
     if t.terrain != "steps" or not t.terrain_sigma > 0:
@@ -415,26 +439,29 @@ def check_mesh_config(config: Config) -> None:
 
 
 def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
-              progress: bool = False, levels: int = LEVELS, cell: float = CELL,
-              coarse: float = COARSE, max_points: int = MAX_POINTS):
-    """The mesh method's MFPT of ``config``'s walker on its step terrain, with grid cells of
-    side ``cell`` and ``coarse`` times that (an ``analysis.mfpt.MfptResult`` whose ``mesh`` holds
-    the numbers); ``seed``: the pilot runs' first terrain_seed."""
+              progress: bool = False, levels: int = LEVELS, samples: int = SAMPLES,
+              radius: float = RADIUS, coarse: int = COARSE, max_points: int = MAX_POINTS):
+    """The mesh method's MFPT of ``config``'s walker on its step terrain from ``samples``
+    sampled touchdowns (the sampling's draws from ``seed``), and from ``samples // coarse`` for
+    the convergence check (an ``analysis.mfpt.MfptResult`` whose ``mesh`` holds the numbers)."""
     from ..studies.executors import choose_executor
     from .mfpt import MfptResult
 
     check_mesh_config(config)
-    if not (isinstance(cell, (int, float)) and cell > 0 and isinstance(coarse, (int, float))
-            and coarse > 1):
-        raise ParameterError(f"the mesh needs cell > 0 and coarse > 1; got {cell}, {coarse}")
-    scale = _pilot_scale(config, seed)
+    if not (isinstance(radius, (int, float)) and radius > 0):
+        raise ParameterError(f"the mesh needs a radius > 0; got {radius!r}")
+    if not (isinstance(samples, int) and isinstance(coarse, int) and coarse > 1
+            and samples // coarse >= 100):
+        raise ParameterError(f"the mesh needs samples // coarse >= 100 (integers, coarse > 1); "
+                             f"got samples = {samples!r}, coarse = {coarse!r}")
     report = _reporter() if progress else None
     out = {}
     with choose_executor(workers or _cores(), None, None) as executor:
-        for name, side in (("coarse", coarse * cell), ("fine", cell)):
+        for name, n in (("coarse", samples // coarse), ("fine", samples)):
             t0 = time.perf_counter()
-            chain = build_chain(_Mesh(config, levels, side, scale, max_points), executor, report)
-            out[name] = {**solve(chain), "mesh_points": chain.points, "cell": side,
+            mesh = _Mesh(config, levels, radius, max_points)
+            chain = build_chain(mesh, executor, n, seed, report)
+            out[name] = {**solve(chain), "mesh_points": chain.points, "samples": n,
                          "generations": chain.generations,
                          "steps_simulated": chain.steps_simulated,
                          "double_rear_steps": chain.double_rear,
@@ -442,12 +469,14 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
                          "build_s": time.perf_counter() - t0}
     fine, rough = out["fine"], out["coarse"]
     numbers = {"mfpt_steps": fine["mfpt_steps"], "mfpt_stationary": fine["mfpt_stationary"],
-               "lambda2": fine["lambda2"], "mesh_points": fine["mesh_points"], "cell": cell,
-               "levels": levels, "mfpt_steps_coarse": rough["mfpt_steps"],
+               "lambda2": fine["lambda2"], "mesh_points": fine["mesh_points"],
+               "samples": samples, "radius": radius, "levels": levels,
+               "mfpt_steps_coarse": rough["mfpt_steps"],
                "mfpt_stationary_coarse": rough["mfpt_stationary"],
                "lambda2_coarse": rough["lambda2"], "mesh_points_coarse": rough["mesh_points"],
-               "cell_coarse": rough["cell"], "steps_simulated": fine["steps_simulated"]
-               + rough["steps_simulated"], "double_rear_steps": fine["double_rear_steps"],
+               "samples_coarse": rough["samples"],
+               "steps_simulated": fine["steps_simulated"] + rough["steps_simulated"],
+               "double_rear_steps": fine["double_rear_steps"],
                "triple_rear_steps": fine["triple_rear_steps"],
                "build_s": fine["build_s"], "build_s_coarse": rough["build_s"]}
     return MfptResult("mesh", None, kernel_s=fine["kernel_s"] + rough["kernel_s"], mesh=numbers)

@@ -54,7 +54,7 @@ def param_help(name: str, what: str) -> str:
 
 ConfigOpt = Annotated[Path | None, typer.Option(
     "--config", help="TOML file of parameters (docs/model.md names, flat or in [walker], "
-                     "[spine], [actuation], [run] tables); default: none, the model's defaults")]
+                     "[spine], [actuation], [terrain], [run] tables); default: none, the model's defaults")]
 PresetOpt = Annotated[str | None, typer.Option(
     "--preset", help="start from a named set of parameters (spinewalk presets lists them); "
                      "--config, --set and the flags win over it; default: model, docs/model.md's "

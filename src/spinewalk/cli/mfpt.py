@@ -45,7 +45,7 @@ PlotOpt = Annotated[Path | None, typer.Option(
 GridOpt = Annotated[list[str] | None, typer.Option(
     "--grid", help="NAME=start:stop:step or NAME=v1,v2,...: the MFPT of every design of the grid "
                    "(Monte Carlo, the same terrains for each); repeatable, one axis each")]
-LevelsOpt = Annotated[int, typer.Option("--levels", min=2, help="mesh: levels of each quantized "
+LevelsOpt = Annotated[int, typer.Option("--levels", min=5, help="mesh: levels of each quantized "
                                         "draw of the step terrain")]
 CellOpt = Annotated[float, typer.Option("--cell", min=0.0, help="mesh: side of the grid's cells, "
                                         "in units of each coordinate's spread (the coarse "

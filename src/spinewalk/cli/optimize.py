@@ -73,7 +73,9 @@ ParamOpt = Annotated[list[str] | None, typer.Option(
                     "fractions allowed, e.g. --param kappa=1/15:14/15")]
 ObjectiveOpt = Annotated[list[str] | None, typer.Option(
     "--objective", help="NAME:max or NAME:min, NAME a summary field (speed_mps, "
-                        "step_period_s, ...) or spectral_radius, min_slope, robustness; "
+                        "step_period_s, distance_m, ...) or spectral_radius, min_slope, "
+                        "robustness, mfpt, sigma_mfpt, gsn (rough ground: mfpt needs a "
+                        "terrain_sigma); "
                         "several: a multi-objective study (NSGA-II) and its Pareto front; "
                         "default speed_mps:max")]
 ConstraintOpt = Annotated[list[str] | None, typer.Option(
