@@ -39,8 +39,9 @@ def test_too_few_levels_are_refused():
 @pytest.mark.numerics
 def test_one_step_transitions_retrace_a_simulated_run_on_the_step_terrain():
     """From the start, one front step at a time, each with the offsets the run met (the front's
-    k-th draw, the rear's pending one carried in the state, a second rear touchdown's draw),
-    the transitions land where the whole run's front touchdowns did. Each transition restarts
+    k-th draw, the rear's pending one carried in the state, the rear's next two draws drawn at
+    its touchdowns in the step), the transitions land where the whole run's front touchdowns
+    did. Each transition restarts
     the integrator at the touchdown, so the two differ by the integrator's error, a few rtol
     (1e-10) over a step: 1e-7 leaves room on any CPU while a wrong offset or stall clock moves
     the state by 1e-3 or more."""
@@ -63,13 +64,12 @@ def test_one_step_transitions_retrace_a_simulated_run_on_the_step_terrain():
     for k, record in enumerate(fronts):
         outcome, cause, _, y_out, d_out, n_rear = M.front_steps(
             config, y[None], data[None], np.array([front_draws[k]]),
-            np.array([rear_draws[used + 1]]))
+            np.array([[rear_draws[used + 1], rear_draws[used + 2]]]))
         assert outcome[0] == K.WALKING and cause[0] == K.EndCause.FRONT_STEPS.value
         n = int(n_rear[0])
         twice += n >= 2
         y, data = y_out[0], d_out[0]
-        if n >= 1:  # the rear's next pending offset: what the mesh branches over
-            data[K.D_NEXT[K.REAR]] = rear_draws[used + n]
+        assert data[K.D_NEXT[K.REAR]] == rear_draws[used + n]  # drawn in the step
         used += n
         assert np.max(np.abs(y[:K.N_MECH] - record[K.EV_Y_AFTER_COLS][:K.N_MECH])) < 1e-7
         assert np.allclose(data[:4], record[K.EV_FEET_AFTER_COLS], atol=1e-7)
@@ -101,6 +101,8 @@ def test_the_mesh_refuses_what_it_cannot_mesh():
     with pytest.raises(ParameterError, match="passive spine"):
         M.mesh_mfpt(make_config(terrain="steps", terrain_sigma=0.03, controller="phase",
                                 A_top=0.005))
-    with pytest.raises(ParameterError, match="cell > 0"):
-        M.mesh_mfpt(make_config(terrain="steps", terrain_sigma=0.03), cell=-1.0)
+    with pytest.raises(ParameterError, match="radius > 0"):
+        M.mesh_mfpt(make_config(terrain="steps", terrain_sigma=0.03), radius=-1.0)
+    with pytest.raises(ParameterError, match="samples // coarse"):
+        M.mesh_mfpt(make_config(terrain="steps", terrain_sigma=0.03), samples=50)
     assert math.isfinite(M.Z_MAX)

@@ -52,7 +52,7 @@ from ..model.params import Config, ParameterError
 Z_MAX = 3.5  # the quantized draws' inner bins cover [-Z_MAX, Z_MAX] standard deviations
 LEVELS = 7
 MIN_LEVELS = 5
-SAMPLES = 20_000  # sampled front touchdowns: the mesh's first points
+SAMPLES = 8_000  # sampled front touchdowns: the mesh's first points
 RADIUS = 1.0  # a result farther than this from every point (scaled units) becomes a new one
 COARSE = 4  # the convergence check uses SAMPLES / COARSE samples
 WALKERS = 500  # walkers sampled side by side
@@ -279,6 +279,8 @@ def _advance(mesh, chain, executor, ys, datas, fronts, weights, sources):
         done.append((outcome[final], cause[final], y1[final], d1[final], w[final], src[final],
                      n_rear[final]))
         more = np.flatnonzero(~final)
+        if len(more) == 0:
+            break
         chain.double_rear += len(more) if stage == 1 else 0
         rep = np.repeat(more, L)
         next_draws = draws[rep].copy()

@@ -47,9 +47,9 @@ GridOpt = Annotated[list[str] | None, typer.Option(
                    "(Monte Carlo, the same terrains for each); repeatable, one axis each")]
 LevelsOpt = Annotated[int, typer.Option("--levels", min=5, help="mesh: levels of each quantized "
                                         "draw of the step terrain")]
-CellOpt = Annotated[float, typer.Option("--cell", min=0.0, help="mesh: side of the grid's cells, "
-                                        "in units of each coordinate's spread (the coarse "
-                                        "check uses twice it)")]
+SamplesOpt = Annotated[int, typer.Option("--samples", min=400, help="mesh: sampled front "
+                                          "touchdowns that make its points (the convergence "
+                                          "check uses a quarter of them)")]
 
 
 def _interrupted(store: Path | None) -> str:
@@ -77,7 +77,7 @@ def mfpt(
     plot: PlotOpt = None,
     grid: GridOpt = None,
     levels: LevelsOpt = 7,
-    cell: CellOpt = 2.0,
+    samples: SamplesOpt = 8_000,
     no_progress: NoProgressOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
@@ -114,7 +114,7 @@ def mfpt(
                 result = run_mfpt(params, runs=runs, max_steps=max_steps, seed=seed,
                                   method=method, workers=workers, scheduler=scheduler,
                                   dask_local=dask_local, store=store, progress=progress,
-                                  mesh_options={"levels": levels, "cell": cell})
+                                  mesh_options={"levels": levels, "samples": samples})
         except ParameterError as err:
             fail(str(err))
         except OSError as err:  # a full disk under the store
