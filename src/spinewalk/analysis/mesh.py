@@ -22,8 +22,11 @@ states at the front touchdowns of ``samples`` steps of walkers on the real (unqu
 terrain, restarted at the start when they fail: they are dense where the chain spends its time.
 Distances are measured in scaled coordinates (each coordinate over its spread among those
 states, the offsets over sigma). Every quantized transition of every point is simulated, and a
-result goes to its nearest point (scipy's cKDTree), or, farther than ``radius`` from all of them,
-becomes a new point whose transitions are simulated in turn, until no result is that far. A
+result goes to its nearest point (scipy's cKDTree). With a finite ``radius``, a result farther
+than it from every point becomes a new point whose transitions are simulated in turn, until no
+result is that far (Saglam and Byl's rule; on this walker's 13 coordinates it grows the mesh by
+tens of thousands of points per generation at radius 1 to 2.5, so the default, infinite, keeps
+the sampled points only). A
 transition that fails goes to the absorbing state.
 
 With Q the transition matrix among the mesh points, the metastable MFPT is 1 / (1 - lambda_2),
@@ -53,7 +56,7 @@ Z_MAX = 3.5  # the quantized draws' inner bins cover [-Z_MAX, Z_MAX] standard de
 LEVELS = 7
 MIN_LEVELS = 5
 SAMPLES = 8_000  # sampled front touchdowns: the mesh's first points
-RADIUS = 1.0  # a result farther than this from every point (scaled units) becomes a new one
+RADIUS = math.inf  # a result farther than this from every point (scaled units) becomes a new one
 COARSE = 4  # the convergence check uses SAMPLES / COARSE samples
 WALKERS = 500  # walkers sampled side by side
 MAX_POINTS = 400_000
