@@ -161,6 +161,8 @@ def _points(ds) -> list[dict[str, Any]]:
 
 
 def _value(row: Mapping[str, Any]) -> str:
+    if row["steps"] == 0:
+        return "0 (every run fails before its first front step)"
     if row["mfpt_steps"] is None:
         return f"> {row['mfpt_lower']:.3g} (no failure)"
     return f"{row['mfpt_steps']:.3g} ({row['ci_low']:.3g} .. {row['ci_high']:.3g})"
