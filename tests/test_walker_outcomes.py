@@ -181,12 +181,13 @@ def test_guards_are_the_guard_tables_functions(case):
 def test_guard_indices_and_directions_are_the_stored_ones():
     """Stored results hold guard indices as causes, so the table keeps the order and directions
     the results were computed with (regression pin): the named indices, the directions (+1 rising
-    for forward touchdowns, 0 either way for the switches, -1 falling else), 34 guards."""
+    for forward touchdowns, 0 either way for the switches, -1 falling else), 35 guards: the
+    terrain's end, the newest, comes last, so the 34 before it keep their indices."""
     assert (K.G_TOUCH_R, K.G_BACK_R, K.G_FALL_R, K.G_COLLAPSE, K.G_LIFT_R, K.G_RUNAWAY,
             K.G_STALL_R, K.G_SLACK, K.G_CLIP, K.G_STROKE_TURN, K.G_HINGE_TORQUE, K.G_HINGE_TURN,
-            K.G_SLOW_R, K.G_RAMP, K.N_GUARDS) == (0, 2, 4, 6, 10, 12, 13, 15, 19, 23, 27, 29, 31,
-                                                   33, 34)
-    assert K.GUARD_DIRECTION.tolist() == [1] * 2 + [-1] * 13 + [0] * 16 + [-1] * 3
+            K.G_SLOW_R, K.G_RAMP, K.G_TERRAIN_END, K.N_GUARDS) == (
+        0, 2, 4, 6, 10, 12, 13, 15, 19, 23, 27, 29, 31, 33, 34, 35)
+    assert K.GUARD_DIRECTION.tolist() == [1] * 2 + [-1] * 13 + [0] * 16 + [-1] * 4
     assert K.GUARD_DIRECTION.dtype == np.int64
     assert len(set(K.GUARD_NAMES)) == K.N_GUARDS
 
