@@ -270,6 +270,27 @@ def check_output(path: Path | None, option: str, suffixes: Sequence[str] = ()) -
     _writable_dir(path.parent, path, option)
 
 
+def check_out_dir(out: Path, force: bool, resumes: str) -> None:
+    """A study's --out directory: writable, and empty unless --force (which overwrites its files
+    and resumes its ``resumes``, e.g. "sweeps")."""
+    check_output_dir(out, "--out")
+    if not force and out.is_dir() and any(out.iterdir()):
+        raise ParameterError(f"--out {out} is not empty; give --force to overwrite its files (and "
+                             f"resume its {resumes}), or another directory")
+
+
+def out_dir_interrupted(out: Path, kept: str):
+    """The message of a Ctrl-C into a study's --out directory: what is ``kept`` there, if anything."""
+
+    def message() -> str:
+        if out.is_dir() and any(out.iterdir()):
+            return (f"interrupted: the finished {kept} are kept in {out}; rerun the same command "
+                    f"with --force to resume")
+        return "interrupted: nothing was saved"
+
+    return message
+
+
 def check_output_dir(path: Path, option: str) -> None:
     """An output directory: an existing writable one, or one that can be made (its nearest
     existing ancestor is a writable directory)."""

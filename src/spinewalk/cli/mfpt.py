@@ -15,6 +15,7 @@ from .common import (
     JsonOpt,
     PresetOpt,
     SetOpt,
+    check_out_dir,
     check_output,
     check_output_dir,
     check_workers,
@@ -24,6 +25,7 @@ from .common import (
     interruptible,
     note_compiling,
     one_line,
+    out_dir_interrupted,
     print_json,
 )
 from .plotting import check_figure_path
@@ -252,19 +254,10 @@ def robustness(
 
     from ..analysis.robustness import FULL, QUICK, run_study
 
-    def interrupted() -> str:
-        if out.is_dir() and any(out.iterdir()):
-            return (f"interrupted: the finished runs are kept in {out / 'stores'}; rerun the "
-                    f"same command with --force to resume")
-        return "interrupted: nothing was saved"
-
-    with interruptible(interrupted):
+    with interruptible(out_dir_interrupted(out, "runs (stores/)")):
         try:
-            check_output_dir(out, "--out")
+            check_out_dir(out, force, "stores")
             check_workers("--workers", workers)
-            if not force and out.is_dir() and any(out.iterdir()):
-                raise ParameterError(f"--out {out} is not empty; give --force to overwrite its "
-                                     f"files (and resume its stores), or another directory")
             params = gather_params(config, set_, preset)
             make_config(**params)  # bad parameters: exit 2 before any work
             plan = QUICK if quick else FULL

@@ -18,6 +18,7 @@ from .common import (
     PresetOpt,
     SetOpt,
     check_input,
+    check_out_dir,
     check_output,
     check_output_dir,
     check_workers,
@@ -27,6 +28,7 @@ from .common import (
     interruptible,
     note_compiling,
     one_line,
+    out_dir_interrupted,
     print_json,
     say,
 )
@@ -260,19 +262,10 @@ def reproduce(
     setting each claim of the paper against what the model shows."""
     from ..studies.reproduce import reproduce as run_reproduction
 
-    def interrupted() -> str:
-        if out.is_dir() and any(out.iterdir()):
-            return (f"interrupted: the finished sweep chunks are kept in {out}; rerun the same "
-                    f"command with --force to resume")
-        return "interrupted: nothing was saved"
-
-    with interruptible(interrupted):
+    with interruptible(out_dir_interrupted(out, "sweep chunks")):
         try:
-            check_output_dir(out, "--out")
+            check_out_dir(out, force, "sweeps")
             check_workers("--workers", workers)
-            if not force and out.is_dir() and any(out.iterdir()):
-                raise ParameterError(f"--out {out} is not empty; give --force to overwrite its "
-                                     f"files (and resume its sweeps), or another directory")
             params = gather_params(config, set_, preset)
             make_config(**params)  # bad parameters: exit 2 before any work
             words = ["spinewalk reproduce", "--quick" if quick else "",
