@@ -241,15 +241,19 @@ class Heartbeat:
         trial_id = self._trial_id(number)
         with self._lock:
             self.trials[number] = trial_id
-        if self.mode == "rdb":  # (a journal's heartbeat attribute says it already)
+        # The first heartbeat before the driver's name: a process killed between the two leaves
+        # a trial that Optuna's stale check sees (it has a heartbeat) or that _fail_unbeaten
+        # does (no name: judged by its start), never one that neither would fail, which a rerun
+        # would wait for forever.
+        if self._record(trial_id) and self.mode == "rdb":  # (a journal's beat says it already)
             self.storage.set_trial_system_attr(trial_id, DRIVER_ATTR, self.driver)
-        self._record(trial_id)
 
     def done(self, number: int) -> None:
         with self._lock:
             self.trials.pop(number, None)
 
-    def _record(self, trial_id: int) -> None:
+    def _record(self, trial_id: int) -> bool:
+        """Beat trial ``trial_id`` now; whether the beat was recorded."""
         try:
             if self.mode == "rdb":
                 self.storage.record_heartbeat(trial_id)
@@ -257,6 +261,8 @@ class Heartbeat:
                 self.storage.set_trial_system_attr(trial_id, HEARTBEAT_ATTR, time.time())
         except Exception as err:  # noqa: BLE001 - a finished trial, a storage hiccup: beat later
             log.debug("heartbeat of trial %d not recorded: %s", trial_id, err)
+            return False
+        return True
 
     @contextlib.contextmanager
     def running(self) -> Iterator[Heartbeat]:
