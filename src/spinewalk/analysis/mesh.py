@@ -62,6 +62,7 @@ WALKERS = 500  # walkers sampled side by side
 MAX_POINTS = 400_000
 _DRAWS = 3  # offsets per wheel in a transition's model vector (all 0: see _Mesh.steps)
 _CHUNK = 512  # transitions per task on the workers
+STEP_BUDGET = 2_000_000  # integrator steps a transition may take (beyond: a solver failure)
 
 
 def quantized_normal(levels: int) -> tuple[np.ndarray, np.ndarray]:
@@ -120,11 +121,8 @@ class _Mesh:
         self.radius = radius
         self.max_points = max_points
         self.model = transition_model(config)
-        run = config.run
-        self.options = (float(run.rtol), float(run.atol), float(run.max_step),
-                        float(run.event_tol), float(run.simultaneous), 2_000_000,
-                        float(K.CHATTER_S))
-        self.t_step = 2 * run.stall_time + 1.0  # a step takes less, or the walker stalled
+        self.options = _options(config)
+        self.t_step = 2 * config.run.stall_time + 1.0  # a step takes less, or the walker stalled
         self.spread = np.ones(13)
         self.coords = np.empty((0, 13))
         self.tree = None
@@ -187,6 +185,14 @@ def transition_model(config: Config) -> np.ndarray:
     return np.concatenate([m, np.zeros(2 * _DRAWS)])
 
 
+def _options(config: Config) -> tuple:
+    """The kernel's options of one transition (a tuple, for the workers): the run's tolerances
+    and a budget of STEP_BUDGET integrator steps."""
+    from ..simulate import kernel_options
+
+    return tuple(kernel_options(config.run, STEP_BUDGET))
+
+
 def _step_chunk(model, rear_draws, datas, ys, t_end, options):
     """One chunk of transitions (in a worker): outcome, cause, state, run state (the rear's last
     step relative to the new touchdown) and the rear's touchdowns of each, the seconds they
@@ -220,16 +226,13 @@ def front_steps(config: Config, ys: np.ndarray, datas: np.ndarray, fronts: np.nd
     walker may be driven by the phase controller, clocked by the front's touchdowns)."""
     if config.terrain.terrain != "steps":
         raise ParameterError("front_steps needs the step terrain (terrain = steps)")
-    run = config.run
-    options = (float(run.rtol), float(run.atol), float(run.max_step), float(run.event_tol),
-               float(run.simultaneous), 2_000_000, float(K.CHATTER_S))
     datas = np.array(datas, dtype=float)
     datas[:, K.D_NEXT[K.FRONT]] = fronts
     datas[:, K.D_DRAWS[K.REAR]] = 0.0
     datas[:, K.D_DRAWS[K.FRONT]] = 0.0
     draws = np.zeros(len(ys)) if rear_draws is None else np.asarray(rear_draws, dtype=float)
     res = _step_chunk(transition_model(config), draws, datas, np.asarray(ys, dtype=float),
-                      2 * run.stall_time + 1.0, options)
+                      2 * config.run.stall_time + 1.0, _options(config))
     return res[0], res[1], res[6], res[2], res[3], res[4]
 
 
@@ -461,7 +464,7 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
                              f"got samples = {samples!r}, coarse = {coarse!r}")
     report = _reporter() if progress else None
     out = {}
-    with choose_executor(workers or _cores(), None, None) as executor:
+    with choose_executor(workers, None, None) as executor:
         for name, n in (("coarse", samples // coarse), ("fine", samples)):
             t0 = time.perf_counter()
             mesh = _Mesh(config, levels, radius, max_points)
@@ -486,12 +489,6 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
                "triple_rear_steps": fine["triple_rear_steps"],
                "build_s": fine["build_s"], "build_s_coarse": rough["build_s"]}
     return MfptResult("mesh", None, kernel_s=fine["kernel_s"] + rough["kernel_s"], mesh=numbers)
-
-
-def _cores() -> int:
-    import os
-
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 
 def _reporter():

@@ -184,6 +184,22 @@ def mfpt_grid(grid: Mapping[str, Any], config: Config | Mapping[str, Any] | None
     return result
 
 
+def grid_points(ds) -> list[dict[str, Any]]:
+    """The designs of an :func:`mfpt_grid` Dataset as JSON-ready rows: each axis' value, the
+    estimate, its lower bound and interval (None where undefined), the steps and failures."""
+    axes = list(ds["mfpt_steps"].dims)
+    rows = []
+    for idx in np.ndindex(ds["mfpt_steps"].shape):
+        row = {a: ds[a].values[i].item() for a, i in zip(axes, idx)}
+        for key in ("mfpt_steps", "mfpt_lower", "ci_low", "ci_high"):
+            v = float(ds[key].values[idx])
+            row[key] = None if math.isnan(v) else v
+        row["steps"] = int(ds["steps"].values[idx])
+        row["failures"] = int(ds["failures"].values[idx])
+        rows.append(row)
+    return rows
+
+
 def _check_runs(runs: Any, seed: Any) -> None:
     if not isinstance(runs, int) or runs < 1:
         raise ParameterError(f"runs must be a number of runs >= 1; got {runs!r}")

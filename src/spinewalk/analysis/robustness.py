@@ -25,10 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..model.params import ParameterError, make_config
-from .mfpt import mfpt_grid
+from .mfpt import grid_points, mfpt_grid
 
 #: The paper's worst walking design (the valley of Fig. 4).
 VALLEY = {"alpha": 120.0, "kappa": 0.6}
@@ -138,26 +136,12 @@ def run_study(out: str | Path, base: Mapping[str, Any] | None = None, plan: Plan
                 title=f"terrain_sigma = {plan.sigma_map:g} m, k = {make_config(**base).spine.k:g}")
 
     numbers = {"plan": plan.__dict__, "base": base,
-               "spines": {label: {"params": spines[label], "points": _points(ds)}
+               "spines": {label: {"params": spines[label], "points": grid_points(ds)}
                           for label, ds in curves.items()},
-               "fig4": _points(fig4), "k": _points(by_k), "c": _points(by_c)}
+               "fig4": grid_points(fig4), "k": grid_points(by_k), "c": grid_points(by_c)}
     (out / "robustness.json").write_text(json.dumps(numbers, indent=1, default=float) + "\n")
     (out / "report.md").write_text(report(numbers))
     return numbers
-
-
-def _points(ds) -> list[dict[str, Any]]:
-    axes = list(ds["mfpt_steps"].dims)
-    rows = []
-    for idx in np.ndindex(ds["mfpt_steps"].shape):
-        row = {a: float(ds[a].values[i]) for a, i in zip(axes, idx)}
-        for key in ("mfpt_steps", "mfpt_lower", "ci_low", "ci_high"):
-            v = float(ds[key].values[idx])
-            row[key] = None if math.isnan(v) else v
-        row["failures"] = int(ds["failures"].values[idx])
-        row["steps"] = int(ds["steps"].values[idx])
-        rows.append(row)
-    return rows
 
 
 def _value(row: Mapping[str, Any]) -> str:

@@ -155,9 +155,7 @@ def _grid_axes(grid: list[str] | None, method: str, plot: Path | None) -> dict[s
 
 def _grid_output(ds, plot: Path | None, params: dict[str, Any], as_json: bool) -> None:
     """The grid's MFPTs: a figure (--plot), then JSON or a table."""
-    import math
-
-    import numpy as np
+    from ..analysis.mfpt import grid_points
 
     axes = list(ds["mfpt_steps"].dims)
     if plot is not None:
@@ -167,15 +165,7 @@ def _grid_output(ds, plot: Path | None, params: dict[str, Any], as_json: bool) -
             mfpt_curves({_title(params): ds}, axes[0], plot)
         else:
             mfpt_map(ds, plot, title=_title(params))
-    points = []
-    for idx in np.ndindex(ds["mfpt_steps"].shape):
-        point = {a: ds[a].values[i].item() for a, i in zip(axes, idx)}
-        for key in ("mfpt_steps", "mfpt_lower", "ci_low", "ci_high"):
-            v = float(ds[key].values[idx])
-            point[key] = None if math.isnan(v) else v
-        point["steps"] = int(ds["steps"].values[idx])
-        point["failures"] = int(ds["failures"].values[idx])
-        points.append(point)
+    points = grid_points(ds)
     out = {"method": "mc", "grid": {a: [v.item() for v in ds[a].values] for a in axes},
            "runs": int(ds.attrs["runs"]), "max_steps": int(ds.attrs["max_steps"]),
            "seed": int(ds.attrs["seed"]), "kernel_s": float(ds.attrs["kernel_s"]),
