@@ -129,7 +129,25 @@ D_OFFSET = (22, 23)
 D_NEXT = (24, 25)
 D_PREV = (26, 27)
 D_DRAWS = (28, 29)
-D_SIZE = 30
+# Step-to-step feedback (docs/model.md, "Feedback controllers"): the controller's memory. Each
+# actuator's amplitude and phase are the phase controller's (P_AMP, P_PSI, P_TORQUE, P_PSI_T) plus
+# a correction that blends from D_FB_FROM to D_FB_TO with b(sigma) = (1 - cos(pi sigma)) / 2,
+# sigma clipped to [0, 1]: the gait phase s over a front step (FB_PHASE), or (t - D_FB_T0) /
+# D_FB_DT over a control interval (FB_TIME). b and b' are 0 at sigma = 0 and b = 1, b' = 0 at
+# sigma = 1, so each stroke and its rate are continuous where a new target is set. The 12
+# corrections: the 6 actuators' amplitudes [m or N m] (cables in cable order, then the rear and
+# front hinges), then their 6 phases [rad]. FB_OFF (0, what a new run-state array holds) leaves the
+# phase controller as it is.
+D_FB_CLOCK = 30
+D_FB_T0 = 31  # [s]
+D_FB_DT = 32  # [s]
+N_FB = 12  # corrections: 6 amplitudes, then 6 phases
+D_FB_FROM = 33  # 12 values
+D_FB_TO = 45  # 12 values
+D_SIZE = 57
+FB_OFF = 0.0
+FB_PHASE = 1.0
+FB_TIME = 2.0
 
 CABLE_LINEAR = 0.0
 CABLE_TENSION_ONLY = 1.0

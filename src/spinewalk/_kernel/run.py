@@ -82,6 +82,7 @@ class RunResult(NamedTuple):
     lift_off_wheel: int  # ... and wheel (NO_HALF: none)
     n_steps: int
     n_rhs: int
+    h_last: float  # the step the integrator would try next (a run that goes on from here)
 
 
 class _Output(NamedTuple):
@@ -95,7 +96,8 @@ class _Output(NamedTuple):
 
 @njit(cache=True)
 def simulate_kernel(p_in, y0, t0, t_end, options, out_times, stop_on_lift_off, max_events,
-                    stop_after_front_steps=0, t_last_rear=np.inf):
+                    stop_after_front_steps=0, t_last_rear=np.inf, h0=0.0, lift_off_t=np.inf,
+                    lift_off_wheel=NO_HALF):
     """The hybrid run: integrate, and at each guard crossing apply the walker's reset or end the run.
 
     ``p_in`` is a ``Packed(model, data)``: the model is only read, the run works on a copy of the
@@ -103,6 +105,11 @@ def simulate_kernel(p_in, y0, t0, t_end, options, out_times, stop_on_lift_off, m
     ``t_last_rear`` when given (finite; the default, inf, is none: not NaN, which numba's cache
     could never match, NaN being unequal to itself): a run that goes on from a front touchdown, the mesh method's).
     ``options`` is an ``integrator.Options``.
+
+    A run that goes on where another stopped (``stop_after_front_steps``: a step-by-step
+    controller's, ``spinewalk.control``) passes that one's ``h_last`` as ``h0`` (the step to try
+    first; 0 lets the integrator choose) and its first lift-off (``lift_off_t``, inf: none, and
+    ``lift_off_wheel``), so that the runs in a row take the steps the one run would take.
 
     Returns a :class:`RunResult`. Its ``cause`` is the index of the guard that ended the run, or
     one of ``layout.EndCause``: it reached t_end, the solver failed, the event buffer is full, it
@@ -121,12 +128,14 @@ def simulate_kernel(p_in, y0, t0, t_end, options, out_times, stop_on_lift_off, m
     rules = Rules(stop_on_lift_off, carries_work(y), True, options.chatter_s)
     loop = new_loop(p, max_events, rules)
     relock(t0, y, p, loop.watch.direction, True)
-    fate = Fate(WALKING, EndCause.T_END.value, np.nan, NO_HALF)
+    fate = Fate(WALKING, EndCause.T_END.value, np.nan if lift_off_t == np.inf else lift_off_t,
+                lift_off_wheel)
     counts = Counts(0, 0, 0)
     t = t0
     out_k = 0
     n_steps = 0
     n_rhs = 0
+    h = h0
 
     # A start that already breaks a terminal condition ends at once.
     guards(t, y, p, loop.g)
@@ -134,16 +143,17 @@ def simulate_kernel(p_in, y0, t0, t_end, options, out_times, stop_on_lift_off, m
         loop.watch.g_min[i] = loop.g[i]
     fate = judge(_violated(loop.g), t, fate, stop_on_lift_off)
     if fate.outcome == WALKING:
-        fate, counts, t, out_k, n_steps, n_rhs = _loop(p, y, t, t_end, options, out, loop, fate,
-                                                       rules, stop_after_front_steps)
+        fate, counts, t, out_k, n_steps, n_rhs, h = _loop(p, y, t, t_end, options, out, loop,
+                                                          fate, rules, stop_after_front_steps, h)
     return RunResult(fate.outcome, fate.cause, t, y, p.data, loop.events, counts.n_events, out.y,
                      out.feet, out.work, out_k, loop.watch.g_min, fate.lift_off_t,
-                     fate.lift_off_wheel, n_steps, n_rhs)
+                     fate.lift_off_wheel, n_steps, n_rhs, h)
 
 
 @njit(cache=True)
-def _loop(p, y, t, t_end, options, out, loop, fate, rules, stop_after_front_steps):
-    """The run's loop from (t, y) until it ends; returns (fate, counts, t, out_k, n_steps, n_rhs).
+def _loop(p, y, t, t_end, options, out, loop, fate, rules, stop_after_front_steps, h):
+    """The run's loop from (t, y), trying the step ``h`` first (0: the integrator's choice), until
+    it ends; returns (fate, counts, t, out_k, n_steps, n_rhs, h).
 
     A driven run's quadratures (E_damp, each W_j) restart from 0 in every stretch between events,
     so that the step control holds each stretch's integral to rtol, not the run's total so far
@@ -156,7 +166,6 @@ def _loop(p, y, t, t_end, options, out, loop, fate, rules, stop_after_front_step
     out_k = 0
     n_steps = 0
     n_rhs = 0
-    h = 0.0
     while True:
         k_before = out_k
         if fate.lift_off_wheel >= 0:  # only the first lift-off is reported
@@ -183,7 +192,7 @@ def _loop(p, y, t, t_end, options, out, loop, fate, rules, stop_after_front_step
         if stop_after_front_steps > 0 and counts.n_front_steps >= stop_after_front_steps:
             fate = Fate(fate.outcome, EndCause.FRONT_STEPS.value, fate.lift_off_t, fate.lift_off_wheel)
             break
-    return fate, counts, t, out_k, n_steps, n_rhs
+    return fate, counts, t, out_k, n_steps, n_rhs, h
 
 
 @njit(cache=True)

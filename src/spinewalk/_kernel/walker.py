@@ -12,6 +12,11 @@ from .layout import (
     CONTROL_NONE,
     CONTROL_SINE,
     D_ALARM,
+    D_FB_CLOCK,
+    D_FB_DT,
+    D_FB_FROM,
+    D_FB_T0,
+    D_FB_TO,
     D_FOOT_X,
     D_FOOT_Z,
     D_REGIME,
@@ -23,6 +28,8 @@ from .layout import (
     DTH_F,
     DTH_R,
     DTHETA,
+    FB_OFF,
+    FB_PHASE,
     FRONT,
     GA_F,
     GA_R,
@@ -52,6 +59,8 @@ from .layout import (
     P_M,
     P_ML,
     P_PHI,
+    P_PSI,
+    P_PSI_T,
     P_R,
     P_SIN_PSI,
     P_SIN_PSI_T,
@@ -170,6 +179,8 @@ def actuators(t, y, p):
         rate = TWO_PI * y[DTH_F] / (2.0 * alpha0)
     sa = np.sin(arg)
     ca = np.cos(arg)
+    if p.data[D_FB_CLOCK] != FB_OFF:
+        return _feedback_actuators(t, y, p, sa, ca, rate, r, dr, zero)
     m = p.model
     u0, du0 = _stroke(sa, ca, rate, r, dr, m[P_AMP], m[P_SIN_PSI], m[P_COS_PSI], zero)
     u1, du1 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 1], m[P_SIN_PSI + 1], m[P_COS_PSI + 1], zero)
@@ -178,6 +189,65 @@ def actuators(t, y, p):
     tr = _torque(sa, ca, r, m[P_TORQUE], m[P_SIN_PSI_T], m[P_COS_PSI_T], zero)
     tf = _torque(sa, ca, r, m[P_TORQUE + 1], m[P_SIN_PSI_T + 1], m[P_COS_PSI_T + 1], zero)
     return (u0, u1, u2, u3), (du0, du1, du2, du3), (tr, tf)
+
+
+@njit(cache=True)
+def blend(t, y, p):
+    """The feedback memory's blend (layout.D_FB_*): b(sigma) = (1 - cos(pi sigma)) / 2 with sigma
+    clipped to [0, 1], and db/dt. sigma is the gait phase s (FB_PHASE; its rate follows
+    dtheta_f) or (t - t0) / dt over a control interval (FB_TIME). Complex-step safe."""
+    if p.data[D_FB_CLOCK] == FB_PHASE:
+        alpha0 = p.model[P_ALPHA0]
+        sigma = (y[TH_F] - (p.model[P_PHI] - alpha0)) / (2.0 * alpha0)
+        dsigma = y[DTH_F] / (2.0 * alpha0)
+    else:
+        sigma = (t - p.data[D_FB_T0]) / p.data[D_FB_DT] + 0.0 * y[TH_F]
+        dsigma = 1.0 / p.data[D_FB_DT] + 0.0 * y[TH_F]
+    if sigma.real <= 0.0:
+        return 0.0 * sigma, 0.0 * sigma
+    if sigma.real >= 1.0:
+        return 1.0 + 0.0 * sigma, 0.0 * sigma
+    return 0.5 * (1.0 - np.cos(np.pi * sigma)), 0.5 * np.pi * np.sin(np.pi * sigma) * dsigma
+
+
+@njit(cache=True)
+def _feedback_actuators(t, y, p, sa, ca, rate, r, dr, zero):
+    """:func:`actuators` of a phase controller with step-to-step feedback (layout.D_FB_*): each
+    actuator's amplitude A_j + a_j(sigma) and phase psi_j + e_j(sigma), a_j and e_j blending from
+    the memory's D_FB_FROM to its D_FB_TO values with :func:`blend`. With every correction 0 the
+    strokes and torques are the phase controller's to the bit (A_j + 0 = A_j, and the phases'
+    precomputed sines are used while a phase correction is 0 at both ends)."""
+    b, db = blend(t, y, p)
+    d = p.data
+    m = p.model
+    out = [zero] * N_ACTUATORS
+    rates = [zero] * N_CABLES
+    for j in range(N_ACTUATORS):
+        a0 = d[D_FB_FROM + j]
+        a1 = d[D_FB_TO + j]
+        e0 = d[D_FB_FROM + N_ACTUATORS + j]
+        e1 = d[D_FB_TO + N_ACTUATORS + j]
+        nominal = m[P_AMP + j] if j < HINGE else m[P_TORQUE + j - HINGE]
+        amp = nominal + (a0 + (a1 - a0) * b)
+        damp = (a1 - a0) * db
+        if j < HINGE:
+            sin_psi, cos_psi = m[P_SIN_PSI + j], m[P_COS_PSI + j]
+        else:
+            sin_psi, cos_psi = m[P_SIN_PSI_T + j - HINGE], m[P_COS_PSI_T + j - HINGE]
+        dpsi = zero
+        if e0 != 0.0 or e1 != 0.0:
+            psi = (m[P_PSI + j] if j < HINGE else m[P_PSI_T + j - HINGE]) + (e0 + (e1 - e0) * b)
+            sin_psi, cos_psi = np.sin(psi), np.cos(psi)
+            dpsi = (e1 - e0) * db
+        if nominal == 0.0 and a0 == 0.0 and a1 == 0.0:
+            continue
+        sv = sa * cos_psi + ca * sin_psi  # sin(arg + psi)
+        cv = ca * cos_psi - sa * sin_psi  # cos(arg + psi)
+        out[j] = r * amp * sv + 0.0
+        if j < HINGE:
+            rates[j] = (dr * amp * sv + r * damp * sv + r * amp * cv * (rate + dpsi)) + 0.0
+    return ((out[0], out[1], out[2], out[3]), (rates[0], rates[1], rates[2], rates[3]),
+            (out[HINGE], out[HINGE + 1]))
 
 
 @njit(cache=True)

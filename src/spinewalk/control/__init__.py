@@ -1,0 +1,1 @@
+"""Step-to-step feedback control of the walker and its Gymnasium environment."""
