@@ -81,12 +81,14 @@ class ReturnMap:
     ``config``'s walker, spine, actuators and tolerances are used; at most ``period *
     map_time_s`` seconds are simulated. An actuated walker's map is that of its phase controller
     after the ramp-in (``t_ramp`` is set to 0: the map is autonomous); the sine controller, clocked
-    by time, has none (ParameterError). Calling it gives ``P^n(z)``; :meth:`step` the whole :class:`MapStep`;
-    :meth:`linearize` the step and the exact 7x7 Jacobian.
+    by time, has none (ParameterError). ``memory`` (from, then to: 2 x layout.N_FB
+    corrections) is a feedback controller's over the first step (docs/model.md, "Feedback
+    controllers"; ``spinewalk.control``). Calling it gives ``P^n(z)``; :meth:`step` the whole
+    :class:`MapStep`; :meth:`linearize` the step and the exact 7x7 Jacobian.
     """
 
     def __init__(self, config: Config, gap: float, period: int = 1,
-                 map_time_s: float = MAP_TIME_S):
+                 map_time_s: float = MAP_TIME_S, memory: np.ndarray | None = None):
         if period < 1:
             raise ParameterError(f"period must be >= 1; got {period}")
         check_autonomous(config)
@@ -98,6 +100,18 @@ class ReturnMap:
         self.n_evaluations = 0
         self.n_jacobians = 0
         self._p = pack(self.config)
+        if memory is not None:  # a feedback controller's step: its corrections' (from, to)
+            memory = np.asarray(memory, dtype=float)
+            if period != 1:
+                raise ParameterError("a controller's memory is that of one step: period 1")
+            if memory.shape != (2 * K.N_FB,):
+                raise ParameterError(f"a controller's memory is {2 * K.N_FB} corrections "
+                                     f"(from, then to); got {memory.size}")
+            data = self._p.data.copy()
+            data[K.D_FB_CLOCK] = K.FB_PHASE
+            data[K.D_FB_FROM:K.D_FB_FROM + K.N_FB] = memory[:K.N_FB]
+            data[K.D_FB_TO:K.D_FB_TO + K.N_FB] = memory[K.N_FB:]
+            self._p = K.Packed(self._p.model, data)
         w = config.walker
         self._stance = (w.phi - w.alpha0, w.phi + w.alpha0)
 
