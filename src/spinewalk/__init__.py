@@ -68,6 +68,47 @@ class _Package(types.ModuleType):
 sys.modules[__name__].__class__ = _Package
 
 
+# The Gymnasium environment ``spinewalk/Walker-v0`` (``spinewalk.control.env``, the optional
+# extra ``spinewalk[rl]``) is registered once gymnasium is imported: now if it is, else by a
+# finder that sees gymnasium's import go by. Importing gymnasium here would cost ``import
+# spinewalk`` (and the command line's start) about half a second.
+GYM_ID = "spinewalk/Walker-v0"
+
+
+def _register_gymnasium(gym) -> None:
+    if GYM_ID not in gym.registry:
+        gym.register(id=GYM_ID, entry_point="spinewalk.control.env:WalkerEnv")
+
+
+class _GymnasiumFinder:
+    """A meta-path finder that lets gymnasium load as usual and then registers the environment."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name != "gymnasium":
+            return None
+        sys.meta_path.remove(self)
+        import importlib.util
+
+        spec = importlib.util.find_spec(name)
+        loader = getattr(spec, "loader", None)
+        if loader is None or not hasattr(loader, "exec_module"):
+            return spec
+        exec_module = loader.exec_module
+
+        def exec_and_register(module):
+            exec_module(module)
+            _register_gymnasium(module)
+
+        loader.exec_module = exec_and_register
+        return spec
+
+
+if "gymnasium" in sys.modules:
+    _register_gymnasium(sys.modules["gymnasium"])
+elif not any(isinstance(f, _GymnasiumFinder) for f in sys.meta_path):
+    sys.meta_path.insert(0, _GymnasiumFinder())
+
+
 if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
     from .model.geometry import State, natural_lengths, rest_state
     from .model.outcomes import Cause, Outcome

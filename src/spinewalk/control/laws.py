@@ -2,8 +2,8 @@
 
 At each front touchdown n a law reads the section state ``z_n`` (the seven coordinates of
 ``analysis.section.SECTION_COORDS``), the controller's memory ``m_n`` (the corrections the strokes
-reached at that touchdown) and the last step's speed ``v_n`` (the front foot's advance along the
-mean slope over the step's period), and sets the next step's corrections
+reached at that touchdown) and the last step's speed ``v_n = lambda / tau_n`` (the step length
+``lambda = 2 R sin(pi/N)`` over the last front step's period), and sets the next step's corrections
 
     m_{n+1} = D m_n - K (z_n - z_ref) + k_v (v_ref - v_n),
 
@@ -104,7 +104,7 @@ def run_feedback(config: Config, law: FeedbackLaw, start: State | None = None, *
             continue
         if max_front_steps is not None and stepper.n_front_steps >= max_front_steps:
             break
-        v = seg.front_advance_m / stepper.last_period_s
+        v = config.walker.step_length / stepper.last_period_s
         m_next = law.update(section_coords(stepper.y), memory[slots], v)
         memory = stepper.target
         memory[slots] = m_next

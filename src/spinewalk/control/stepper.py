@@ -218,12 +218,14 @@ class Stepper:
         self._n_rhs += int(res.n_rhs)
         self.outcome = Outcome.from_code(int(res.outcome))
         self.cause = Cause(int(res.cause))
+        for row in events:
+            if row[K.EV_WHEEL] == K.FRONT and row[K.EV_DIR] == K.FORWARD:
+                self.n_front_steps += 1
+                if not math.isnan(self._t_last_front):
+                    self.last_period_s = float(row[K.EV_T]) - self._t_last_front
+                self._t_last_front = float(row[K.EV_T])
         stepped = res.cause == K.EndCause.FRONT_STEPS and self.outcome is Outcome.WALKING
         if stepped:
-            self.n_front_steps += 1
-            if not math.isnan(self._t_last_front):
-                self.last_period_s = self.t - self._t_last_front
-            self._t_last_front = self.t
             # Keep the run "walking to t_end": the stop after one step is this class's, not a cause.
             self.cause = Cause(K.EndCause.T_END.value)
         front1 = self.data[K.D_FEET + 2:K.D_FEET + 4]
