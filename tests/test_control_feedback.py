@@ -1,0 +1,118 @@
+"""Step-to-step feedback (spinewalk.control; docs/model.md, "Feedback controllers"): the zero-gain
+law is the open-loop run to the bit, a target change keeps the strokes C1, the speed law's cycle
+walks at its target speed with the stability the closed loop's multipliers predict, and the LQR
+gain on the exact return-map Jacobian stabilises an open-loop-unstable gait."""
+
+import numpy as np
+import pytest
+
+import spinewalk as sw
+from spinewalk import _kernel as K
+from spinewalk.analysis.cycles import limit_cycle
+from spinewalk.analysis.section import section_state
+from spinewalk.control.closed_loop import closed_loop, lqr_law
+from spinewalk.control.laws import FeedbackLaw, run_feedback, speed_law
+from spinewalk.model.packing import pack
+
+LEVEL = sw.preset("level-walker", t_end=10.0)
+# An open-loop-unstable gait (docs/gait.md: the period-1 cycle at k = 1000 N/m, phi = 0.05 has a
+# multiplier near -1.8), with two small strokes for the feedback to correct; no ramp-in, so
+# that a run from the section is the return map's.
+UNSTABLE = sw.make_config(k=1000, phi=0.05, controller="phase", A_bottom=1e-3, A_top=1e-3,
+                          t_ramp=0.0)
+
+
+@pytest.mark.parametrize("law", [
+    speed_law("A_bottom", 0.0, v_ref=0.9),
+    FeedbackLaw(("A_top", "psi_rear"), np.zeros((2, 7)), np.zeros((2, 2)), np.zeros(2)),
+], ids=["speed", "state"])
+def test_a_zero_gain_law_is_the_open_loop_run_to_the_bit(law):
+    """With every gain 0 the corrections stay 0 and the feedback path's strokes are the phase
+    controller's: the same touchdowns, time series and final state, bit for bit."""
+    plain = sw.simulate(LEVEL)
+    fed = run_feedback(LEVEL, law)
+    assert np.array_equal(fed.raw.events, plain.raw.events)
+    assert np.array_equal(fed.raw.out_y, plain.raw.out_y)
+    assert np.array_equal(fed.raw.y_final, plain.raw.y_final)
+    assert fed.summary() == plain.summary()
+
+
+def test_a_new_target_keeps_every_stroke_and_its_rate_continuous_at_the_touchdown():
+    """The stroke just before a front touchdown (gait phase s = 1, blending m0 -> m1) equals the
+    one just after (s = 0, blending m1 -> m2), and so do their rates at the same dtheta_f: the
+    blend's weight is 1 with zero slope at s = 1 and 0 with zero slope at s = 0."""
+    cfg = sw.preset("level-walker", t_ramp=0.0)
+    p = pack(cfg, sw.rest_state(cfg))
+    w = cfg.walker
+    rng = np.random.default_rng(3)
+    m0, m1, m2 = (rng.uniform(-1e-3, 1e-3, K.N_FB) for _ in range(3))
+    y = np.zeros(K.NY)
+    y[K.DTH_F] = 1.7
+
+    def actuators(theta_f, m_from, m_to):
+        data = p.data.copy()
+        data[K.D_FB_CLOCK] = K.FB_PHASE
+        data[K.D_FB_FROM:K.D_FB_FROM + K.N_FB] = m_from
+        data[K.D_FB_TO:K.D_FB_TO + K.N_FB] = m_to
+        y[K.TH_F] = theta_f
+        u, du, tau = K.actuators(5.0, y, K.Packed(p.model, data))
+        return np.array(u + du + tau)
+
+    before = actuators(w.phi + w.alpha0, m0, m1)
+    after = actuators(w.phi - w.alpha0, m1, m2)
+    # The strokes' clock sin(2 pi s + psi) is the same at s = 0 and 1 up to the rounding of 2 pi.
+    assert np.allclose(before, after, rtol=0, atol=1e-15)
+    # ... and the targets do change the strokes in between.
+    middle = actuators(w.phi, m1, m2) - actuators(w.phi, m1, m1)
+    assert np.abs(middle).max() > 1e-5
+
+
+def test_the_speed_law_walks_at_its_target_speed_and_its_multipliers_predict_the_runs():
+    """The speed law has integral action: at its cycle v_n = v_ref, so lambda / tau = v_ref to
+    Newton's tolerance. With a gain of one sign the closed loop's multipliers are inside the unit
+    circle and a 40 s run settles near v_ref; with the other sign one is outside and the run
+    loses the gait."""
+    cfg = sw.preset("level-walker")
+    cycle = limit_cycle(cfg)
+    lam = cfg.walker.step_length
+    assert abs(lam / cycle.cycle_time_s - 0.6868) < 1e-3  # the preset's documented 0.687 m/s
+    good = closed_loop(cfg, speed_law("A_bottom", 0.01, 0.70), cycle)
+    bad = closed_loop(cfg, speed_law("A_bottom", -0.01, 0.70), cycle)
+    for cl in (good, bad):
+        assert lam / cl.tau_s == pytest.approx(0.70, abs=1e-8)
+    assert good.spectral_radius < 1 < bad.spectral_radius
+    assert good.open_loop_spectral_radius < 1  # the preset's own gait is stable
+    settled = run_feedback(cfg, good.law, samples=False)
+    assert settled.outcome is sw.Outcome.WALKING
+    assert abs(settled.summary()["speed_mps"] - 0.70) < abs(0.6868 - 0.70) / 5
+    lost = run_feedback(cfg, bad.law, samples=False)
+    assert lost.outcome is not sw.Outcome.WALKING
+
+
+def test_the_lqr_gain_stabilises_an_open_loop_unstable_gait():
+    """Discrete LQR on the cycle's exact Jacobian: the largest multiplier is above 1 open loop and
+    below 1 closed loop; simulated from the cycle's fixed point nudged by 1e-4 rad/s, the closed
+    loop returns to the cycle while the open loop leaves it."""
+    cycle = limit_cycle(UNSTABLE)
+    law, lin = lqr_law(UNSTABLE, cycle, ["A_bottom", "A_top"])
+    assert np.abs(np.linalg.eigvals(lin.A)).max() > 1.5
+    cl = closed_loop(UNSTABLE, law, cycle)
+    assert cl.open_loop_spectral_radius > 1.5
+    assert cl.spectral_radius < 0.6
+    np.testing.assert_allclose(cl.m, 0.0, atol=1e-9)  # the cycle needs no correction
+    z = cycle.fixed_point.copy()
+    z[5] += 1e-4
+    start = section_state(z, cycle.gap_m, UNSTABLE)
+    zero = FeedbackLaw(law.names, np.zeros_like(law.K), np.zeros_like(law.D), np.zeros(2))
+    deviation = {}
+    for name, each in (("lqr", law), ("open", zero)):
+        traj = run_feedback(UNSTABLE, each, start, samples=False, max_front_steps=12)
+        deviation[name] = np.abs(traj.poincare()[-1, :7] - cycle.fixed_point).max()
+    assert deviation["lqr"] < 1e-5 < 1e-3 < deviation["open"]
+
+
+def test_feedback_needs_the_phase_controller_and_driven_actuators():
+    with pytest.raises(sw.ParameterError, match="controller = phase"):
+        run_feedback(sw.make_config(), speed_law("A_bottom", 0.1, 0.5))
+    with pytest.raises(sw.ParameterError, match="A_top"):
+        run_feedback(sw.preset("level-walker-hinge"), speed_law("A_top", 0.1, 0.5))
