@@ -37,6 +37,25 @@ def test_a_zero_gain_law_is_the_open_loop_run_to_the_bit(law):
     assert fed.summary() == plain.summary()
 
 
+def test_the_feedback_path_with_zero_corrections_is_the_phase_controllers_to_the_bit():
+    """The kernel's feedback path (clock on, every correction 0) gives the phase controller's
+    strokes, rates and torques bit for bit, at any state and time (ramp-in included): the run
+    state's owner may leave the clock off while no correction is set."""
+    for name in ("level-walker", "level-walker-hinge"):
+        cfg = sw.preset(name)
+        p = pack(cfg, sw.rest_state(cfg))
+        on = p.data.copy()
+        on[K.D_FB_CLOCK] = K.FB_PHASE
+        rng = np.random.default_rng(8)
+        for _ in range(200):
+            y = np.zeros(K.NY)
+            y[:K.N_MECH] = rng.uniform(-1, 1, K.N_MECH)
+            t = rng.uniform(0, 0.6)
+            a = K.actuators(t, y, p)
+            b = K.actuators(t, y, K.Packed(p.model, on))
+            assert np.array(a[0] + a[1] + a[2]).tobytes() == np.array(b[0] + b[1] + b[2]).tobytes()
+
+
 def test_a_new_target_keeps_every_stroke_and_its_rate_continuous_at_the_touchdown():
     """The stroke just before a front touchdown (gait phase s = 1, blending m0 -> m1) equals the
     one just after (s = 0, blending m1 -> m2), and so do their rates at the same dtheta_f: the

@@ -32,6 +32,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("plots",),
     ("studies",),
     ("analysis",),
+    ("control",),
     ("search",),
     ("explore",),
     ("cli",),

@@ -137,7 +137,7 @@ D_DRAWS = (28, 29)
 # sigma = 1, so each stroke and its rate are continuous where a new target is set. The 12
 # corrections: the 6 actuators' amplitudes [m or N m] (cables in cable order, then the rear and
 # front hinges), then their 6 phases [rad]. FB_OFF (0, what a new run-state array holds) leaves the
-# phase controller as it is.
+# phase controller as it is (and, a correction being 0, is what the owner sets while every one is).
 D_FB_CLOCK = 30
 D_FB_T0 = 31  # [s]
 D_FB_DT = 32  # [s]

@@ -37,6 +37,7 @@ from .layout import (
     HINGE,
     N_ACTUATORS,
     N_CABLES,
+    N_FB,
     N_HALVES,
     NY,
     NY_MAX,
@@ -191,7 +192,7 @@ def actuators(t, y, p):
     return (u0, u1, u2, u3), (du0, du1, du2, du3), (tr, tf)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def blend(t, y, p):
     """The feedback memory's blend (layout.D_FB_*): b(sigma) = (1 - cos(pi sigma)) / 2 with sigma
     clipped to [0, 1], and db/dt. sigma is the gait phase s (FB_PHASE; its rate follows
@@ -210,44 +211,78 @@ def blend(t, y, p):
     return 0.5 * (1.0 - np.cos(np.pi * sigma)), 0.5 * np.pi * np.sin(np.pi * sigma) * dsigma
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
+def _memory_moves(p):
+    """Whether any correction changes over the step (from != to): else the blend is not needed."""
+    for j in range(N_FB):
+        if p.data[D_FB_FROM + j] != p.data[D_FB_TO + j]:
+            return True
+    return False
+
+
+@njit(cache=True, inline='always')
+def _phases_set(p):
+    """Whether any phase correction is nonzero, at either end of the step."""
+    for j in range(N_ACTUATORS, N_FB):
+        if p.data[D_FB_FROM + j] != 0.0 or p.data[D_FB_TO + j] != 0.0:
+            return True
+    return False
+
+
+@njit(cache=True, inline='always')
 def _feedback_actuators(t, y, p, sa, ca, rate, r, dr, zero):
     """:func:`actuators` of a phase controller with step-to-step feedback (layout.D_FB_*): each
     actuator's amplitude A_j + a_j(sigma) and phase psi_j + e_j(sigma), a_j and e_j blending from
     the memory's D_FB_FROM to its D_FB_TO values with :func:`blend`. With every correction 0 the
     strokes and torques are the phase controller's to the bit (A_j + 0 = A_j, and the phases'
-    precomputed sines are used while a phase correction is 0 at both ends)."""
-    b, db = blend(t, y, p)
-    d = p.data
+    precomputed sines are used while a phase correction is 0 at both ends); the run-state's
+    owner (``spinewalk.control.Stepper``) leaves the clock at FB_OFF while they are, which saves
+    this path's cost."""
     m = p.model
-    out = [zero] * N_ACTUATORS
-    rates = [zero] * N_CABLES
-    for j in range(N_ACTUATORS):
-        a0 = d[D_FB_FROM + j]
-        a1 = d[D_FB_TO + j]
-        e0 = d[D_FB_FROM + N_ACTUATORS + j]
-        e1 = d[D_FB_TO + N_ACTUATORS + j]
-        nominal = m[P_AMP + j] if j < HINGE else m[P_TORQUE + j - HINGE]
-        amp = nominal + (a0 + (a1 - a0) * b)
-        damp = (a1 - a0) * db
-        if j < HINGE:
-            sin_psi, cos_psi = m[P_SIN_PSI + j], m[P_COS_PSI + j]
-        else:
-            sin_psi, cos_psi = m[P_SIN_PSI_T + j - HINGE], m[P_COS_PSI_T + j - HINGE]
-        dpsi = zero
-        if e0 != 0.0 or e1 != 0.0:
-            psi = (m[P_PSI + j] if j < HINGE else m[P_PSI_T + j - HINGE]) + (e0 + (e1 - e0) * b)
-            sin_psi, cos_psi = np.sin(psi), np.cos(psi)
-            dpsi = (e1 - e0) * db
-        if nominal == 0.0 and a0 == 0.0 and a1 == 0.0:
-            continue
-        sv = sa * cos_psi + ca * sin_psi  # sin(arg + psi)
-        cv = ca * cos_psi - sa * sin_psi  # cos(arg + psi)
-        out[j] = r * amp * sv + 0.0
-        if j < HINGE:
-            rates[j] = (dr * amp * sv + r * damp * sv + r * amp * cv * (rate + dpsi)) + 0.0
-    return ((out[0], out[1], out[2], out[3]), (rates[0], rates[1], rates[2], rates[3]),
-            (out[HINGE], out[HINGE + 1]))
+    d = p.data
+    if not _memory_moves(p) and not _phases_set(p):
+        # Constant amplitude corrections over this step: the phase controller's strokes with the
+        # corrected amplitudes (the blended formula's numbers, at its cost).
+        u0, du0 = _stroke(sa, ca, rate, r, dr, m[P_AMP] + d[D_FB_FROM], m[P_SIN_PSI], m[P_COS_PSI], zero)
+        u1, du1 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 1] + d[D_FB_FROM + 1], m[P_SIN_PSI + 1], m[P_COS_PSI + 1], zero)
+        u2, du2 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 2] + d[D_FB_FROM + 2], m[P_SIN_PSI + 2], m[P_COS_PSI + 2], zero)
+        u3, du3 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 3] + d[D_FB_FROM + 3], m[P_SIN_PSI + 3], m[P_COS_PSI + 3], zero)
+        tr = _torque(sa, ca, r, m[P_TORQUE] + d[D_FB_FROM + HINGE], m[P_SIN_PSI_T], m[P_COS_PSI_T], zero)
+        tf = _torque(sa, ca, r, m[P_TORQUE + 1] + d[D_FB_FROM + HINGE + 1], m[P_SIN_PSI_T + 1], m[P_COS_PSI_T + 1], zero)
+        return (u0, u1, u2, u3), (du0, du1, du2, du3), (tr, tf)
+    b, db = blend(t, y, p)
+    u0, du0 = _fed(p, 0, m[P_AMP], m[P_PSI], m[P_SIN_PSI], m[P_COS_PSI], sa, ca, rate, r, dr, b, db, zero)
+    u1, du1 = _fed(p, 1, m[P_AMP + 1], m[P_PSI + 1], m[P_SIN_PSI + 1], m[P_COS_PSI + 1], sa, ca, rate, r, dr, b, db, zero)
+    u2, du2 = _fed(p, 2, m[P_AMP + 2], m[P_PSI + 2], m[P_SIN_PSI + 2], m[P_COS_PSI + 2], sa, ca, rate, r, dr, b, db, zero)
+    u3, du3 = _fed(p, 3, m[P_AMP + 3], m[P_PSI + 3], m[P_SIN_PSI + 3], m[P_COS_PSI + 3], sa, ca, rate, r, dr, b, db, zero)
+    tr, _ = _fed(p, HINGE, m[P_TORQUE], m[P_PSI_T], m[P_SIN_PSI_T], m[P_COS_PSI_T], sa, ca, rate, r, dr, b, db, zero)
+    tf, _ = _fed(p, HINGE + 1, m[P_TORQUE + 1], m[P_PSI_T + 1], m[P_SIN_PSI_T + 1], m[P_COS_PSI_T + 1], sa, ca, rate, r, dr, b, db, zero)
+    return (u0, u1, u2, u3), (du0, du1, du2, du3), (tr, tf)
+
+
+@njit(cache=True, inline='always')
+def _fed(p, j, nominal, psi, sin_psi, cos_psi, sa, ca, rate, r, dr, b, db, zero):
+    """Actuator j's output r (A + a(b)) sin(arg + psi + e(b)) and its rate (its rate is unused
+    for a hinge); exactly +0 for an actuator that neither the phase controller nor the memory
+    drives."""
+    d = p.data
+    a0 = d[D_FB_FROM + j]
+    a1 = d[D_FB_TO + j]
+    e0 = d[D_FB_FROM + N_ACTUATORS + j]
+    e1 = d[D_FB_TO + N_ACTUATORS + j]
+    if nominal == 0.0 and a0 == 0.0 and a1 == 0.0:
+        return zero, zero
+    amp = nominal + (a0 + (a1 - a0) * b)
+    damp = (a1 - a0) * db
+    dpsi = zero
+    if e0 != 0.0 or e1 != 0.0:
+        phase = psi + (e0 + (e1 - e0) * b)
+        sin_psi = np.sin(phase)
+        cos_psi = np.cos(phase)
+        dpsi = (e1 - e0) * db
+    sv = sa * cos_psi + ca * sin_psi  # sin(arg + psi)
+    cv = ca * cos_psi - sa * sin_psi  # cos(arg + psi)
+    return r * amp * sv + 0.0, (dr * amp * sv + r * damp * sv + r * amp * cv * (rate + dpsi)) + 0.0
 
 
 @njit(cache=True)

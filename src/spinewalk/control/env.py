@@ -104,6 +104,7 @@ class WalkerEnv(gym.Env):
         low = -high
         low[-2:] = 0.0
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._low, self._high = low.astype(float), high.astype(float)
         # Rough ground drawn from a seed (random or step terrain): each episode draws its own.
         self._random_terrain = cfg.terrain.terrain_sigma > 0 and cfg.terrain.terrain_file is None
         self._stepper: Stepper | None = None
@@ -147,13 +148,15 @@ class WalkerEnv(gym.Env):
         period = 0.0 if math.isnan(st.last_period_s) else st.last_period_s
         corrections = st.target[self._slots] / self.bounds
         obs = np.concatenate([st.y[:K.N_MECH], corrections, [period, self._speed]])
-        obs = np.nan_to_num(obs, nan=0.0)
-        return np.clip(obs, self.observation_space.low, self.observation_space.high).astype(np.float32)
+        obs[~np.isfinite(obs)] = 0.0  # a diverged state ends the episode: its last view
+        np.minimum(obs, self._high, out=obs)
+        np.maximum(obs, self._low, out=obs)
+        return obs.astype(np.float32)
 
     def _info(self, seg) -> dict[str, Any]:
         st = self._stepper
         info = {"t_s": st.t, "n_steps_front": st.n_front_steps, "outcome": st.outcome.value,
-                "actuator_work_J": st.work_pos}
+                "actuator_work_J": st._work}
         if seg is not None:
             info.update(progress_m=seg.progress_m, work_pos_J=seg.work_pos_J,
                         cause=seg.cause.message)

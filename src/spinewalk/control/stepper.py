@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _kernel as K
-from ..metrics import distance
 from ..model.geometry import State, check_start, rest_state
 from ..model.outcomes import Cause, Outcome
 from ..model.packing import pack, start_vector
@@ -34,6 +33,8 @@ CORRECTIONS = AMPLITUDES + TORQUES + PHASES + TORQUE_PHASES
 N_CORRECTIONS = len(CORRECTIONS)
 assert N_CORRECTIONS == K.N_FB
 CLOCKS = ("phase", "time")
+_STEPPED = Cause(K.EndCause.FRONT_STEPS.value)
+_T_END = Cause(K.EndCause.T_END.value)
 # Room for touchdowns in one front step: each wheel's forward and backward ones, and more.
 _EVENTS_PER_STEP = 68
 
@@ -113,9 +114,12 @@ class Stepper:
         packed = pack(config, start)
         self._model = packed.model
         self.data = packed.data.copy()
-        self.data[K.D_FB_CLOCK] = K.FB_PHASE if clock == "phase" else K.FB_TIME
+        self._clock_code = K.FB_PHASE if clock == "phase" else K.FB_TIME
         self.clock = clock
+        self._driven = np.array(config.actuation.driven_actuators, dtype=int)
         self.y = start_vector(config, start)
+        self._cos_sin = (math.cos(config.walker.phi), math.sin(config.walker.phi))
+        self._work = 0.0
         self.t = 0.0
         self._h = 0.0
         self._lift_off = (math.inf, K.NO_HALF)
@@ -154,6 +158,10 @@ class Stepper:
         d = self.data
         d[K.D_FB_FROM:K.D_FB_FROM + K.N_FB] = d[K.D_FB_TO:K.D_FB_TO + K.N_FB]
         d[K.D_FB_TO:K.D_FB_TO + K.N_FB] = corrections
+        # All corrections 0 at both ends: the strokes are the phase controller's, computed by
+        # its own code (the same numbers, to the bit, at less cost).
+        moving = d[K.D_FB_FROM:K.D_FB_TO + K.N_FB].any()
+        d[K.D_FB_CLOCK] = self._clock_code if moving else K.FB_OFF
         if self.clock == "time":
             if dt is None or not dt > 0:
                 raise ParameterError("a time-clocked target needs its interval dt > 0 s")
@@ -168,10 +176,10 @@ class Stepper:
     @property
     def work_pos(self) -> float:
         """Positive actuator work W+ so far [J] (Trajectory.actuator_work's rule)."""
-        driven = list(self.config.actuation.driven_actuators)
-        if len(self.y) == K.NY or not driven:
+        driven = self._driven
+        if len(self.y) == K.NY or not len(driven):
             return 0.0
-        base = self.data[K.D_WORK_BASE + np.array(driven)]
+        base = self.data[K.D_WORK_BASE + driven]
         return float(self.data[K.D_WORK_POS] + np.maximum(self.y[K.Y_WORK:] - base, 0.0).sum())
 
     def advance(self, dt: float | None = None) -> Segment:
@@ -183,8 +191,7 @@ class Stepper:
         r = self.config.run
         t_end = r.t_end if dt is None else min(self.t + dt, r.t_end)
         stop = 1 if dt is None else 0
-        y0, feet0, work0, t0 = self.y.copy(), self.feet, self.work_pos, self.t
-        front0 = feet0[2:4]
+        y0, feet0, work0, t0 = self.y, self.feet, self._work, self.t
         times = self._out_times[self._out_k:]
         while True:
             p = K.Packed(self._model, self.data)
@@ -199,8 +206,8 @@ class Stepper:
             # The random terrain ran out: draw it twice as far (the same up to here) and redo.
             self._scale *= 2
             self._model = pack(self.config, self.start, ground_scale=self._scale).model
-        self.y = res.y_final.copy()
-        self.data = res.data_final.copy()
+        self.y = res.y_final
+        self.data = res.data_final
         self.t = float(res.t_final)
         self._h = float(res.h_last)
         if not math.isnan(res.lift_off_t):
@@ -216,25 +223,31 @@ class Stepper:
         np.minimum(self._g_min, res.g_min, out=self._g_min)
         self._n_steps += int(res.n_steps)
         self._n_rhs += int(res.n_rhs)
+        self._work = self.work_pos
         self.outcome = Outcome.from_code(int(res.outcome))
-        self.cause = Cause(int(res.cause))
-        for row in events:
-            if row[K.EV_WHEEL] == K.FRONT and row[K.EV_DIR] == K.FORWARD:
-                self.n_front_steps += 1
-                if not math.isnan(self._t_last_front):
-                    self.last_period_s = float(row[K.EV_T]) - self._t_last_front
-                self._t_last_front = float(row[K.EV_T])
-        stepped = res.cause == K.EndCause.FRONT_STEPS and self.outcome is Outcome.WALKING
-        if stepped:
-            # Keep the run "walking to t_end": the stop after one step is this class's, not a cause.
-            self.cause = Cause(K.EndCause.T_END.value)
-        front1 = self.data[K.D_FEET + 2:K.D_FEET + 4]
-        phi = self.config.walker.phi
-        return Segment(self.outcome, Cause(int(res.cause)), bool(stepped), t0, self.t,
-                       distance(y0, feet0, self.y, self.feet, self.config),
-                       self.work_pos - work0,
-                       float((front1[0] - front0[0]) * math.cos(phi)
-                             - (front1[1] - front0[1]) * math.sin(phi)))
+        front = events[(events[:, K.EV_WHEEL] == K.FRONT) & (events[:, K.EV_DIR] == K.FORWARD), K.EV_T]
+        if len(front):
+            self.n_front_steps += len(front)
+            times = np.concatenate([[self._t_last_front], front])
+            if not math.isnan(times[-2]):
+                self.last_period_s = float(times[-1] - times[-2])
+            self._t_last_front = float(front[-1])
+        cause = Cause(int(res.cause))
+        stepped = cause is _STEPPED and self.outcome is Outcome.WALKING
+        # Keep the run "walking to t_end": the stop after one step is this class's, not a cause.
+        self.cause = _T_END if stepped else cause
+        feet1 = self.data[K.D_FEET:K.D_FEET + 4]
+        c, s = self._cos_sin
+        R = self.config.walker.R
+        y1 = self.y
+        # The hubs' midpoint's advance along the mean slope (metrics.distance).
+        dx = 0.5 * (feet1[0] - feet0[0] + feet1[2] - feet0[2]
+                    + R * (math.sin(y1[0]) - math.sin(y0[0]) + math.sin(y1[2]) - math.sin(y0[2])))
+        dz = 0.5 * (feet1[1] - feet0[1] + feet1[3] - feet0[3]
+                    + R * (math.cos(y1[0]) - math.cos(y0[0]) + math.cos(y1[2]) - math.cos(y0[2])))
+        return Segment(self.outcome, cause, bool(stepped), t0, self.t, float(dx * c - dz * s),
+                       self._work - work0,
+                       float((feet1[2] - feet0[2]) * c - (feet1[3] - feet0[3]) * s))
 
     @property
     def done(self) -> bool:
