@@ -10,8 +10,8 @@ import spinewalk as sw
 from spinewalk import _kernel as K
 from spinewalk.analysis.cycles import limit_cycle
 from spinewalk.analysis.section import section_state
-from spinewalk.control.closed_loop import closed_loop, lqr_law
 from spinewalk.control.laws import FeedbackLaw, run_feedback, speed_law
+from spinewalk.control.linear import closed_loop, lqr_law
 from spinewalk.model.packing import pack
 
 LEVEL = sw.preset("level-walker", t_end=10.0)

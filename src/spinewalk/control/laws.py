@@ -8,7 +8,7 @@ reached at that touchdown) and the last step's speed ``v_n = lambda / tau_n`` (t
     m_{n+1} = D m_n - K (z_n - z_ref) + k_v (v_ref - v_n),
 
 clipped to ``+-bound``. The speed law is ``D = I, K = 0`` (A_{n+1} = A_n + k_v (v* - v_n)); a
-linear state feedback ``D = -K_m``, ``k_v = 0`` (:func:`spinewalk.control.closed_loop.lqr_law`).
+linear state feedback ``D = -K_m``, ``k_v = 0`` (:func:`spinewalk.control.linear.lqr_law`).
 """
 
 from __future__ import annotations
