@@ -369,6 +369,12 @@ API_PAGES = {
         ("spinewalk.search.storage", "spinewalk.search.storage", None),
         ("spinewalk.search.report", "spinewalk.search.report", None),
     ]),
+    "api-control.md": ("Reference: Python API, feedback control and the Gymnasium environment", [
+        ("spinewalk.control.laws", "spinewalk.control.laws", None),
+        ("spinewalk.control.linear", "spinewalk.control.linear", None),
+        ("spinewalk.control.stepper", "spinewalk.control.stepper", None),
+        ("spinewalk.control.env", "spinewalk.control.env", None),
+    ]),
     "api-plots.md": ("Reference: Python API, figures and animations", [
         ("spinewalk.figures", "spinewalk.plots.figures", None),
         ("spinewalk.animation", "spinewalk.plots.animation", None),

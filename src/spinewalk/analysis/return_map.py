@@ -82,7 +82,7 @@ class ReturnMap:
     map_time_s`` seconds are simulated. An actuated walker's map is that of its phase controller
     after the ramp-in (``t_ramp`` is set to 0: the map is autonomous); the sine controller, clocked
     by time, has none (ParameterError). ``memory`` (from, then to: 2 x layout.N_FB
-    corrections) is a feedback controller's over the first step (docs/model.md, "Feedback
+    corrections) is a feedback controller's over the step (period 1; docs/model.md, "Feedback
     controllers"; ``spinewalk.control``). Calling it gives ``P^n(z)``; :meth:`step` the whole
     :class:`MapStep`; :meth:`linearize` the step and the exact 7x7 Jacobian.
     """
