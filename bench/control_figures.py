@@ -3,12 +3,12 @@ loop's, and the mean first-passage time on rough ground with and without feedbac
 
     .venv/bin/python bench/control_figures.py [--out docs/control] [--runs 40] [--max-steps 100]
 
-1. Multipliers (``multipliers.png``, ``multipliers.json``): the open-loop-unstable period-1 gait
-   at k = 1000 N/m, phi = 0.05 (docs/gait.md) with two small strokes (A_bottom = A_top = 1 mm,
-   phase controller) under the discrete LQR law on A_bottom and A_top; the ``level-walker``
-   preset under the speed law on A_bottom (gain 0.01 m per m/s, target 0.70 m/s) and under the
-   LQR law on its four strokes. Each closed loop's multipliers (its Jacobian on (z, m[, tau]))
-   against the open loop's at the same strokes.
+1. Multipliers (``multipliers.png``, ``multipliers.json``): an open-loop-unstable period-1 gait
+   at k = 1000 N/m, phi = 0.05 (where the passive cycle is unstable, docs/gait.md) with two
+   small strokes (A_bottom = A_top = 1 mm, phase controller) under the discrete LQR law on
+   A_bottom and A_top; the ``level-walker`` preset under the speed law on A_bottom (gain 0.01 m
+   per m/s, target 0.70 m/s) and under the LQR law on its four strokes. Each closed loop's
+   multipliers (its Jacobian on (z, m[, tau])) against the open loop's at the same strokes.
 2. MFPT (``mfpt_feedback.png``, ``mfpt_feedback.json``): the ``level-walker`` on random rough
    ground (terrain_sigma on a grid, seeds 0 .. runs - 1, each run capped at --max-steps front
    steps), open loop and under the LQR law on its four strokes (bounded at half their nominal

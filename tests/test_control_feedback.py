@@ -15,8 +15,9 @@ from spinewalk.control.linear import closed_loop, lqr_law
 from spinewalk.model.packing import pack
 
 LEVEL = sw.preset("level-walker", t_end=10.0)
-# An open-loop-unstable gait (docs/gait.md: the period-1 cycle at k = 1000 N/m, phi = 0.05 has a
-# multiplier near -1.8), with two small strokes for the feedback to correct; no ramp-in, so
+# An open-loop-unstable gait: at k = 1000 N/m, phi = 0.05 the passive period-1 cycle is unstable
+# (docs/gait.md); with two 1 mm strokes for the feedback to correct, Newton from the simulated
+# guess finds a period-1 cycle with the multiplier 3.955 (docs/how-to/control.md). No ramp-in, so
 # that a run from the section is the return map's.
 UNSTABLE = sw.make_config(k=1000, phi=0.05, controller="phase", A_bottom=1e-3, A_top=1e-3,
                           t_ramp=0.0)
