@@ -64,3 +64,24 @@ def test_presets_json_lists_every_parameter_each_preset_sets():
     for r in rows:
         assert r["params"] == dict(PRESETS[r["name"]].params)
         assert r["summary"] and r["source"]
+
+
+def test_level_efficient_meets_its_goal():
+    """`level-efficient` is what its summary claims: it walks the whole 40 s on level ground
+    (phi = 0) with at most 16 legs, at >= 0.5 m/s for a mechanical cost of transport <= 0.05, no
+    stance foot lifting off, its energy balance closed to 1e-8 of E(0); and 100 times tighter
+    integrator tolerances give the same outcome, speed and cot to 1e-3 (the gait is the
+    walker's, not an artefact of the integrator's error)."""
+    p = get_preset("level-efficient")
+    config = p.config(output_rate=0.0)
+    assert config.walker.phi == 0.0 and config.walker.N <= 16 and config.run.t_end == 40.0
+    s = sw.simulate(config).summary()
+    assert s["outcome"] == "walking" and s["t_end_s"] == 40.0
+    assert s["speed_mps"] >= 0.5
+    assert s["cot"] <= 0.05
+    assert s["min_normal_force_N"] > 0
+    assert abs(s["energy_residual_rel"]) <= 1e-8
+    tight = sw.simulate(p.config(output_rate=0.0, rtol=1e-12, atol=1e-12)).summary()
+    assert tight["outcome"] == "walking"
+    assert abs(tight["speed_mps"] - s["speed_mps"]) <= 1e-3
+    assert abs(tight["cot"] - s["cot"]) <= 1e-3

@@ -65,6 +65,18 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
             "controller": "phase", "t_ramp": 0.3,
             "T_rear": 0.9668831649204801, "T_front": 0.09351962058807572,
             "psi_T_rear": 5.688167065605118, "psi_T_front": 4.926305450238038}),
+    Preset("level-efficient", "walks on level ground (phi = 0) with 16 legs, driven by the "
+           "hinge torques with the phase controller, on a softer and less damped spine than "
+           "the paper's: 0.534 m/s at a mechanical cost of transport of 0.030, period-1, "
+           "stable, no foot lifts off (docs/active.md, an efficient level walker)",
+           "spinewalk optimize, study level-efficient-hinge, trial 902 (TPE, seed 1, 1000 "
+           "trials: the lowest cot at >= 0.5 m/s over N <= 16, the spine's shape, k, c and the "
+           "two torques; bench/level_efficient.py reruns it, docs/active.md has the command)",
+           {"phi": 0.0, "N": 16, "alpha": 145.67647789208746, "kappa": 0.8323096004036632,
+            "k": 424.4405664669858, "c": 1.7983600331042968,
+            "controller": "phase", "t_ramp": 0.3,
+            "T_rear": -0.536789759164013, "T_front": -0.09700856626223499,
+            "psi_T_rear": 1.9106146869450367, "psi_T_front": 3.4567388631015468}),
     Preset("paper-fit", "the reading of the paper's unstated choices that agrees with the most "
            "of its claims: 5 of 14 (graded Fig. 4 agreement 4.38 of 9; "
            "docs/reproduction/calibration.md)",
