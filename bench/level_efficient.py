@@ -3,6 +3,7 @@ that found the preset ``level-efficient`` and the checks of the design it picks.
 
     .venv/bin/python bench/level_efficient.py search [--storage sqlite:///out/efficient.db]
     .venv/bin/python bench/level_efficient.py verify [--storage ...] [--preset level-efficient]
+    .venv/bin/python bench/level_efficient.py cables [--run] [--storage sqlite:///out/cables.db]
 
 ``search`` runs ``spinewalk optimize`` with :data:`SEARCH` (the command docs/active.md prints;
 TPE, one worker, seeded: a new study asks the same designs every time), then ``verify``.
@@ -15,6 +16,11 @@ evaluation window (braking, impacts, damping, the walker's energy change), with 
 wheel's impact yardstick ``COT_impact = (v^2 / (g R)) sin(alpha0) cos^2(alpha0)`` (a point-mass
 hub at speed v losing ``1 - cos^2(2 alpha0)`` of its kinetic energy per step of
 ``2 R sin(alpha0)``) for the design's v, R and alpha0. Exit status 1 when a check fails.
+
+``cables`` is the same search with the four cable strokes in place of the hinge torques
+(:data:`CABLE_SEARCH`, 2000 trials; ``--run`` runs it first, about 30 min on one worker): the
+lowest-cot feasible design's budget over the window, the damping its strokes alone would cost
+(``c int sum_j (du_j/dt)^2 dt``, cable ends held still), and the same design at lower ``c``.
 """
 
 from __future__ import annotations
@@ -44,6 +50,20 @@ SEARCH = ["--study", STUDY, "--set", "phi=0", "--set", "controller=phase", "--se
           "--objective", "cot:min", "--constraint", "walking", "--constraint", "no_lift_off",
           "--constraint", "speed_mps>=0.5", "--sampler", "tpe", "--trials", str(TRIALS),
           "--workers", "1", "--seed", "1"]
+CABLE_STORAGE = "sqlite:///out/cables.db"
+CABLE_STUDY = "level-efficient-cables"
+CABLE_TRIALS = 2000
+CABLE_SEARCH = ["--study", CABLE_STUDY, "--set", "phi=0", "--set", "controller=phase",
+                "--set", "t_ramp=0.3", "--param", "N=8:16:int", "--param", "alpha=90:175",
+                "--param", "kappa=0.1:0.9", "--param", "k=20:5000:log", "--param", "c=0:5",
+                "--param", "A_top=-0.08:0.08", "--param", "A_bottom=-0.08:0.08",
+                "--param", "A_front=-0.05:0.05", "--param", "A_rear=-0.05:0.05",
+                "--param", "psi_top=0:6.283", "--param", "psi_bottom=0:6.283",
+                "--param", "psi_front=0:6.283", "--param", "psi_rear=0:6.283",
+                "--objective", "cot:min", "--constraint", "walking", "--constraint", "no_lift_off",
+                "--constraint", "speed_mps>=0.5", "--sampler", "tpe", "--trials",
+                str(CABLE_TRIALS), "--workers", "1", "--seed", "1"]
+CABLE_C = (4.0, 3.0, 2.0, 1.5, 1.0, 0.5, 0.0)  # N s/m: the cable design again at these c
 TIGHT = 1e-12  # rtol = atol of the tolerance check (the default is 1e-10)
 AGREE = 1e-3  # speed [m/s] and cot must agree this well between the two tolerances
 BALANCE = 1e-8  # of E(0): the energy balance both runs must close to
@@ -55,17 +75,17 @@ def cot_impact(v: float, R: float, N: int, g: float = 9.81) -> float:
     return v * v / (g * R) * math.sin(a0) * math.cos(a0) ** 2
 
 
-def best_trial(storage: str) -> dict | None:
+def best_trial(storage: str, study_name: str = STUDY, trials: int = TRIALS) -> dict | None:
     """The lowest-cot feasible trial of the study in ``storage`` (None: no such study)."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
-        study = optuna.load_study(study_name=STUDY, storage=storage)
+        study = optuna.load_study(study_name=study_name, storage=storage)
     except KeyError:
         return None
-    done = [t for t in study.get_trials(deepcopy=False)  # the first TRIALS: what the command asks
-            if t.number < TRIALS and t.state.name == "COMPLETE"
+    done = [t for t in study.get_trials(deepcopy=False)  # the first `trials`: what the command asks
+            if t.number < trials and t.state.name == "COMPLETE"
             and t.user_attrs.get("spinewalk", {}).get("feasible")]
     if not done:
         return None
@@ -125,19 +145,66 @@ def verify(params: dict, stored: dict | None) -> bool:
     return ok
 
 
+def run_search(storage: str, args: list[str]) -> None:
+    """``spinewalk optimize --storage STORAGE ARGS`` (printed first), from this environment."""
+    if storage.startswith("sqlite:///"):
+        Path(storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    cmd = ["spinewalk", "optimize", "--storage", storage, *args]
+    print(" ".join(cmd), flush=True)
+    exe = Path(sys.executable).with_name("spinewalk")
+    subprocess.run([str(exe) if exe.exists() else "spinewalk", *cmd[1:]], check=True)
+
+
+def _budget_line(label: str, traj) -> str:
+    s = traj.summary()
+    if s["outcome"] != "walking":
+        return (f"{label}: {s['outcome']} at {s['t_end_s']:.2f} s (smallest normal force "
+                f"{s['min_normal_force_N']:.2f} N)")
+    b = window_budget(traj)
+    return (f"{label}: v = {s['speed_mps']:.4f} m/s, cot = {b['cot']:.4f} = braking "
+            f"{b['braking']:.4f} + impacts {b['impacts']:.4f} + damping {b['damping']:.4f} + dE "
+            f"{b['dE']:+.4f}; strokes alone through the dampers {b['stroke_damping']:.4f}; "
+            f"smallest normal force {s['min_normal_force_N']:.2f} N")
+
+
+def cables(storage: str) -> None:
+    import optuna
+
+    best = best_trial(storage, CABLE_STUDY, CABLE_TRIALS)
+    if best is None:
+        raise SystemExit(f"no study {CABLE_STUDY!r} with a feasible trial in {storage}: run "
+                         f"with --run first")
+    study = optuna.load_study(study_name=CABLE_STUDY, storage=storage)
+    trials = [t for t in study.get_trials(deepcopy=False)
+              if t.number < CABLE_TRIALS and t.state.name == "COMPLETE"]
+    walking = [t for t in trials if t.user_attrs["spinewalk"].get("outcome") == "walking"]
+    print(f"study {CABLE_STUDY!r}: {len(trials)} trials, {len(walking)} walk 40 s, "
+          f"{best['n_complete']} feasible; smallest c of a walking design "
+          f"{min(t.params['c'] for t in walking):.3f} N s/m")
+    print(f"lowest cot at >= 0.5 m/s: trial {best['number']}: {best['params']}")
+    c0 = best["params"]["c"]
+    for c in (c0, *CABLE_C):
+        traj = sw.simulate(output_rate=2000.0, **{**best["params"], "c": c})
+        print(_budget_line(f"c = {c:.3f}", traj), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("what", choices=("search", "verify"))
-    ap.add_argument("--storage", default=STORAGE)
+    ap.add_argument("what", choices=("search", "verify", "cables"))
+    ap.add_argument("--storage", default=None,
+                    help=f"the study's storage (default {STORAGE}; cables: {CABLE_STORAGE})")
     ap.add_argument("--preset", default="level-efficient")
+    ap.add_argument("--run", action="store_true", help="cables: run the cable search first")
     a = ap.parse_args()
+    if a.what == "cables":
+        storage = a.storage or CABLE_STORAGE
+        if a.run:
+            run_search(storage, CABLE_SEARCH)
+        cables(storage)
+        return
+    a.storage = a.storage or STORAGE
     if a.what == "search":
-        if a.storage.startswith("sqlite:///"):
-            Path(a.storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
-        cmd = ["spinewalk", "optimize", "--storage", a.storage, *SEARCH]
-        print(" ".join(cmd), flush=True)
-        exe = Path(sys.executable).with_name("spinewalk")
-        subprocess.run([str(exe) if exe.exists() else "spinewalk", *cmd[1:]], check=True)
+        run_search(a.storage, SEARCH)
     best = best_trial(a.storage)
     if best is None:
         print(f"no study {STUDY!r} with a feasible trial in {a.storage}: checking the preset "
