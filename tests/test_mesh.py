@@ -1,7 +1,8 @@
 """The mesh method's parts (spinewalk.analysis.mesh) against independent facts: the quantized
 draws keep the normal's mass, mean and variance; a chain of one-step transitions from touchdown
 to touchdown retraces a simulated run on the step terrain; the chain's solution is the closed form
-of a small absorbing chain; and bad requests are refused."""
+of a small absorbing chain; the metric and the risk fit recover known maps; the mesh's MFPT
+agrees with Monte Carlo's at two roughness levels; and bad requests are refused."""
 
 import math
 
@@ -12,6 +13,7 @@ from scipy.sparse import csr_matrix
 from spinewalk import _kernel as K
 from spinewalk import make_config, simulate
 from spinewalk.analysis import mesh as M
+from spinewalk.analysis.mfpt import mfpt
 from spinewalk.model.geometry import rest_state
 from spinewalk.model.packing import pack, start_vector
 from spinewalk.model.params import ParameterError
@@ -106,3 +108,47 @@ def test_the_mesh_refuses_what_it_cannot_mesh():
     with pytest.raises(ParameterError, match="samples // coarse"):
         M.mesh_mfpt(make_config(terrain="steps", terrain_sigma=0.03), samples=50)
     assert math.isfinite(M.Z_MAX)
+
+
+def test_the_metric_weighs_a_difference_by_what_the_linear_map_keeps_of_it():
+    """Samples of x_next = A x with A = diag(0.9, 0) (plus a constant): a difference in the first
+    coordinate lives on (its metric weight sqrt(sum_k 0.9^(2k)), the strongest: 1 after
+    scaling), one in the second is forgotten in one step (weight 0). Least squares on exact
+    data: to rounding (1e-12)."""
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((200, 2))
+    x_next = x @ np.diag([0.9, 0.0]).T + 0.3
+    T = M.fit_metric(x, x_next, np.arange(200), np.full(200, 0.5))
+    G = T.T @ T
+    np.testing.assert_allclose(G, np.diag([1.0, 0.0]), atol=1e-12)
+
+
+def test_the_risk_fit_recovers_a_quadratic_log_odds():
+    """Failure probabilities whose log-odds are a quadratic of the state come back exactly from
+    the fit (least squares on exact data: to 1e-9 in the log-odds), and the prediction is held
+    within the floor's range."""
+    rng = np.random.default_rng(1)
+    x = rng.standard_normal((300, 3))
+    logit = -4.0 + 0.5 * x[:, 0] - 0.3 * x[:, 1] * x[:, 2] + 0.2 * x[:, 2] ** 2
+    coef = M.fit_risk(x, 1.0 / (1.0 + np.exp(-logit)))
+    np.testing.assert_allclose(M.predicted_risk(coef, x), logit, atol=1e-9)
+    bound = math.log((1 - M.RISK_FLOOR) / M.RISK_FLOOR)
+    assert np.all(np.abs(M.predicted_risk(coef, 100 * x)) <= bound)
+    assert np.all(M.predicted_risk(None, x) == 0.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sigma, runs", [(0.05, 400), (0.04, 200)])
+def test_the_mesh_agrees_with_monte_carlo(sigma, runs):
+    """The two estimate the same number, the expected front steps from the start on the step
+    terrain: the mesh's (2000 samples) lies within Monte Carlo's exact 95 % interval (runs
+    seeds 0 .. runs - 1, every run failing within the 1000-step cap). The integrator's 1e-10
+    tolerances move a step's end state by ~1e-9, far below the mesh's spacing; what another
+    CPU's rounding can change is which states the chaotic sampling walkers visit, i.e. the
+    mesh's sampling noise, which docs/how-to/rough-ground.md measures over sampling seeds
+    against the interval's margin."""
+    config = make_config(terrain="steps", terrain_sigma=sigma)
+    mc = mfpt(config, runs=runs, max_steps=1000, workers=2)
+    low, high = mc.estimate.ci95
+    mesh = M.mesh_mfpt(config, samples=2000, coarse=20, workers=2).mesh
+    assert low <= mesh["mfpt_steps"] <= high, (mesh["mfpt_steps"], low, high)

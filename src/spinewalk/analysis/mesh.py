@@ -19,15 +19,25 @@ variance, with its probability.
 
 The mesh covers the reachable set only, as Saglam and Byl build it. Its first points are the
 states at the front touchdowns of ``samples`` steps of walkers on the real (unquantized) step
-terrain, restarted at the start when they fail: they are dense where the chain spends its time.
-Distances are measured in scaled coordinates (each coordinate over its spread among those
-states, the offsets over sigma). Every quantized transition of every point is simulated, and a
+terrain, restarted at the start when they fail, about STEPS_PER_WALKER steps each: they are dense
+where the chain spends its time. Every quantized transition of every point is simulated, and a
 result goes to its nearest point (scipy's cKDTree). With a finite ``radius``, a result farther
 than it from every point becomes a new point whose transitions are simulated in turn, until no
 result is that far (Saglam and Byl's rule; on this walker's 13 coordinates it grows the mesh by
-tens of thousands of points per generation at radius 1 to 2.5, so the default, infinite, keeps
-the sampled points only). A
-transition that fails goes to the absorbing state.
+tens of thousands of points per generation, so the default, infinite, keeps the sampled points
+only). A transition that fails goes to the absorbing state.
+
+Distances. In 13 coordinates a few thousand points are far apart, and a plain nearest point is
+biased: a result in a sparse, dangerous region goes to a more typical point nearby, the chain
+forgets how close to failure it was, and the MFPT comes out long (1.5 to 1.7 times Monte Carlo's
+on the default walker at sigma = 0.05). Two things remove most of that bias. Each coordinate is
+scaled by its spread among the samples (the offsets by sigma), then weighed by what a difference
+in it still changes over the next MEMORY steps (the metric T, with T^T T = sum_k (A^k)^T A^k, A
+the least-squares linear map of the mean next state on the state, fitted to the samples' own
+transitions): a difference the walker forgets in one step costs little. And a 14th coordinate
+carries the risk: the log-odds of failing on the next step, predicted by a least-squares quadratic
+fitted to the samples' exact one-step failure probabilities (the transitions give them), weighted
+by RISK_WEIGHT; so a result goes to a point about as likely to fail next as itself.
 
 With Q the transition matrix among the mesh points, the metastable MFPT is 1 / (1 - lambda_2),
 lambda_2 the largest eigenvalue of Q (the second of the whole chain, whose first, 1, is the
@@ -55,11 +65,16 @@ from ..model.params import Config, ParameterError
 Z_MAX = 3.5  # the quantized draws' inner bins cover [-Z_MAX, Z_MAX] standard deviations
 LEVELS = 7
 MIN_LEVELS = 5
-SAMPLES = 8_000  # sampled front touchdowns: the mesh's first points
+SAMPLES = 2_000  # sampled front touchdowns: the mesh's first points
 RADIUS = math.inf  # a result farther than this from every point (scaled units) becomes a new one
 COARSE = 4  # the convergence check uses SAMPLES / COARSE samples
-WALKERS = 500  # walkers sampled side by side
+STEPS_PER_WALKER = 50  # sampled front touchdowns per walker (walkers = samples / this)
+MIN_WALKERS = 10
+MEMORY = 5  # front steps of the linear map over which a snapping error is weighed (the metric)
+RISK_WEIGHT = 3.0  # the risk coordinate's weight against the metric's strongest direction
+RISK_FLOOR = 1e-4  # one-step failure probabilities are clipped to [floor, 1 - floor] for the fit
 MAX_POINTS = 400_000
+N_MARKOV = 13  # coordinates of the Markov state (markov_coordinates)
 _DRAWS = 3  # offsets per wheel in a transition's model vector (all 0: see _Mesh.steps)
 _CHUNK = 512  # transitions per task on the workers
 STEP_BUDGET = 2_000_000  # integrator steps a transition may take (beyond: a solver failure)
@@ -123,14 +138,23 @@ class _Mesh:
         self.model = transition_model(config)
         self.options = _options(config)
         self.t_step = 2 * config.run.stall_time + 1.0  # a step takes less, or the walker stalled
-        self.spread = np.ones(13)
-        self.coords = np.empty((0, 13))
+        self.spread = np.ones(N_MARKOV)
+        self.metric = np.eye(N_MARKOV)  # T: distances are |T (x - x')| in scaled coordinates
+        self.risk = None  # the risk coordinate's quadratic coefficients (None: not fitted yet)
+        self.coords = np.empty((0, N_MARKOV + 1))
         self.tree = None
 
-    def coordinates(self, y: np.ndarray, data: np.ndarray) -> np.ndarray:
-        """Scaled coordinates of states at a front touchdown (rows): :func:`markov_coordinates`
-        over their spread among the samples (the offsets over sigma)."""
+    def scaled(self, y: np.ndarray, data: np.ndarray) -> np.ndarray:
+        """:func:`markov_coordinates` over their spread among the samples (the offsets over
+        sigma), rows."""
         return markov_coordinates(y, data, self.phi) / self.spread
+
+    def coordinates(self, y: np.ndarray, data: np.ndarray) -> np.ndarray:
+        """The coordinates the nearest point is found in (module docstring, "Distances"): the
+        scaled state through the metric, then the weighted log-odds of failing on the next
+        step that the risk fit predicts."""
+        x = self.scaled(y, data)
+        return np.column_stack([x @ self.metric.T, RISK_WEIGHT * predicted_risk(self.risk, x)])
 
     def add(self, coords: np.ndarray) -> np.ndarray:
         """New points at ``coords``; their indices."""
@@ -262,10 +286,10 @@ def _simulate(mesh: _Mesh, executor, ys, datas, fronts, rear_draws, chain: Chain
     return out
 
 
-def _advance(mesh, chain, executor, ys, datas, fronts, weights, sources):
-    """Simulate one step from each row, over the rear's draws at its touchdowns in the step,
-    send its results to their mesh points, record the transitions (source -1: the start's) and
-    return the new points' states.
+def _transitions(mesh, chain, executor, ys, datas, fronts, weights, sources):
+    """Simulate one step from each row, over the rear's draws at its touchdowns in the step: the
+    steps that reach the next front touchdown (their state, run state, probability and source
+    row; source -1: the start's). The others fail: they go to the absorbing state.
 
     The rear's next offset is drawn at its touchdown and steers the rest of the step (its next
     leg must not have met that line when the front lands), so it is drawn inside the step, never
@@ -298,7 +322,12 @@ def _advance(mesh, chain, executor, ys, datas, fronts, weights, sources):
     stepped = (outcome == K.WALKING) & (cause == K.EndCause.FRONT_STEPS.value)
     chain.triple_rear += int(np.sum(n_rear[stepped] > 2))
     s = np.flatnonzero(stepped)
-    yb, db, wb, sb = y_out[s], data_out[s], wb[s], sb[s]
+    return y_out[s], data_out[s], wb[s], sb[s]
+
+
+def _record(mesh, chain, yb, db, wb, sb):
+    """Send the steps' results to their mesh points, record the transitions and return the new
+    points' states."""
     to, new = mesh.assign(yb, db)
     chain.points = len(mesh.coords)
     start = sb < 0
@@ -307,6 +336,14 @@ def _advance(mesh, chain, executor, ys, datas, fronts, weights, sources):
     if np.any(~start):
         chain.rows.append((sb[~start], to[~start], wb[~start]))
     return yb[new], db[new]
+
+
+def _branches(mesh, ys, datas, ids):
+    """Each state's rows for its transitions: one per level of the front's next offset."""
+    L = len(mesh.z)
+    return (np.repeat(ys, L, axis=0), np.repeat(datas, L, axis=0),
+            np.tile(mesh.sigma * mesh.z, len(ids)), np.tile(mesh.p, len(ids)),
+            np.repeat(ids, L))
 
 
 def _start(mesh: _Mesh):
@@ -326,11 +363,13 @@ def _start(mesh: _Mesh):
 
 
 def sample(mesh: _Mesh, executor, n: int, seed: int, chain: Chain):
-    """The states at ``n`` front touchdowns of WALKERS walkers on the unquantized step terrain,
-    each restarted at the start when it fails (their draws from ``default_rng(seed)``)."""
+    """The states at ``n`` front touchdowns of walkers on the unquantized step terrain, each
+    restarted at the start when it fails (their draws from ``default_rng(seed)``), about
+    STEPS_PER_WALKER touchdowns each: long enough that they sample where the chain spends its
+    time, not only the start's transient."""
     rng = np.random.default_rng(seed)
     y0, d0, *_ = _start(mesh)
-    walkers = min(WALKERS, n)
+    walkers = min(n, max(MIN_WALKERS, n // STEPS_PER_WALKER))
     ys = np.repeat(y0[None, :], walkers, axis=0)
     datas = np.repeat(d0[None, :], walkers, axis=0)
     datas[:, K.D_NEXT[K.REAR]] = mesh.sigma * rng.standard_normal(walkers)
@@ -352,34 +391,89 @@ def sample(mesh: _Mesh, executor, n: int, seed: int, chain: Chain):
 
 
 def build_chain(mesh: _Mesh, executor, samples: int, seed: int, progress=None) -> Chain:
-    """The chain over the reachable set (module docstring)."""
+    """The chain over the reachable set (module docstring): the samples and the start are
+    stepped, the metric and the risk fitted to those steps, then every result sent to its
+    nearest point; with a finite radius the new points' steps follow, generation by generation."""
     chain = Chain()
     y_s, d_s = sample(mesh, executor, samples, seed, chain)
     raw = markov_coordinates(y_s, d_s, mesh.phi)
     spread = np.maximum(raw.std(axis=0), 1e-3 * np.maximum(np.abs(raw).max(axis=0), 1e-9))
     spread[-3:] = mesh.sigma
     mesh.spread = spread
-    ids = mesh.add(mesh.coordinates(y_s, d_s))
-    chain.points = len(ids)
+    n = len(y_s)
     L = len(mesh.z)
     _, _, ys, datas, fronts, weights = _start(mesh)
-    start_y, start_d = _advance(mesh, chain, executor, ys, datas, fronts, weights,
-                                np.full(L * L, -1, np.int64))
-    # the samples, then the start's new points, are the first generation
-    frontier_y = np.concatenate([y_s, start_y])
-    frontier_d = np.concatenate([d_s, start_d])
-    first_id = 0
+    rows = [np.concatenate(parts) for parts in zip(
+        _branches(mesh, y_s, d_s, np.arange(n)),
+        (ys, datas, fronts, weights, np.full(L * L, -1, np.int64)))]
+    chain.generations = 1
+    if progress is not None:
+        progress(chain)
+    yb, db, wb, sb = _transitions(mesh, chain, executor, *rows)
+    x = mesh.scaled(y_s, d_s)
+    inner = sb >= 0
+    mesh.metric = fit_metric(x, mesh.scaled(yb[inner], db[inner]), sb[inner], wb[inner])
+    survival = np.bincount(sb[inner], weights=wb[inner], minlength=n)
+    mesh.risk = fit_risk(x, 1.0 - survival)
+    mesh.add(mesh.coordinates(y_s, d_s))
+    frontier_y, frontier_d = _record(mesh, chain, yb, db, wb, sb)
+    first_id = n
     while len(frontier_y):
         ids = np.arange(first_id, first_id + len(frontier_y))
         first_id += len(frontier_y)
         chain.generations += 1
         if progress is not None:
             progress(chain)
-        frontier_y, frontier_d = _advance(
-            mesh, chain, executor, np.repeat(frontier_y, L, axis=0),
-            np.repeat(frontier_d, L, axis=0), np.tile(mesh.sigma * mesh.z, len(ids)),
-            np.tile(mesh.p, len(ids)), np.repeat(ids, L))
+        step = _transitions(mesh, chain, executor, *_branches(mesh, frontier_y, frontier_d, ids))
+        frontier_y, frontier_d = _record(mesh, chain, *step)
     return chain
+
+
+def quadratic_features(x: np.ndarray) -> np.ndarray:
+    """1, the coordinates and their products (each pair once), rows."""
+    i, j = np.triu_indices(x.shape[1])
+    return np.column_stack([np.ones(len(x)), x, x[:, i] * x[:, j]])
+
+
+def fit_metric(x: np.ndarray, x_next: np.ndarray, source: np.ndarray,
+               weight: np.ndarray) -> np.ndarray:
+    """T of the distances |T (x - x')| (module docstring, "Distances"): the least-squares linear
+    map A of the mean next state on the state (the steps from the samples, weighted by their
+    probabilities), and T with T^T T = sum_{k=1..MEMORY} (A^k)^T A^k, scaled so that its
+    strongest direction has weight 1: a difference counts by what it still changes in the next
+    MEMORY states, so that a difference the walker forgets in one step costs little."""
+    w = np.sqrt(weight)[:, None]
+    design = np.column_stack([x[source], np.ones(len(source))]) * w
+    coef, *_ = np.linalg.lstsq(design, x_next * w, rcond=None)
+    A = coef[:-1].T
+    gram = np.zeros((x.shape[1], x.shape[1]))
+    power = A.copy()
+    for _ in range(MEMORY):
+        gram += power.T @ power
+        power = A @ power
+    ev, vectors = np.linalg.eigh(gram)
+    ev = np.maximum(ev, 0.0)
+    if not ev.max() > 0:
+        return np.eye(x.shape[1])
+    return (vectors * np.sqrt(ev / ev.max())).T
+
+
+def fit_risk(x: np.ndarray, failure: np.ndarray) -> np.ndarray:
+    """The risk coordinate's coefficients: a least-squares quadratic in the scaled state of the
+    log-odds of failing on the next step, fitted to the samples' exact (quantized) one-step
+    failure probabilities, clipped to [RISK_FLOOR, 1 - RISK_FLOOR]."""
+    p = np.clip(failure, RISK_FLOOR, 1.0 - RISK_FLOOR)
+    coef, *_ = np.linalg.lstsq(quadratic_features(x), np.log(p / (1.0 - p)), rcond=1e-8)
+    return coef
+
+
+def predicted_risk(coef: np.ndarray | None, x: np.ndarray) -> np.ndarray:
+    """The fitted log-odds of failing on the next step at scaled states ``x`` (rows), within
+    the floor's range; zeros before the fit."""
+    if coef is None:
+        return np.zeros(len(x))
+    bound = math.log((1.0 - RISK_FLOOR) / RISK_FLOOR)
+    return np.clip(quadratic_features(x) @ coef, -bound, bound)
 
 
 # ---- solving it -----------------------------------------------------------------------------------

@@ -79,7 +79,7 @@ def mfpt(
     plot: PlotOpt = None,
     grid: GridOpt = None,
     levels: LevelsOpt = 7,
-    samples: SamplesOpt = 8_000,
+    samples: SamplesOpt = 2_000,
     no_progress: NoProgressOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
