@@ -32,6 +32,8 @@ from spinewalk.analysis import gait
 RUN_STATE_SLOTS = 18
 GUARDS = 34
 NEW_SUMMARY_FIELDS = {"distance_m"}  # summary fields added since (they hash apart)
+# Summary fields that no case here defines (None in every one: no extra cables), left out.
+UNDEFINED_SUMMARY_FIELDS = {"extra_tension_max_N"}
 DRIVEN = {"controller": "phase", "t_ramp": 0.3, "A_bottom": 0.005, "A_top": 0.003,
           "psi_top": 1.0}
 SIM_CASES = {
@@ -75,7 +77,9 @@ def _simulate(name: str, params) -> dict:
     raw = traj.raw
     ts = traj.timeseries
     observed = [(v, ts[v].values) for v in sorted(ts.data_vars)]
-    summary = json.dumps({k: v for k, v in traj.summary().items() if k not in NEW_SUMMARY_FIELDS},
+    assert all(traj.summary()[k] is None for k in UNDEFINED_SUMMARY_FIELDS), name
+    summary = json.dumps({k: v for k, v in traj.summary().items()
+                          if k not in NEW_SUMMARY_FIELDS | UNDEFINED_SUMMARY_FIELDS},
                          sort_keys=True, default=repr)
     return {"kernel": _digest(raw.outcome, raw.cause, raw.t_final, raw.y_final,
                               raw.data_final[:RUN_STATE_SLOTS],

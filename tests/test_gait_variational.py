@@ -99,7 +99,7 @@ def test_saltation_of_a_reset_against_differences_of_the_impact_map():
             for s in (1, -1):
                 x = y.copy()
                 x[j] += s * h
-                r = K.impact_map(x[th], x[ga], x[om], x[nu], p, 1)
+                r = K.impact_map(x[th], x[ga], x[om], x[nu], p, 1, half)
                 outs.append(np.array([r[0], r[1], r[2]]))
             fd = (outs[0] - outs[1]) / (2 * h)
             np.testing.assert_allclose(D[[th, om, nu], j], fd, atol=1e-8, err_msg=f"{half} {col}")
@@ -125,7 +125,7 @@ def test_flow_sensitivity_preserves_phase_volume():
         w = config.walker
         out = 1.0
         for h in (K.REAR, K.FRONT):
-            M = K.half_inertia(y[K.THETA[h]], y[K.GAMMA[h]], p)[2:, 2:]
+            M = K.half_inertia(y[K.THETA[h]], y[K.GAMMA[h]], p, h)[2:, 2:]
             out *= np.linalg.det(M)
         assert w.lc > 0
         return out

@@ -64,7 +64,7 @@ def test_impact_laws(traj):
     for wheel, before in pre_impact_states(traj):
         y, p = _kernel_args(before, cfg)
         th, ga, om, nu = y[2 * wheel], y[2 * wheel + 1], y[4 + 2 * wheel], y[5 + 2 * wheel]
-        theta_n, om_p, nu_p, dx, dz, qd_plus, impulse = K.impact_map(th, ga, om, nu, p, 1)
+        theta_n, om_p, nu_p, dx, dz, qd_plus, impulse = K.impact_map(th, ga, om, nu, p, 1, wheel)
         # New foot velocity, from the old coordinates' rates (J_I qdot+ = 0, Eq. 17).
         v_new = qd_plus[:2] + R * qd_plus[2] * np.array([math.cos(th) - math.cos(theta_n),
                                                          -(math.sin(th) - math.sin(theta_n))])

@@ -69,7 +69,8 @@ def cost_of_transport(events: np.ndarray, config: Config,
     ``n_steps`` front steps, as the speed; docs/model.md, "Actuated spine"):
 
     ``cot = W+ / (M g Dx)`` and ``specific_resistance = (W_gravity + W+) / (M g Dx)``, with
-    M = 2 (m + m_l), Dx the hubs' midpoint's advance along the slope, W+ the positive actuator
+    M the total mass (m + m_l summed over the halves, 2 (m + m_l) for identical ones), Dx the
+    hubs' midpoint's advance along the slope, W+ the positive actuator
     work and W_gravity the work gravity did (the drop of the gravitational energy) between the
     window's first and last front impacts. None where the window does not exist or Dx <= 0.
     """
@@ -83,7 +84,7 @@ def cost_of_transport(events: np.ndarray, config: Config,
     if not dx > 0:
         return out
     w = config.walker
-    weight_distance = 2 * (w.m + w.m_l) * w.g * dx
+    weight_distance = w.total_mass * w.g * dx
     work = float(ends[1, K.EV_WORK_POS] - ends[0, K.EV_WORK_POS])
     v = _gravity_energy(ends, config)
     out["cot"] = work / weight_distance
@@ -97,9 +98,9 @@ def _gravity_energy(rows: np.ndarray, config: Config) -> np.ndarray:
     y = rows[:, K.EV_Y_AFTER_COLS]
     feet = rows[:, K.EV_FEET_AFTER_COLS]
     total = np.zeros(len(rows))
-    for h in range(2):
+    for h, b in enumerate(w.bodies):
         z_hub = feet[:, 2 * h + 1] + w.R * np.cos(y[:, 2 * h])
-        total += w.g * ((w.m + w.m_l) * z_hub + w.m_l * w.lc * np.cos(y[:, 2 * h + 1]))
+        total += w.g * ((b.m + b.m_l) * z_hub + b.m_l * b.l_c * np.cos(y[:, 2 * h + 1]))
     return total
 
 

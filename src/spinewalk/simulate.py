@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -38,7 +39,8 @@ UNITS = {"time": "s", "theta": "rad", "gamma": "rad", "dtheta": "rad/s", "dgamma
          "gravity_energy": "J", "elastic_energy": "J", "total_energy": "J",
          "damping_loss": "J", "impact_loss": "J", "stroke": "m", "stroke_rate": "m/s",
          "actuator_force": "N", "actuator_power": "W", "actuator_work": "J",
-         "actuator_net_work": "J", "hinge_torque": "N m", "hinge_power": "W"}
+         "actuator_net_work": "J", "hinge_torque": "N m", "hinge_power": "W",
+         "extra_tension": "N"}
 
 
 @dataclass(frozen=True)
@@ -248,7 +250,7 @@ class Trajectory:
         work_net = self.actuator_work[1]
         w = self.config.walker
         # Datum of the relative residual: heights from the start's rear foot.
-        e0_datum = e0 - 2 * (w.m + w.m_l) * w.g * feet0[1]
+        e0_datum = e0 - w.total_mass * w.g * feet0[1]
         residual = e1 - e0 + impact + damping
         if self.config.actuation.driven:  # (passive: exactly the passive residual)
             residual -= work_net
@@ -304,7 +306,30 @@ class Trajectory:
             "actuator_work_J": self.actuator_work[0],
             "actuator_net_work_J": self.actuator_work[1],
             **self.cost,
+            "extra_tension_max_N": self.extra_tension_max,
         })
+
+    @cached_property
+    def extra_tension_max(self) -> float | None:
+        """The largest tension of an extra cable [N] over the states the run recorded (each
+        touchdown's before and after, and the time-series samples); None without extra cables."""
+        if not self.config.spine.extra_cable:
+            return None
+        ev = self.raw.events
+        ys = np.concatenate([ev[:, K.EV_Y_BEFORE_COLS], ev[:, K.EV_Y_AFTER_COLS], self.raw.out_y[:, :K.NY]])
+        feet = np.concatenate([ev[:, K.EV_FEET_BEFORE_COLS], ev[:, K.EV_FEET_AFTER_COLS],
+                               self.raw.out_feet])
+        if not len(ys):
+            return None
+        return float(K.observe_extra(np.ascontiguousarray(ys), np.ascontiguousarray(feet),
+                                     self._packed()).max())
+
+    def _packed(self) -> K.Packed:
+        """The run's model vector (its own ground, as far as the run drew it)."""
+        p0 = pack(self.config)
+        if self.raw.model is not None:
+            p0 = K.Packed(K.frozen(self.raw.model), p0.data)
+        return p0
 
     @property
     def distance_m(self) -> float:
@@ -364,9 +389,7 @@ class Trajectory:
         strokes, forces, powers and work over time."""
         raw = self.raw
         y, feet, t = raw.out_y, raw.out_feet, raw.out_times
-        p0 = pack(self.config)
-        if raw.model is not None:  # the run's own ground (drawn as far as the run needed)
-            p0 = K.Packed(K.frozen(raw.model), p0.data)
+        p0 = self._packed()  # the run's own ground (drawn as far as the run needed)
         obs = K.observe(t, y, feet, p0) if len(t) else np.zeros((0, K.N_OBS))
         work = raw.out_work
         work_net = y[:, K.Y_WORK:].sum(axis=1)  # zeros without driven actuators
@@ -403,11 +426,18 @@ class Trajectory:
             "hinge_torque": (tw, obs[:, K.OBS_TORQUE:K.OBS_TORQUE + 2]),
             "hinge_power": (tw, obs[:, K.OBS_HINGE_POWER:K.OBS_HINGE_POWER + 2]),
         }
+        coords = {"time": ("time", t, {"units": "s"}), "wheel": list(WHEELS),
+                  "cable": list(CABLES)}
+        extra = self.config.spine.extra_cable
+        if extra:
+            data["extra_tension"] = (("time", "extra_cable"), K.observe_extra(
+                np.ascontiguousarray(y[:, :K.NY]), np.ascontiguousarray(feet), p0)
+                if len(t) else np.zeros((0, len(extra))))
+            coords["extra_cable"] = [f"{c.from_}-{c.to}" for c in extra]
         import xarray as xr
 
         ds = xr.Dataset({k: (dims, v, {"units": UNITS[k]}) for k, (dims, v) in data.items()},
-                        coords={"time": ("time", t, {"units": "s"}), "wheel": list(WHEELS),
-                                "cable": list(CABLES)})
+                        coords=coords)
         ds.attrs.update({k: _attr(v) for k, v in self.config.flat().items()})
         ds.attrs.update({f"summary_{k}": _attr(v) for k, v in self.summary().items()})
         return ds
@@ -435,6 +465,8 @@ class Trajectory:
 def _attr(v: Any) -> Any:
     if v is None:
         return "none"
+    if isinstance(v, (list, tuple)):  # the extra cables' records
+        return json.dumps(v)
     if isinstance(v, bool):
         return int(v)
     return v

@@ -68,6 +68,9 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
                  "the last 10 front steps (0: passive)", float, True),
     SummaryField("specific_resistance", "f8", math.nan, "1", "(W_gravity + W+) / (M g Dx) over "
                  "the last 10 front steps (sin(phi) for a passive periodic gait)", float, True),
+    SummaryField("extra_tension_max_N", "f8", math.nan, "N", "largest tension of an extra "
+                 "cable over the touchdowns and samples of the run (None: no extra cables)",
+                 float, True),
 )
 SUMMARY_NAMES: tuple[str, ...] = tuple(f.name for f in SUMMARY_FIELDS)
 _BY_NAME = {f.name: f for f in SUMMARY_FIELDS}

@@ -22,7 +22,8 @@ from .layout import *  # noqa: F403
 _LAZY = {
     "crossing": "witness", "guards": "witness", "judge": "witness",
     "half_inertia": "impact", "impact_map": "impact", "impact_reset": "impact",
-    "observe": "run", "simulate_kernel": "run", "RunResult": "run", "step_batch": "run",
+    "observe": "run", "observe_extra": "run", "simulate_kernel": "run", "RunResult": "run",
+    "step_batch": "run", "extra_tensions": "walker", "extra_lengths": "walker",
     "Options": "integrator",
     "cable": "walker", "cable_lengths": "walker", "cable_tension": "walker",
     "kinetic_gravity": "walker", "mechanics_driven": "walker", "ramp": "walker",

@@ -27,24 +27,24 @@ from .layout import (
     N_FEET,
     NY,
     P_ALPHA0,
-    P_I,
-    P_IL,
-    P_LC,
-    P_M,
-    P_ML,
+    P_HUB_I,
+    P_MASS,
     P_R,
+    P_ROD_I,
+    P_ROD_LC,
+    P_ROD_M,
     THETA,
 )
 from .walker import carries_work, kinetic_gravity, positive_work
 
 
 @njit(cache=True)
-def half_inertia(theta, gamma, p):
-    """4x4 inertia matrix of one half in its coordinates (x, z, theta, gamma)."""
-    m = p.model[P_M]
-    ml = p.model[P_ML]
+def half_inertia(theta, gamma, p, half):
+    """4x4 inertia matrix of half ``half`` (REAR, FRONT) in its coordinates (x, z, theta, gamma)."""
+    m = p.model[P_MASS[half]]
+    ml = p.model[P_ROD_M[half]]
     R = p.model[P_R]
-    lc = p.model[P_LC]
+    lc = p.model[P_ROD_LC[half]]
     Mt = m + ml
     ct, st = np.cos(theta), np.sin(theta)
     cg, sg = np.cos(gamma), np.sin(gamma)
@@ -55,25 +55,25 @@ def half_inertia(theta, gamma, p):
     M[1, 2] = M[2, 1] = -Mt * R * st
     M[0, 3] = M[3, 0] = ml * lc * cg
     M[1, 3] = M[3, 1] = -ml * lc * sg
-    M[2, 2] = Mt * R * R + p.model[P_I]
+    M[2, 2] = Mt * R * R + p.model[P_HUB_I[half]]
     M[2, 3] = M[3, 2] = ml * R * lc * np.cos(theta - gamma)
-    M[3, 3] = ml * lc * lc + p.model[P_IL]
+    M[3, 3] = ml * lc * lc + p.model[P_ROD_I[half]]
     return M
 
 
 @njit(cache=True)
-def impact_map(theta, gamma, omega, nu, p, step):
+def impact_map(theta, gamma, omega, nu, p, step, half):
     """Inelastic impact of one half's touching leg (paper Eq. 16-21 with docs/model.md's J_I).
 
     ``step`` is FORWARD (+1) for a forward touchdown (new leg at theta - 2 alpha0), BACKWARD (-1)
-    for a backward one.
+    for a backward one; ``half`` (REAR, FRONT) is the half whose bodies take the impulse.
     Returns (theta_new, omega_plus, nu_plus, dx_foot, dz_foot, qdot_plus, impulse) where the foot
     moves by (dx_foot, dz_foot), qdot_plus is the half's velocity in the old coordinates (its first
     two entries are the leaving foot's velocity) and impulse the ground's impulse on the new foot.
     """
     R = p.model[P_R]
     theta_n = theta - 2.0 * step * p.model[P_ALPHA0]
-    M = half_inertia(theta, gamma, p)
+    M = half_inertia(theta, gamma, p, half)
     J = np.zeros((2, 4))
     J[0, 0] = 1.0
     J[1, 1] = 1.0
@@ -106,7 +106,7 @@ def impact_reset(y, p, half, step, record):
         record[EV_FEET_BEFORE + j] = p.data[D_FEET + j]
     ke0, vg0 = kinetic_gravity(y, p)
     theta_n, om, nu, dx, dz, qd_plus, impulse = impact_map(
-        y[THETA[half]], y[GAMMA[half]], y[DTHETA[half]], y[DGAMMA[half]], p, step)
+        y[THETA[half]], y[GAMMA[half]], y[DTHETA[half]], y[DGAMMA[half]], p, step, half)
     y[THETA[half]] = theta_n
     y[DTHETA[half]] = om
     y[DGAMMA[half]] = nu

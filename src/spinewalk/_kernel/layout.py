@@ -87,12 +87,35 @@ P_TERRAIN = 54
 P_TAN_PHI = 55
 P_N_GROUND = 56
 P_GROUND_END = 57
-P_SIZE = 58  # the fixed part
+# The general spine (docs/model.md, "General spine"). Each half's bodies, by half (REAR, FRONT):
+# hub mass [kg], hub inertia [kg m^2], rod mass [kg], hub to rod centre of mass [m], rod inertia
+# about its centre of mass [kg m^2]. The shared slots P_M ... P_IL above hold the walker's shared
+# values as set; the dynamics read these.
+P_MASS = (58, 59)
+P_HUB_I = (60, 61)
+P_ROD_M = (62, 63)
+P_ROD_LC = (64, 65)
+P_ROD_I = (66, 67)
+# Each of the four cables' force law, in cable order: stiffness [N/m], damping [N s/m] and law
+# (CABLE_LINEAR / CABLE_TENSION_ONLY). P_CABLE is CABLE_TENSION_ONLY when any cable (of the four or
+# the extra ones) is tension-only: it switches the tension-only machinery on.
+P_CABLE_K = 68  # 4 values
+P_CABLE_C = 72  # 4 values
+P_CABLE_LAW = 76  # 4 values
+# Extra cables between named points of the rods: how many, and where their records start (they
+# follow the ground's arrays), each record EXTRA_SIZE floats at EX_* offsets.
+P_N_EXTRA = 80
+P_EXTRA = 81
+P_SIZE = 82  # the fixed part
 P_GROUND = P_SIZE
 TERRAIN_SLOPE = 0.0
 TERRAIN_PROFILE = 1.0
 TERRAIN_STEPS = 2.0
 N_CABLES = 4
+# An extra cable's record: its ends (the half and the distance s [m] along that rod from its hub),
+# force law (stiffness, damping, law code), natural length [m].
+EX_HALF_P, EX_S_P, EX_HALF_Q, EX_S_Q, EX_K, EX_C, EX_LAW, EX_LN = range(8)
+EXTRA_SIZE = 8
 N_ACTUATORS = 6  # the 4 cable actuators, then the 2 hinge torques (rear, front)
 HINGE = 4  # actuator index of the rear hinge (the front one is HINGE + 1)
 

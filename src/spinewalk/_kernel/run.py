@@ -40,6 +40,7 @@ from .layout import (
     OBS_TANGENTIAL,
     OBS_TENSION,
     OBS_TORQUE,
+    P_N_EXTRA,
     P_R,
     REAR,
     REGIME_FREE,
@@ -53,6 +54,7 @@ from .walker import (
     actuators,
     carries_work,
     energy,
+    extra_tensions,
     ground_reaction,
     hinge_power,
     mechanics_driven,
@@ -199,6 +201,20 @@ def _fill_samples(out, k_from, k_to, first, base, p, work):
             out_feet[k, j] = data[D_FEET + j]
         if work:
             out_work[k] = positive_work(out_y[k], p)
+
+
+@njit(cache=True)
+def observe_extra(ys, feet, p_in):
+    """The extra cables' tensions [N] at each sample (state ``ys[i]``, feet ``feet[i]``): one row
+    per sample, one column per extra cable."""
+    n = ys.shape[0]
+    out = np.empty((n, int(p_in.model[P_N_EXTRA])))
+    p = Packed(p_in.model, p_in.data.copy())
+    for i in range(n):
+        for j in range(N_FEET):
+            p.data[D_FEET + j] = feet[i, j]
+        out[i] = extra_tensions(ys[i], p)
+    return out
 
 
 @njit(cache=True)

@@ -198,9 +198,11 @@ def reset_jacobian(y, p, half, step):
     D = np.eye(NV)
     R = p.model[P_R]
     theta_n = theta - 2.0 * step * p.model[P_ALPHA0]
-    M = half_inertia(theta, gamma, p)
-    dMs = (0.5 * (half_inertia(theta + HALF_PI, gamma, p) - half_inertia(theta - HALF_PI, gamma, p)),
-           0.5 * (half_inertia(theta, gamma + HALF_PI, p) - half_inertia(theta, gamma - HALF_PI, p)))
+    M = half_inertia(theta, gamma, p, half)
+    dMs = (0.5 * (half_inertia(theta + HALF_PI, gamma, p, half)
+                  - half_inertia(theta - HALF_PI, gamma, p, half)),
+           0.5 * (half_inertia(theta, gamma + HALF_PI, p, half)
+                  - half_inertia(theta, gamma - HALF_PI, p, half)))
     J = np.zeros((2, 4))
     J[0, 0] = 1.0
     J[1, 1] = 1.0

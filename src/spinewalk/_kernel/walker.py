@@ -23,6 +23,15 @@ from .layout import (
     DTH_F,
     DTH_R,
     DTHETA,
+    EX_C,
+    EX_HALF_P,
+    EX_HALF_Q,
+    EX_K,
+    EX_LAW,
+    EX_LN,
+    EX_S_P,
+    EX_S_Q,
+    EXTRA_SIZE,
     FRONT,
     GA_F,
     GA_R,
@@ -36,23 +45,26 @@ from .layout import (
     P_A,
     P_ALPHA0,
     P_AMP,
-    P_C,
     P_CABLE,
+    P_CABLE_C,
+    P_CABLE_K,
+    P_CABLE_LAW,
     P_CONTROL,
     P_COS_PSI,
     P_COS_PSI_T,
+    P_EXTRA,
     P_FREQ,
     P_G,
-    P_I,
-    P_IL,
-    P_K,
+    P_HUB_I,
     P_L,
-    P_LC,
     P_LN,
-    P_M,
-    P_ML,
+    P_MASS,
+    P_N_EXTRA,
     P_PHI,
     P_R,
+    P_ROD_I,
+    P_ROD_LC,
+    P_ROD_M,
     P_SIN_PSI,
     P_SIN_PSI_T,
     P_T_RAMP,
@@ -253,9 +265,7 @@ def mechanics_driven(y, p, u, du, tau):
     A hinge torque is internal to its half: virtual work tau (d gamma - d theta), so it adds
     +tau to Q_gamma and -tau to Q_theta (docs/model.md, "Hinge torques"); a couple adds no force,
     so the ground reaction takes it through the accelerations only."""
-    k = p.model[P_K]
-    c = p.model[P_C]
-    mode = p.model[P_CABLE]
+    m = p.model
     R = p.model[P_R]
     L = p.model[P_L]
     a = p.model[P_A]
@@ -276,12 +286,11 @@ def mechanics_driven(y, p, u, du, tau):
     Tr = (Trx, Trz, Trvx, Trvz)
     Af = (Afx, Afz, Afvx, Afvz)
     Tf = (Tfx, Tfz, Tfvx, Tfvz)
-    law = (k, c, mode)
-    F1, u1x, u1z, w1, s1, r1 = cable(Tf, Tr, p.model[P_LN], u[0], du[0], law, p.data[D_REGIME])
-    F2, u2x, u2z, w2, s2, r2 = cable(Tr, Af, p.model[P_LN + 1], u[1], du[1], law, p.data[D_REGIME + 1])
-    F3, u3x, u3z, w3, s3, r3 = cable(Af, Ar, p.model[P_LN + 2], u[2], du[2], law, p.data[D_REGIME + 2])
-    F4, u4x, u4z, w4, s4, r4 = cable(Ar, Tf, p.model[P_LN + 3], u[3], du[3], law, p.data[D_REGIME + 3])
-    if mode == CABLE_TENSION_ONLY:
+    F1, u1x, u1z, w1, s1, r1 = cable(Tf, Tr, m[P_LN], u[0], du[0], cable_law(p, 0), p.data[D_REGIME])
+    F2, u2x, u2z, w2, s2, r2 = cable(Tr, Af, m[P_LN + 1], u[1], du[1], cable_law(p, 1), p.data[D_REGIME + 1])
+    F3, u3x, u3z, w3, s3, r3 = cable(Af, Ar, m[P_LN + 2], u[2], du[2], cable_law(p, 2), p.data[D_REGIME + 2])
+    F4, u4x, u4z, w4, s4, r4 = cable(Ar, Tf, m[P_LN + 3], u[3], du[3], cable_law(p, 3), p.data[D_REGIME + 3])
+    if m[P_CABLE] == CABLE_TENSION_ONLY:
         _watch_laws(p, (s1, s2, s3, s4), (r1, r2, r3, r4))
     # Each cable pulls its first end towards the second (+F u) and the second back (-F u).
     fTrx = -F1 * u1x + F2 * u2x
@@ -302,19 +311,100 @@ def mechanics_driven(y, p, u, du, tau):
     Qgar = L * (fTrx * cgr - fTrz * sgr) + a * (fArx * cgr - fArz * sgr) + tau[0]
     Qthf = R * (Ffx * ctf - Ffz * stf) - tau[1]
     Qgaf = L * (fTfx * cgf - fTfz * sgf) + a * (fAfx * cgf - fAfz * sgf) + tau[1]
+    power = w1 + w2 + w3 + w4
+    if m[P_N_EXTRA] > 0.0:  # the extra cables' pulls, on top of the four's (none: the paper's spine)
+        rear = (str_, ctr, sgr, cgr, hxr, hzr, hvxr, hvzr, nur)
+        front = (stf, ctf, sgf, cgf, hxf, hzf, hvxf, hvzf, nuf)
+        ex = _extra_forces(p, rear, front)
+        Frx += ex[0]
+        Frz += ex[1]
+        Qthr += ex[2]
+        Qgar += ex[3]
+        Ffx += ex[4]
+        Ffz += ex[5]
+        Qthf += ex[6]
+        Qgaf += ex[7]
+        power += ex[8]
 
-    m = p.model[P_M]
-    ml = p.model[P_ML]
-    lc = p.model[P_LC]
-    g = p.model[P_G]
-    Mt = m + ml
-    M11 = Mt * R * R + p.model[P_I]
-    M22 = ml * lc * lc + p.model[P_IL]
-    inertia = (M11, M22, ml * R * lc, Mt * g * R, ml * g * lc)
-    ar_th, ar_ga = _half_acc((y[TH_R], y[GA_R], y[DTH_R], y[DGA_R]), str_, sgr, Qthr, Qgar, inertia)
-    af_th, af_ga = _half_acc((y[TH_F], y[GA_F], y[DTH_F], y[DGA_F]), stf, sgf, Qthf, Qgaf, inertia)
+    g = m[P_G]
+    ar_th, ar_ga = _half_acc((y[TH_R], y[GA_R], y[DTH_R], y[DGA_R]), str_, sgr, Qthr, Qgar,
+                             half_inertia_terms(p, REAR, g))
+    af_th, af_ga = _half_acc((y[TH_F], y[GA_F], y[DTH_F], y[DGA_F]), stf, sgf, Qthf, Qgaf,
+                             half_inertia_terms(p, FRONT, g))
     return ((ar_th, ar_ga, af_th, af_ga), (F1, F2, F3, F4), (Frx, Frz), (Ffx, Ffz),
-            w1 + w2 + w3 + w4, (s1, s2, s3, s4), (r1, r2, r3, r4))
+            power, (s1, s2, s3, s4), (r1, r2, r3, r4))
+
+
+@njit(cache=True, inline='always')
+def cable_law(p, j):
+    """Cable j's force law (k, c, mode) of the four (cable order; docs/model.md, General spine)."""
+    return p.model[P_CABLE_K + j], p.model[P_CABLE_C + j], p.model[P_CABLE_LAW + j]
+
+
+@njit(cache=True, inline='always')
+def half_inertia_terms(p, half, g):
+    """What :func:`_half_acc` needs of ``half``'s bodies: (M11, M22, m_l R l_c, M g R, m_l g l_c)
+    with M = m + m_l, M11 = M R^2 + I, M22 = m_l l_c^2 + I_l."""
+    m = p.model
+    R = m[P_R]
+    ml = m[P_ROD_M[half]]
+    lc = m[P_ROD_LC[half]]
+    Mt = m[P_MASS[half]] + ml
+    return (Mt * R * R + m[P_HUB_I[half]], ml * lc * lc + m[P_ROD_I[half]], ml * R * lc,
+            Mt * g * R, ml * g * lc)
+
+
+@njit(cache=True, inline='always')
+def extra_record(p, j):
+    """Where extra cable j's record starts in the model vector (layout.EX_*)."""
+    return int(p.model[P_EXTRA]) + j * EXTRA_SIZE
+
+
+@njit(cache=True, inline='always')
+def _end_point(kin, s):
+    """Position, velocity and Jacobian rows of the point at s on a rod from its half's
+    kinematics ``kin`` = (sin, cos of theta and gamma, hub, hub velocity, dgamma/dt)."""
+    st, ct, sg, cg, hx, hz, hvx, hvz, nu = kin
+    return (hx + s * sg, hz + s * cg, hvx + s * nu * cg, hvz - s * nu * sg)
+
+
+@njit(cache=True)
+def extra_cable(p, j, rear, front):
+    """Extra cable j at the halves' kinematics: (tension, ux, uz, dissipated power, stretch,
+    stretch rate) as :func:`cable`; its law is evaluated free (max(F, 0) for a tension-only one)."""
+    b = extra_record(p, j)
+    m = p.model
+    P = _end_point(rear if m[b + EX_HALF_P] == 0.0 else front, m[b + EX_S_P])
+    Q = _end_point(rear if m[b + EX_HALF_Q] == 0.0 else front, m[b + EX_S_Q])
+    law = (m[b + EX_K], m[b + EX_C], m[b + EX_LAW])
+    return cable(P, Q, m[b + EX_LN], 0.0, 0.0, law, REGIME_FREE)
+
+
+@njit(cache=True)
+def _extra_forces(p, rear, front):
+    """The extra cables' total pull on each half: (Fx, Fz, Q_theta, Q_gamma) of the rear, the same
+    of the front, and their dissipated power. A pull f at the point s of rod i adds
+    R (fx cos theta - fz sin theta) to Q_theta and s (fx cos gamma - fz sin gamma) to Q_gamma
+    (the point's Jacobian, docs/model.md)."""
+    R = p.model[P_R]
+    zero = 0.0 * rear[0]
+    out = [zero, zero, zero, zero, zero, zero, zero, zero, zero]
+    for j in range(int(p.model[P_N_EXTRA])):
+        F, ux, uz, w, s, r = extra_cable(p, j, rear, front)
+        b = extra_record(p, j)
+        out[8] += w
+        for end, sign in ((EX_HALF_P, 1.0), (EX_HALF_Q, -1.0)):
+            half = int(p.model[b + end])
+            kin = rear if half == REAR else front
+            st, ct, sg, cg = kin[0], kin[1], kin[2], kin[3]
+            fx = sign * F * ux
+            fz = sign * F * uz
+            o = 4 * half
+            out[o] += fx
+            out[o + 1] += fz
+            out[o + 2] += R * (fx * ct - fz * st)
+            out[o + 3] += p.model[b + end + 1] * (fx * cg - fz * sg)
+    return out
 
 
 @njit(cache=True)
@@ -322,7 +412,7 @@ def cable_guards(s, rate, p, j):
     """Cable j's slack and clip guards from its stretch ``s`` and stretch rate: raw (s and the
     linear force k s + c ds/dt) for a free cable, signed by its locked regime to be > 0 while the
     regime's law holds (layout, G_SLACK; the guards of ``witness``)."""
-    force = p.model[P_K] * s + p.model[P_C] * rate
+    force = p.model[P_CABLE_K + j] * s + p.model[P_CABLE_C + j] * rate
     regime = p.data[D_REGIME + j]
     if regime == REGIME_SLACK:
         return -s, 1.0
@@ -379,9 +469,9 @@ def ground_reaction(y, p, half, acc, force):
     a terrain profile (``ground.stance_normal``).
     """
     R = p.model[P_R]
-    lc = p.model[P_LC]
-    Mt = p.model[P_M] + p.model[P_ML]
-    ml = p.model[P_ML]
+    lc = p.model[P_ROD_LC[half]]
+    ml = p.model[P_ROD_M[half]]
+    Mt = p.model[P_MASS[half]] + ml
     th = y[THETA[half]]
     ga = y[GAMMA[half]]
     om = y[DTHETA[half]]
@@ -485,22 +575,20 @@ def cable_lengths(y, p):
 @njit(cache=True)
 def kinetic_gravity(y, p):
     """(kinetic, gravitational) energy in J; heights are absolute (z up)."""
-    m = p.model[P_M]
-    ml = p.model[P_ML]
     R = p.model[P_R]
-    lc = p.model[P_LC]
     g = p.model[P_G]
-    Mt = m + ml
-    M11 = Mt * R * R + p.model[P_I]
-    M22 = ml * lc * lc + p.model[P_IL]
     kinetic = 0.0
     gravity = 0.0
     for half in range(N_HALVES):
+        M11, M22, mRl, MgR, mgl = half_inertia_terms(p, half, g)
+        ml = p.model[P_ROD_M[half]]
+        lc = p.model[P_ROD_LC[half]]
+        Mt = p.model[P_MASS[half]] + ml
         th = y[THETA[half]]
         ga = y[GAMMA[half]]
         om = y[DTHETA[half]]
         nu = y[DGAMMA[half]]
-        M12 = ml * R * lc * np.cos(th - ga)
+        M12 = mRl * np.cos(th - ga)
         kinetic += 0.5 * M11 * om * om + M12 * om * nu + 0.5 * M22 * nu * nu
         z_hub = p.data[D_FOOT_Z[half]] + R * np.cos(th)
         gravity += g * (Mt * z_hub + ml * lc * np.cos(ga))
@@ -516,5 +604,46 @@ def energy(t, y, p):
     elastic = 0.0
     D = cable_lengths(y, p)
     for j in range(N_CABLES):
-        elastic += elastic_energy(D[j] - p.model[P_LN + j] - u[j], p.model[P_K], p.model[P_CABLE])
+        k, c, mode = cable_law(p, j)
+        elastic += elastic_energy(D[j] - p.model[P_LN + j] - u[j], k, mode)
+    for j in range(int(p.model[P_N_EXTRA])):
+        b = extra_record(p, j)
+        s = extra_lengths(y, p)[j] - p.model[b + EX_LN]
+        elastic += elastic_energy(s, p.model[b + EX_K], p.model[b + EX_LAW])
     return kinetic, gravity, elastic
+
+
+@njit(cache=True)
+def _kinematics(y, p, half):
+    """``half``'s kinematics as :func:`extra_cable` takes them."""
+    st, ct, sg, cg, hx, hz, hvx, hvz = half_kinematics(y, p, half)
+    return st, ct, sg, cg, hx, hz, hvx, hvz, y[DGAMMA[half]]
+
+
+@njit(cache=True)
+def extra_lengths(y, p):
+    """Current lengths of the extra cables [m], in their order."""
+    n = int(p.model[P_N_EXTRA])
+    out = np.empty(n)
+    rear = _kinematics(y, p, REAR)
+    front = _kinematics(y, p, FRONT)
+    for j in range(n):
+        b = extra_record(p, j)
+        m = p.model
+        P = _end_point(rear if m[b + EX_HALF_P] == 0.0 else front, m[b + EX_S_P])
+        Q = _end_point(rear if m[b + EX_HALF_Q] == 0.0 else front, m[b + EX_S_Q])
+        out[j] = np.hypot(Q[0] - P[0], Q[1] - P[1])
+    return out
+
+
+@njit(cache=True)
+def extra_tensions(y, p):
+    """The extra cables' tensions [N] at y, in their order (free laws: max(F, 0) for a
+    tension-only one)."""
+    n = int(p.model[P_N_EXTRA])
+    out = np.empty(n)
+    rear = _kinematics(y, p, REAR)
+    front = _kinematics(y, p, FRONT)
+    for j in range(n):
+        out[j] = extra_cable(p, j, rear, front)[0]
+    return out

@@ -68,10 +68,11 @@ from .layout import (
     N_Q,
     P_A,
     P_ALPHA0,
-    P_C,
     P_CABLE,
+    P_CABLE_C,
+    P_CABLE_K,
+    P_CABLE_LAW,
     P_GROUND_END,
-    P_K,
     P_L,
     P_PHI,
     P_R,
@@ -366,8 +367,8 @@ def watch_switches(active, p, work):
     (G_STROKE_TURN), and of each driven hinge's torque (G_HINGE_TORQUE) and relative rate
     (G_HINGE_TURN), where its power changes sign (layout, D_WORK_*), and the end of the ramp-in
     (G_RAMP)."""
-    tension_only = p.model[P_CABLE] == CABLE_TENSION_ONLY
     for j in range(N_CABLES):
+        tension_only = p.model[P_CABLE_LAW + j] == CABLE_TENSION_ONLY
         turns = work and p.model[P_WORK_INDEX + j] >= 0.0
         active[G_SLACK + j] = tension_only
         active[G_CLIP + j] = tension_only or turns
@@ -418,9 +419,9 @@ def relock(t, y, p, direction, fresh):
     stretch, rate = mechanics_driven(y, p, u, du, tau)[5:]
     for j in range(N_CABLES):
         prev = p.data[D_REGIME + j]
-        if prev == REGIME_FREE and not fresh:
+        if p.model[P_CABLE_LAW + j] != CABLE_TENSION_ONLY or (prev == REGIME_FREE and not fresh):
             continue
-        force = p.model[P_K] * stretch[j] + p.model[P_C] * rate[j]
+        force = p.model[P_CABLE_K + j] * stretch[j] + p.model[P_CABLE_C + j] * rate[j]
         p.data[D_REGIME + j] = _regime(REGIME_FREE if fresh else prev, stretch[j], force)
         direction[G_SLACK + j] = LOCKED
         direction[G_CLIP + j] = LOCKED

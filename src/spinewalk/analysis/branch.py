@@ -19,7 +19,9 @@ from .section import N_SECTION, SECTION_COORDS, GaitError, rest_gap
 _DRIVES = ("top", "front", "bottom", "rear")
 CONTINUABLE = ("m", "I", "R", "L", "m_l", "l_c", "I_l", "g", "phi", "alpha", "kappa", "a", "k",
                "c", "mass_ratio", *(f"A_{c}" for c in _DRIVES), *(f"psi_{c}" for c in _DRIVES),
-               "T_rear", "T_front", "psi_T_rear", "psi_T_front")
+               "T_rear", "T_front", "psi_T_rear", "psi_T_front",
+               *(f"{b}_{h}" for b in ("m", "I", "m_l", "l_c", "I_l") for h in ("rear", "front")),
+               *(f"{q}_{c}" for q in ("k", "c") for c in ("top", "front", "bottom", "rear")))
 """Parameters a cycle can be continued in. ``mass_ratio`` is the paper's "proportion of leg weight
 to spine weight" (Fig. 8), m / m_l: it is varied through m_l with m fixed (the rod's inertia
 follows m_l when I_l is left at its uniform-rod default). The controller's amplitudes and phases
@@ -34,7 +36,7 @@ def param_value(config: Config, name: str) -> float:
         return config.walker.m / config.walker.m_l
     if name not in CONTINUABLE:
         raise ParameterError(f"cannot continue in '{name}' (known: {', '.join(CONTINUABLE)})")
-    return float(config.flat()[name])
+    return float(config.value(name))
 
 
 def with_param(config: Config, name: str, value: float) -> Config:

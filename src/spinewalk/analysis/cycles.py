@@ -83,8 +83,8 @@ def sort_multipliers(mu: np.ndarray, vectors: np.ndarray | None = None):
 def neutral_count(config: Config) -> int:
     """Multipliers that are exactly 1 for a structural reason (see the module doc)."""
     w, s = config.walker, config.spine
-    if s.k == 0 and s.c == 0:
-        return 5 if w.lc == 0 else 1
+    if all(law.k == 0 and law.c == 0 for law in s.laws):
+        return 5 if all(b.l_c == 0 for b in w.bodies) else 1
     return 0
 
 

@@ -49,7 +49,7 @@ from scipy.special import ndtr
 
 from .. import _kernel as K
 from ..model.geometry import along_slope, rest_state
-from ..model.packing import pack, start_vector
+from ..model.packing import pack, start_vector, with_ground
 from ..model.params import Config, ParameterError
 
 Z_MAX = 3.5  # the quantized draws' inner bins cover [-Z_MAX, Z_MAX] standard deviations
@@ -179,10 +179,7 @@ def transition_model(config: Config) -> np.ndarray:
     """The model vector of one transition: the walker's, with a step terrain of ``_DRAWS``
     offsets per wheel, all 0. The draws a step meets are set in its run state instead (the
     front's in D_NEXT); the rear's after its touchdown is the next state's, set per branch."""
-    base = pack(config)
-    m = np.array(base.model[:K.P_SIZE])
-    m[K.P_N_GROUND] = _DRAWS
-    return np.concatenate([m, np.zeros(2 * _DRAWS)])
+    return with_ground(pack(config).model, np.zeros(2 * _DRAWS), _DRAWS)
 
 
 def _options(config: Config) -> tuple:

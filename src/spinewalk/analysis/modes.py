@@ -163,7 +163,7 @@ def linearise(config: Config, gravity: bool = False) -> tuple[np.ndarray, ...]:
     def mass(q):
         M = np.zeros((4, 4))
         for h in range(2):
-            M[2 * h:2 * h + 2, 2 * h:2 * h + 2] = K.half_inertia(q[2 * h], q[2 * h + 1], p)[2:, 2:]
+            M[2 * h:2 * h + 2, 2 * h:2 * h + 2] = K.half_inertia(q[2 * h], q[2 * h + 1], p, h)[2:, 2:]
         return M
 
     def force(q, qd):

@@ -50,7 +50,7 @@ import numpy as np
 
 from .. import _kernel as K
 from ..model.geometry import State, along_slope
-from ..model.packing import pack, start_vector
+from ..model.packing import pack, start_vector, with_ground
 from ..model.params import Config, ParameterError
 from ..simulate import kernel_options, max_steps
 from .cycles import LimitCycle, limit_cycle
@@ -355,11 +355,9 @@ def bump_response(cycle: LimitCycle, epsilon: float, n_steps: int,
     start = cycle.state
     base = pack(config, start)
     n = n_steps + 8  # draws per wheel, more than the run can take
-    model = np.array(base.model[:K.P_SIZE])
-    model[K.P_N_GROUND] = n
     draws = np.zeros(2 * n)  # the rear's, then the front's
     draws[n] = epsilon * config.walker.R
-    p = K.Packed(K.frozen(np.concatenate([model, draws])), base.data.copy())
+    p = K.Packed(K.frozen(with_ground(base.model, draws, n)), base.data.copy())
     for half in (K.REAR, K.FRONT):  # as pack: each wheel's first offset drawn at the start
         p.data[K.D_NEXT[half]] = draws[half * n]
         p.data[K.D_DRAWS[half]] = 1.0

@@ -78,8 +78,9 @@ class ParamField:
             self.input = pn.widgets.Checkbox(name=label, value=bool(info["default"]),
                                              css_classes=css)
         elif info["choices"]:
-            self.input = pn.widgets.Select(name=label, options=[str(c) for c in info["choices"]],
-                                           value=str(info["default"]), description=tip,
+            unset = [""] if info["default"] is None else []  # "": the shared value's default
+            self.input = pn.widgets.Select(name=label, options=unset + [str(c) for c in info["choices"]],
+                                           value=text_of(info["default"]), description=tip,
                                            css_classes=css, width=220)
         else:
             self.input = pn.widgets.TextInput(name=label, value=text_of(info["default"]),
@@ -124,7 +125,7 @@ class ParamField:
             if isinstance(self.input, pn.widgets.Checkbox):
                 self.input.value = bool(value)
             elif isinstance(self.input, pn.widgets.Select):
-                self.input.value = str(value)
+                self.input.value = text_of(value)
             else:
                 self.input.value = text_of(value)
             self._sync_slider(value)

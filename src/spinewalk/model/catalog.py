@@ -17,6 +17,9 @@ _UNIT = re.compile(r"\s*\[([^\]]+)\]")  # the first "[unit]" of a description
 
 
 def _choices(annotation: Any) -> list[Any] | None:
+    args = typing.get_args(annotation)
+    if type(None) in args and len(args) == 2:  # an optional choice (``cable_top``): unset or one
+        annotation = next(a for a in args if a is not type(None))
     if annotation is bool:
         return [True, False]
     if typing.get_origin(annotation) is typing.Literal:
@@ -47,7 +50,7 @@ def describe(name: str) -> dict[str, Any]:
     kind = info.annotation if isinstance(info.annotation, type) else None
     return {"name": name, "section": section,
             "type": kind.__name__ if kind is not None else
-            ("str" if choices else "float or unset"),
+            (("str or unset" if info.default is None else "str") if choices else "float or unset"),
             "unit": unit, "default": info.default, "allowed": allowed or "any",
             "bounds": _bounds(info), "choices": choices, "description": description}
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _kernel as K
-from .params import Config, ParameterError, check_strokes
+from .params import Config, ParameterError, check_strokes, parse_point
 
 COORDS = ("x_r", "z_r", "theta_r", "gamma_r", "x_f", "z_f", "theta_f", "gamma_f")
 RATES = tuple("d" + c for c in COORDS)
@@ -73,10 +73,12 @@ def natural_lengths(config: Config) -> np.ndarray:
     if s.natural_length == "rest_shape" and s.prestress == 0:
         return shape
     what = "natural_length = balance" if s.natural_length == "balance" else "prestress"
-    if s.k <= 0:
+    k = np.array([law.k for law in s.laws])
+    if np.any(k <= 0):
+        j = int(np.argmin(k))
         raise ParameterError(f"{what} needs stretchy cables (k > 0): with k = 0 no natural "
-                             f"length gives a tension at the start")
-    lengths = shape - start_tensions(config) / s.k
+                             f"length gives a tension at the start (the {CABLES[j]} cable)")
+    lengths = shape - start_tensions(config) / k
     if np.any(lengths <= 0):
         j = int(np.argmin(lengths))
         raise ParameterError(f"{what}: the {CABLES[j]} cable would need a natural length of "
@@ -141,7 +143,7 @@ def start_tensions(config: Config) -> np.ndarray:
     if config.spine.natural_length == "balance":
         w = config.walker
         gamma = rest_state(config).q[[3, 7]]
-        gravity = w.m_l * w.g * w.lc * np.sin(gamma)
+        gravity = np.array([b.m_l * w.g * b.l_c for b in w.bodies]) * np.sin(gamma)
         balance, *_ = np.linalg.lstsq(torque, -gravity, rcond=None)
         tension = tension + balance
     return tension
@@ -211,3 +213,43 @@ def cable_endpoints(state: State, config: Config) -> np.ndarray:
 def cable_lengths(state: State, config: Config) -> np.ndarray:
     ends = cable_endpoints(state, config)
     return np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
+
+
+def extra_cable_ends(config: Config) -> list[tuple[tuple[int, float], tuple[int, float]]]:
+    """Each extra cable's two ends as (half, s): the rod (0 rear, 1 front) and the distance [m]
+    along it from its hub (``params.parse_point``)."""
+    L, a = config.walker.L, config.spine.a
+    return [(parse_point(c.from_, L, a), parse_point(c.to, L, a))
+            for c in config.spine.extra_cable]
+
+
+def extra_cable_points(state: State, config: Config) -> np.ndarray:
+    """(n, 2, 2): the two end points of each extra cable at ``state``."""
+    ends = extra_cable_ends(config)
+    return np.array([[rod_point(state, config, h, s) for h, s in pair] for pair in ends]
+                    ).reshape(len(ends), 2, 2)
+
+
+def extra_cable_lengths(config: Config, state: State | None = None) -> np.ndarray:
+    """The extra cables' lengths [m] at ``state`` (default: the start state, paper Eq. 22)."""
+    ends = extra_cable_points(rest_state(config) if state is None else state, config)
+    return np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
+
+
+def extra_cable_records(config: Config) -> np.ndarray:
+    """The extra cables' records for the kernels' model vector (layout ``EX_*``), one row each:
+    ends, resolved law (the shared k, c, cable where unset) and natural length (its length at the
+    start state where unset)."""
+    s = config.spine
+    out = np.zeros((len(s.extra_cable), K.EXTRA_SIZE))
+    lengths = extra_cable_lengths(config)
+    for i, (cable, ((hp, sp), (hq, sq))) in enumerate(zip(s.extra_cable,
+                                                          extra_cable_ends(config))):
+        row = out[i]
+        row[K.EX_HALF_P], row[K.EX_S_P], row[K.EX_HALF_Q], row[K.EX_S_Q] = hp, sp, hq, sq
+        row[K.EX_K] = s.k if cable.k is None else cable.k
+        row[K.EX_C] = s.c if cable.c is None else cable.c
+        law = s.cable if cable.law is None else cable.law
+        row[K.EX_LAW] = K.CABLE_TENSION_ONLY if law == "tension_only" else K.CABLE_LINEAR
+        row[K.EX_LN] = lengths[i] if cable.natural_length is None else cable.natural_length
+    return out

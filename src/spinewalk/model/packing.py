@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernel as K
-from .geometry import State, natural_lengths
+from .geometry import State, extra_cable_records, natural_lengths
 from .params import Config
 from .terrain import ground_vector
 
@@ -23,7 +23,8 @@ def pack(config: Config, state: State | None = None, ground_scale: int = 1) -> K
     run is first expected to go)."""
     w, s, r, act = config.walker, config.spine, config.run, config.actuation
     ground = ground_vector(config, ground_scale)
-    p = np.zeros(K.P_SIZE + ground.arrays.size)
+    extra = extra_cable_records(config)
+    p = np.zeros(K.P_SIZE + ground.arrays.size + extra.size)
     p[K.P_M] = w.m
     p[K.P_I] = w.I
     p[K.P_R] = w.R
@@ -37,7 +38,19 @@ def pack(config: Config, state: State | None = None, ground_scale: int = 1) -> K
     p[K.P_C] = s.c
     p[K.P_A] = s.a
     p[K.P_ALPHA0] = w.alpha0
-    p[K.P_CABLE] = K.CABLE_TENSION_ONLY if s.cable == "tension_only" else K.CABLE_LINEAR
+    laws = s.laws
+    p[K.P_CABLE] = _law_code(any(law.law == "tension_only" for law in laws)
+                             or any(extra[:, K.EX_LAW] == K.CABLE_TENSION_ONLY))
+    for j, law in enumerate(laws):
+        p[K.P_CABLE_K + j] = law.k
+        p[K.P_CABLE_C + j] = law.c
+        p[K.P_CABLE_LAW + j] = _law_code(law.law == "tension_only")
+    for half, body in enumerate(w.bodies):
+        p[K.P_MASS[half]] = body.m
+        p[K.P_HUB_I[half]] = body.I
+        p[K.P_ROD_M[half]] = body.m_l
+        p[K.P_ROD_LC[half]] = body.l_c
+        p[K.P_ROD_I[half]] = body.I_l
     p[K.P_LN:K.P_LN + 4] = natural_lengths(config)
     p[K.P_STALL_TIME] = r.stall_time
     p[K.P_SLOW_TIME] = w.step_length / r.stall_speed if r.stall_speed > 0 else np.inf
@@ -60,7 +73,10 @@ def pack(config: Config, state: State | None = None, ground_scale: int = 1) -> K
     p[K.P_TAN_PHI] = np.tan(w.phi)
     p[K.P_N_GROUND] = ground.n
     p[K.P_GROUND_END] = ground.end
-    p[K.P_GROUND:] = ground.arrays
+    p[K.P_GROUND:K.P_GROUND + ground.arrays.size] = ground.arrays
+    p[K.P_N_EXTRA] = len(extra)
+    p[K.P_EXTRA] = K.P_GROUND + ground.arrays.size
+    p[K.P_GROUND + ground.arrays.size:] = extra.ravel()
     data = np.zeros(K.D_SIZE)
     if state is not None:
         data[K.D_FEET:K.D_FEET + 4] = state.reduced()[1]
@@ -69,6 +85,20 @@ def pack(config: Config, state: State | None = None, ground_scale: int = 1) -> K
             data[K.D_NEXT[half]] = ground.arrays[half * ground.n]
             data[K.D_DRAWS[half]] = 1.0
     return K.Packed(K.frozen(p), data)
+
+
+def with_ground(model: np.ndarray, arrays: np.ndarray, n: int) -> np.ndarray:
+    """A copy of model vector ``model`` with other ground arrays (``n`` per profile or wheel, as
+    P_N_GROUND counts them), its extra cables moved behind them."""
+    fixed = np.array(model[:K.P_SIZE])
+    extra = np.asarray(model[int(model[K.P_EXTRA]):])
+    fixed[K.P_N_GROUND] = n
+    fixed[K.P_EXTRA] = K.P_SIZE + arrays.size
+    return np.concatenate([fixed, arrays, extra])
+
+
+def _law_code(tension_only: bool) -> float:
+    return K.CABLE_TENSION_ONLY if tension_only else K.CABLE_LINEAR
 
 
 def start_vector(config: Config, state: State) -> np.ndarray:

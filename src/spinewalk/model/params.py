@@ -50,8 +50,36 @@ def _numeric(annotation: Any) -> bool:
     return bool(kinds) and kinds <= {int, float}
 
 
+HALF_KEYS = ("rear", "front")  # the two halves, in the kernel's order (REAR, FRONT)
+BODY_KEYS = ("m", "I", "m_l", "l_c", "I_l")  # a half's bodies; per half as NAME_rear, NAME_front
+_BODY_UNITS = {"m": ("hub mass", "kg"), "I": ("hub inertia about the hub", "kg m^2"),
+               "m_l": ("rod mass", "kg"), "l_c": ("hub to rod centre of mass", "m"),
+               "I_l": ("rod inertia about its centre of mass", "kg m^2")}
+
+
+class Body(typing.NamedTuple):
+    """One half's bodies, resolved (docs/model.md, General spine): hub mass m [kg], hub inertia
+    I [kg m^2], rod mass m_l [kg], hub to rod centre of mass l_c [m], rod inertia I_l [kg m^2]."""
+
+    m: float
+    I: float
+    m_l: float
+    l_c: float
+    I_l: float
+
+
+def _body_field(name: str, half: str) -> Any:
+    what, unit = _BODY_UNITS[name]
+    default = {"I_l": f"m_l_{half} L^2 / 12 unless I_l is set"}.get(name, f"the shared {name}")
+    bound = {"gt": 0} if name in ("m", "m_l") else {"ge": 0}
+    return Field(None, **bound, description=f"{what} of the {half} wheel's half [{unit}]; "
+                 f"default {default} (the {half} wheel's, not the {half} cable's: "
+                 f"docs/model.md, General spine)")
+
+
 class Walker(_Checked):
-    """The two identical halves: rimless wheel (hub, legs) plus upper-body rod, and the slope."""
+    """The two halves: rimless wheel (hub, legs) plus upper-body rod, and the slope. The halves
+    share their values unless a per-wheel one (``m_front``, ``I_l_rear`` ...) is set."""
 
     model_config = _STRICT
 
@@ -67,6 +95,16 @@ class Walker(_Checked):
     g: float = Field(9.81, gt=0, description="gravity [m/s^2] (Table I)")
     phi: float = Field(0.1, gt=-math.pi / 2, lt=math.pi / 2, description="slope angle [rad] "
                        "(Table I), downhill is +x")
+    m_rear: float | None = _body_field("m", "rear")
+    m_front: float | None = _body_field("m", "front")
+    I_rear: float | None = _body_field("I", "rear")
+    I_front: float | None = _body_field("I", "front")
+    m_l_rear: float | None = _body_field("m_l", "rear")
+    m_l_front: float | None = _body_field("m_l", "front")
+    l_c_rear: float | None = _body_field("l_c", "rear")
+    l_c_front: float | None = _body_field("l_c", "front")
+    I_l_rear: float | None = _body_field("I_l", "rear")
+    I_l_front: float | None = _body_field("I_l", "front")
 
     @model_validator(mode="after")
     def _rod(self) -> Walker:
@@ -77,7 +115,45 @@ class Walker(_Checked):
             raise ValueError(f"the rod needs inertia about the hub: I_l > 0 when l_c = 0 "
                              f"(m_l l_c^2 + I_l > 0); got L = {self.L:g}, l_c = {self.lc:g}, "
                              f"I_l = {self.Il:g}, m_l = {self.m_l:g}")
+        for half in range(2):
+            side = HALF_KEYS[half]
+            b = self.body(half)
+            if b.l_c > self.L:
+                raise ValueError(f"invalid 'l_c_{side}' = {b.l_c:g}: the centre of mass must lie "
+                                 f"on the rod, 0 <= l_c_{side} <= L = {self.L:g}")
+            if b.m_l * b.l_c ** 2 + b.I_l <= 0:
+                raise ValueError(f"the {side} rod needs inertia about the hub: "
+                                 f"m_l_{side} l_c_{side}^2 + I_l_{side} > 0; got "
+                                 f"l_c_{side} = {b.l_c:g}, I_l_{side} = {b.I_l:g}")
         return self
+
+    def body(self, half: int) -> Body:
+        """Half ``half``'s bodies (0 rear, 1 front), each per-wheel value or its default: the
+        shared one, ``I_l_SIDE`` m_l_SIDE L^2 / 12 unless the shared ``I_l`` is set."""
+        side = HALF_KEYS[half]
+
+        def pick(name: str, shared: float) -> float:
+            value = getattr(self, f"{name}_{side}")
+            return shared if value is None else value
+
+        m_l = pick("m_l", self.m_l)
+        I_l = pick("I_l", self.Il if self.I_l is not None else m_l * self.L ** 2 / 12)
+        return Body(pick("m", self.m), pick("I", self.I), m_l, pick("l_c", self.lc), I_l)
+
+    @property
+    def bodies(self) -> tuple[Body, Body]:
+        """(rear, front) bodies (:meth:`body`)."""
+        return self.body(0), self.body(1)
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of the walker, sum over the halves of m + m_l [kg] (the cost of transport's M)."""
+        return sum(b.m + b.m_l for b in self.bodies)
+
+    @property
+    def symmetric(self) -> bool:
+        """Whether the two halves have the same bodies."""
+        return self.body(0) == self.body(1)
 
     @property
     def lc(self) -> float:
@@ -100,8 +176,56 @@ class Walker(_Checked):
         return 2 * self.R * math.sin(self.alpha0)
 
 
+CABLE_KEYS = ("top", "front", "bottom", "rear")  # cable order: top, front side, bottom, rear side
+_CABLE_ENDS = {"top": "T_f-T_r", "front": "T_r-A_f", "bottom": "A_f-A_r", "rear": "A_r-T_f"}
+CableLaw = Literal["linear", "tension_only"]
+
+
+class Law(typing.NamedTuple):
+    """One cable's force law, resolved: stiffness k [N/m], damping c [N s/m], law."""
+
+    k: float
+    c: float
+    law: str
+
+
+def _law_field(name: str, cable: str) -> Any:
+    what = {"k": "stiffness [N/m]", "c": "damping [N s/m]",
+            "cable": "force law, linear or tension_only"}[name]
+    bound = {} if name == "cable" else {"ge": 0}
+    return Field(None, **bound, description=f"{what} of the {cable} cable {_CABLE_ENDS[cable]} "
+                 f"(the {cable} cable's, not the {cable} wheel's); default the shared {name}")
+
+
+class ExtraCable(_Checked):
+    """One extra cable between two named points of the rods (docs/model.md, General spine):
+    ``WHEEL:POINT`` with WHEEL rear or front and POINT H (the hub), A, T or a distance s [m]
+    along that rod from its hub (0 <= s <= L). Its law defaults to the spine's shared one."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False,
+                              populate_by_name=True, validate_default=True)
+
+    from_: str = Field(alias="from", min_length=1, max_length=64,
+                       description="one end, WHEEL:POINT (rear:H, front:A, rear:T, front:0.75)")
+    to: str = Field(min_length=1, max_length=64, description="the other end, WHEEL:POINT")
+    k: float | None = Field(None, ge=0, description="stiffness [N/m]; default the shared k")
+    c: float | None = Field(None, ge=0, description="damping [N s/m]; default the shared c")
+    law: CableLaw | None = Field(None, description="linear or tension_only; default the "
+                                 "shared cable")
+    natural_length: float | None = Field(None, gt=0, description="natural length [m]; default "
+                                         "its length at the start state (paper Eq. 22)")
+
+    def __init__(self, **data: Any) -> None:
+        try:
+            super().__init__(**data)
+        except ParameterError as err:
+            raise ParameterError(f"extra cable {data.get('from', data.get('from_', '?'))!s:.64}"
+                                 f" - {data.get('to', '?')!s:.64}: {err}") from None
+
+
 class Spine(_Checked):
-    """The tensegrity spine: rest shape of the X (paper Eq. 23) and the four cables."""
+    """The tensegrity spine: rest shape of the X (paper Eq. 23) and the four cables, which share
+    their force law unless a per-cable one (``k_top``, ``c_rear``, ``cable_bottom`` ...) is set."""
 
     model_config = _STRICT
 
@@ -120,12 +244,43 @@ class Spine(_Checked):
     prestress: float = Field(0.0, description="self-stress of the spine at the start, the "
                              "tension of its most tensioned cable [N]; added to the balancing "
                              "tensions with natural_length = balance (docs/model.md, Spine)")
+    k_top: float | None = _law_field("k", "top")
+    k_front: float | None = _law_field("k", "front")
+    k_bottom: float | None = _law_field("k", "bottom")
+    k_rear: float | None = _law_field("k", "rear")
+    c_top: float | None = _law_field("c", "top")
+    c_front: float | None = _law_field("c", "front")
+    c_bottom: float | None = _law_field("c", "bottom")
+    c_rear: float | None = _law_field("c", "rear")
+    cable_top: CableLaw | None = _law_field("cable", "top")
+    cable_front: CableLaw | None = _law_field("cable", "front")
+    cable_bottom: CableLaw | None = _law_field("cable", "bottom")
+    cable_rear: CableLaw | None = _law_field("cable", "rear")
+    extra_cable: tuple[ExtraCable, ...] = Field(
+        (), max_length=1000, description="extra cables between named points, each a record "
+        "with from, to (WHEEL:POINT: rear:H, front:A, rear:T or front:0.75, metres from the "
+        "hub) and optional k, c, law, natural_length (TOML: [[spine.extra_cable]]; "
+        "docs/model.md, General spine)")
+
+    def law(self, j: int) -> Law:
+        """Cable j's force law (cable order: top, front side, bottom, rear side), each per-cable
+        value or the shared one."""
+        name = CABLE_KEYS[j]
+
+        def pick(key: str, shared: Any) -> Any:
+            value = getattr(self, f"{key}_{name}")
+            return shared if value is None else value
+
+        return Law(pick("k", self.k), pick("c", self.c), pick("cable", self.cable))
+
+    @property
+    def laws(self) -> tuple[Law, Law, Law, Law]:
+        """The four cables' laws, in cable order (:meth:`law`)."""
+        return tuple(self.law(j) for j in range(4))
 
 
-CABLE_KEYS = ("top", "front", "bottom", "rear")  # cable order: top, front side, bottom, rear side
 AMPLITUDES = tuple(f"A_{c}" for c in CABLE_KEYS)
 PHASES = tuple(f"psi_{c}" for c in CABLE_KEYS)
-HALF_KEYS = ("rear", "front")  # the two halves, in the kernel's order (REAR, FRONT)
 TORQUES = tuple(f"T_{h}" for h in HALF_KEYS)
 TORQUE_PHASES = tuple(f"psi_T_{h}" for h in HALF_KEYS)
 
@@ -337,7 +492,27 @@ class Config(_Checked):
                **self.terrain.model_dump()}
         out["l_c"] = self.walker.lc
         out["I_l"] = self.walker.Il
+        out["extra_cable"] = [c.model_dump(by_alias=True, exclude_none=True)
+                              for c in self.spine.extra_cable]
         return out
+
+    def value(self, name: str) -> Any:
+        """Parameter ``name``'s value in effect: as :meth:`flat`, with a per-wheel body
+        (``m_front``) or per-cable law (``k_top``) that is unset resolved to its default.
+        (:meth:`flat` keeps those unset, so that a base made of it still follows the shared
+        values.)"""
+        for half, side in enumerate(HALF_KEYS):
+            for key, value in zip(BODY_KEYS, self.walker.body(half)):
+                if name == f"{key}_{side}":
+                    return value
+        for j, cable in enumerate(CABLE_KEYS):
+            for key, value in zip(("k", "c", "cable"), self.spine.law(j)):
+                if name == f"{key}_{cable}":
+                    return value
+        flat = self.flat()
+        if name not in flat:
+            raise ParameterError(unknown_name(name, list(flat)))
+        return flat[name]
 
     def replace(self, **overrides: Any) -> Config:
         """A new checked Config with some parameters changed by name."""
@@ -404,6 +579,52 @@ def _describe(name: str) -> str:
     return info.description or ""
 
 
+def _points(L: float, a: float) -> dict[str, float]:
+    return {"H": 0.0, "A": a, "T": L}
+
+
+def parse_point(text: str, L: float, a: float, where: str = "point") -> tuple[int, float]:
+    """``WHEEL:POINT`` as (half, s): WHEEL rear (0) or front (1), POINT H (s = 0, the hub), A
+    (s = a), T (s = L) or a distance s [m] along that rod from its hub, 0 <= s <= L."""
+    wheel, sep, point = str(text).partition(":")
+    wheel, point = wheel.strip(), point.strip()
+    if not sep or wheel not in HALF_KEYS:
+        raise ParameterError(f"invalid {where} '{text}': expected WHEEL:POINT with WHEEL rear or "
+                             f"front (e.g. rear:H, front:A, rear:T, front:0.75)")
+    names = _points(L, a)
+    if point in names:
+        return HALF_KEYS.index(wheel), names[point]
+    try:
+        s = float(point)
+    except ValueError:
+        raise ParameterError(f"invalid {where} '{text}': unknown point name '{point}' (known: "
+                             f"H, A, T, or a distance s in metres along the rod)") from None
+    if not 0 <= s <= L:
+        raise ParameterError(f"invalid {where} '{text}': s = {point} m is off the rod; allowed: "
+                             f"0 <= s <= L = {L:g} m")
+    return HALF_KEYS.index(wheel), s
+
+
+def check_extra_cables(config: Config) -> None:
+    """Each extra cable's ends are points of the rods (:func:`parse_point`), two different ones
+    (with a = 0, H and A of one wheel are the same point), not at the same place at the start."""
+    from .geometry import extra_cable_lengths  # (geometry imports this module)
+
+    L, a = config.walker.L, config.spine.a
+    for i, cable in enumerate(config.spine.extra_cable):
+        where = f"extra_cable[{i}]"
+        p = parse_point(cable.from_, L, a, f"'{where}.from'")
+        q = parse_point(cable.to, L, a, f"'{where}.to'")
+        if p == q:
+            raise ParameterError(f"invalid '{where}': a cable from a point to itself "
+                                 f"({cable.from_} and {cable.to} are the same point)")
+    for i, length in enumerate(extra_cable_lengths(config)):
+        if not length > 1e-12 * L:
+            c = config.spine.extra_cable[i]
+            raise ParameterError(f"invalid 'extra_cable[{i}]': a zero-length cable ({c.from_} "
+                                 f"and {c.to} meet at the start state)")
+
+
 def make_config(base: Config | None = None, **params: Any) -> Config:
     """Build a checked :class:`Config` from docs/model.md names (``alpha=140, k=200, t_end=10``).
 
@@ -421,6 +642,8 @@ def make_config(base: Config | None = None, **params: Any) -> Config:
         parts[section] = model(**current)  # a ParameterError if a value is out of range
     config = Config(**parts)
     check_shape(config)
+    if config.spine.extra_cable:
+        check_extra_cables(config)
     if config.terrain.terrain_file is not None:
         from .terrain import check_terrain  # (terrain imports this module)
 

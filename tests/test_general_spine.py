@@ -1,0 +1,143 @@
+"""The general spine (docs/model.md, "General spine"): per-cable force laws, per-wheel bodies and
+extra cables."""
+
+import math
+
+import numpy as np
+import pytest
+
+import spinewalk as sw
+from helpers import fd_jacobian_bound
+from spinewalk import ParameterError
+from spinewalk.analysis import gait
+from test_gait_variational import rimless
+
+CABLES = ("top", "front", "bottom", "rear")
+SIDES = ("rear", "front")
+SHORT = dict(t_end=6.0, output_rate=50.0)
+
+
+def _explicit(config):
+    """Every per-cable and per-wheel value of ``config`` set explicitly, to what it defaults to."""
+    out = {}
+    for j, cable in enumerate(CABLES):
+        law = config.spine.law(j)
+        out.update({f"k_{cable}": law.k, f"c_{cable}": law.c, f"cable_{cable}": law.law})
+    for h, side in enumerate(SIDES):
+        for name, value in zip(("m", "I", "m_l", "l_c", "I_l"), config.walker.body(h)):
+            out[f"{name}_{side}"] = value
+    return out
+
+
+def _same_raw(a, b):
+    """Two runs' raw kernel output equal to the bit (events, final state and run state, samples)."""
+    ra, rb = a.raw, b.raw
+    assert ra.outcome == rb.outcome and ra.cause == rb.cause
+    for name in ("events", "y_final", "data_final", "out_times", "out_y", "out_feet", "g_min"):
+        x, y = getattr(ra, name), getattr(rb, name)
+        assert x.shape == y.shape and x.tobytes() == y.tobytes(), name
+
+
+@pytest.mark.parametrize("params", [{}, {"cable": "tension_only", "alpha": 120, "kappa": 0.5},
+                                    {"natural_length": "balance", "prestress": 10}])
+def test_overrides_at_the_shared_values_are_the_paper_spine_to_the_bit(params):
+    """Every per-cable law and per-wheel body set to the value it defaults to gives the same
+    run, bit for bit (the kernel reads the same numbers in the same order of operations)."""
+    base = sw.simulate(**params, **SHORT)
+    explicit = sw.simulate(**params, **SHORT, **_explicit(base.config))
+    _same_raw(base, explicit)
+    assert explicit.summary() == base.summary()
+
+
+def test_per_wheel_defaults():
+    """I_l_SIDE defaults to m_l_SIDE L^2 / 12 (the uniform rod of its own mass) unless the shared
+    I_l is set; the other bodies to the shared values; the cables' laws to the shared k, c, cable."""
+    w = sw.make_config(m_l_front=1.2).walker
+    assert w.body(1).I_l == pytest.approx(1.2 * w.L ** 2 / 12, rel=1e-15)
+    assert w.body(0).I_l == pytest.approx(0.5 * w.L ** 2 / 12, rel=1e-15)
+    assert sw.make_config(m_l_front=1.2, I_l=0.3).walker.body(1).I_l == 0.3
+    assert w.total_mass == pytest.approx(0.5 + 0.5 + 0.5 + 1.2, rel=1e-15)
+    s = sw.make_config(k=300, k_top=700, cable_bottom="tension_only").spine
+    assert s.laws[0] == (700, 5.0, "linear") and s.laws[1] == (300, 5.0, "linear")
+    assert s.laws[2].law == "tension_only"
+
+
+@pytest.mark.numerics
+def test_swapped_bodies_swap_the_rimless_wheels():
+    """The rimless-wheel limit (l_c = 0, k = c = 0: two uncoupled plain rimless wheels) with a
+    heavier, differently inertial front: each wheel's step period is the closed form of its own
+    body (to 1e-6), and swapping the front and rear bodies swaps the two periods."""
+    heavy = {"m": 0.9, "I": 0.05, "m_l": 0.7}
+    light = {"m": 0.4, "I": 0.09, "m_l": 0.3}
+
+    def bodies(front, rear):
+        return {**{f"{k}_front": v for k, v in front.items()},
+                **{f"{k}_rear": v for k, v in rear.items()}}
+
+    periods = {}
+    for name, (front, rear) in {"heavy_front": (heavy, light),
+                                "heavy_rear": (light, heavy)}.items():
+        traj = sw.simulate(l_c=0, k=0, c=0, output_rate=0, **bodies(front, rear))
+        s = traj.summary()
+        assert s["outcome"] == "walking"
+        for side, body in (("front", front), ("rear", rear)):
+            config = sw.make_config(l_c=0, k=0, c=0, **body)
+            expected = rimless(config)[2]
+            got = s["step_period_s" if side == "front" else "step_period_rear_s"]
+            assert got == pytest.approx(expected, rel=1e-6), (name, side)
+        periods[name] = (s["step_period_s"], s["step_period_rear_s"])
+    assert periods["heavy_front"][0] == pytest.approx(periods["heavy_rear"][1], rel=1e-9)
+    assert periods["heavy_front"][1] == pytest.approx(periods["heavy_rear"][0], rel=1e-9)
+
+
+GENERAL = dict(k_top=900, k_bottom=250, c_front=8, c_rear=2, m_front=0.8, I_front=0.07,
+               m_l_rear=0.35, l_c_rear=0.6, I_l_front=0.12)
+
+
+@pytest.mark.numerics
+def test_energy_closes_with_per_cable_laws_and_per_wheel_bodies():
+    """E(t) - E(0) + impact and damping losses = 0 with every cable its own and the halves
+    different (the same 1e-8 of E(0) as the paper's spine)."""
+    traj = sw.simulate(t_end=15.0, output_rate=0, **GENERAL)
+    assert traj.summary()["n_steps_front"] > 10
+    assert abs(traj.energy_balance["residual_rel"]) < 1e-8
+    mixed = sw.simulate(t_end=15.0, output_rate=0, alpha=90, kappa=0.65,
+                        cable_top="tension_only", cable_bottom="tension_only")
+    assert abs(mixed.energy_balance["residual_rel"]) < 1e-8
+
+
+@pytest.mark.numerics
+def test_cost_of_transport_uses_the_total_mass():
+    """M in W+ / (M g Dx) is m + m_l summed over the halves: with one wheel's hub heavier the
+    specific resistance of a passive walker stays the work of gravity over M g Dx, i.e. the
+    slope's sin(phi) only if M is the walker's real mass (gravity's work counts every body)."""
+    traj = sw.simulate(m_front=1.5, t_end=30.0, output_rate=0)
+    s = traj.summary()
+    assert s["outcome"] == "walking"
+    assert s["specific_resistance"] == pytest.approx(math.sin(0.1), rel=1e-6)
+
+
+@pytest.mark.numerics
+def test_exact_jacobian_matches_differences_with_general_bodies_and_cables():
+    """The variational Jacobian (complex steps of the dynamics, closed-form impact Jacobian of each
+    half's own inertia) against central differences of plain runs, within their own error bound
+    (helpers.fd_jacobian_bound) on a limit cycle with per-cable laws and unequal halves."""
+    c = gait.limit_cycle(sw.make_config(**GENERAL))
+    rmap = gait.ReturnMap(c.config, c.gap_m)
+    diff, bound = fd_jacobian_bound(rmap, c.fixed_point, c.jacobian, 1e-4, c.jacobian_error)
+    assert diff <= bound, (diff, bound)
+    assert bound < 1e-4 * np.max(np.abs(c.jacobian))
+
+
+@pytest.mark.parametrize("params, field", [
+    ({"k_tpo": 3}, "k_top"),
+    ({"k_top": -1.0}, "k_top"),
+    ({"c_rear": -0.1}, "c_rear"),
+    ({"cable_front": "slack"}, "cable_front"),
+    ({"m_front": 0.0}, "m_front"),
+    ({"l_c_rear": 2.0}, "l_c_rear"),
+    ({"I_front": -1.0}, "I_front"),
+])
+def test_bad_overrides_name_their_field(params, field):
+    with pytest.raises(ParameterError, match=f"'{field}'"):
+        sw.make_config(**params)
