@@ -2,6 +2,7 @@
 extra cables."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -62,13 +63,24 @@ def test_per_wheel_defaults():
     assert s.laws[2].law == "tension_only"
 
 
+def _period(traj, wheel, n=10):
+    """A wheel's mean step period over its last ``n`` forward touchdowns [s]."""
+    ev = traj.events
+    t = ev["time"].values[(ev["wheel"].values == wheel) & (ev["direction"].values == 1)]
+    return (t[-1] - t[-1 - n]) / n
+
+
 @pytest.mark.numerics
 def test_swapped_bodies_swap_the_rimless_wheels():
     """The rimless-wheel limit (l_c = 0, k = c = 0: two uncoupled plain rimless wheels) with a
     heavier, differently inertial front: each wheel's step period is the closed form of its own
-    body (to 1e-6), and swapping the front and rear bodies swaps the two periods."""
-    heavy = {"m": 0.9, "I": 0.05, "m_l": 0.7}
-    light = {"m": 0.4, "I": 0.09, "m_l": 0.3}
+    body (to 1e-6, over its touchdowns 30 to 40, where the start has died out as eps^2 ~ 0.58 per
+    step), and swapping the front and rear bodies swaps the two periods."""
+    # Their hub inertias relative to M R^2 differ (0.175 and 0.25), so do their periods (~3%);
+    # the feet drift apart, and a faster front pulls the X apart after ~42 steps: the runs
+    # stop at 19 s (~40 steps).
+    heavy = {"m": 0.9, "I": 0.07, "m_l": 0.7}
+    light = {"m": 0.5, "I": 0.0625, "m_l": 0.5}
 
     def bodies(front, rear):
         return {**{f"{k}_front": v for k, v in front.items()},
@@ -77,17 +89,17 @@ def test_swapped_bodies_swap_the_rimless_wheels():
     periods = {}
     for name, (front, rear) in {"heavy_front": (heavy, light),
                                 "heavy_rear": (light, heavy)}.items():
-        traj = sw.simulate(l_c=0, k=0, c=0, output_rate=0, **bodies(front, rear))
-        s = traj.summary()
-        assert s["outcome"] == "walking"
+        traj = sw.simulate(l_c=0, k=0, c=0, output_rate=0, t_end=19, **bodies(front, rear))
+        assert traj.summary()["outcome"] == "walking"
+        got = {}
         for side, body in (("front", front), ("rear", rear)):
-            config = sw.make_config(l_c=0, k=0, c=0, **body)
-            expected = rimless(config)[2]
-            got = s["step_period_s" if side == "front" else "step_period_rear_s"]
-            assert got == pytest.approx(expected, rel=1e-6), (name, side)
-        periods[name] = (s["step_period_s"], s["step_period_rear_s"])
-    assert periods["heavy_front"][0] == pytest.approx(periods["heavy_rear"][1], rel=1e-9)
-    assert periods["heavy_front"][1] == pytest.approx(periods["heavy_rear"][0], rel=1e-9)
+            expected = rimless(sw.make_config(l_c=0, k=0, c=0, **body))[2]
+            got[side] = _period(traj, side)
+            assert got[side] == pytest.approx(expected, rel=1e-6), (name, side)
+        periods[name] = got
+    assert periods["heavy_front"]["front"] == pytest.approx(periods["heavy_rear"]["rear"], rel=1e-9)
+    assert periods["heavy_front"]["rear"] == pytest.approx(periods["heavy_rear"]["front"], rel=1e-9)
+    assert abs(periods["heavy_front"]["front"] / periods["heavy_front"]["rear"] - 1) > 0.01
 
 
 GENERAL = dict(k_top=900, k_bottom=250, c_front=8, c_rear=2, m_front=0.8, I_front=0.07,
@@ -141,3 +153,83 @@ def test_exact_jacobian_matches_differences_with_general_bodies_and_cables():
 def test_bad_overrides_name_their_field(params, field):
     with pytest.raises(ParameterError, match=f"'{field}'"):
         sw.make_config(**params)
+
+
+HUB_TO_HUB = {"from": "rear:H", "to": "front:H"}
+
+
+def test_an_extra_cable_without_stiffness_or_damping_changes_nothing():
+    """An extra cable with k = c = 0 pulls with exactly 0: the run is the paper's to the bit."""
+    base = sw.simulate(**SHORT)
+    idle = sw.simulate(**SHORT, extra_cable=[{**HUB_TO_HUB, "k": 0, "c": 0},
+                                             {"from": "rear:0.3", "to": "front:T", "k": 0,
+                                              "c": 0, "law": "tension_only"}])
+    _same_raw(base, idle)
+    assert idle.summary()["extra_tension_max_N"] == 0.0
+
+
+@pytest.mark.numerics
+def test_energy_closes_with_extra_cables():
+    """The extra cables' elastic energy and damping enter the balance like the four's: with a
+    stiff hub-to-hub cable, a tension-only one and unequal halves it closes to 1e-8 of E(0)."""
+    traj = sw.simulate(t_end=15.0, output_rate=0, m_front=0.7, extra_cable=[
+        {**HUB_TO_HUB, "k": 300, "c": 3},
+        {"from": "rear:T", "to": "front:0.6", "k": 150, "law": "tension_only",
+         "natural_length": 1.0}])
+    s = traj.summary()
+    assert s["n_steps_front"] > 10
+    assert abs(traj.energy_balance["residual_rel"]) < 1e-8
+    assert s["extra_tension_max_N"] > 0
+
+
+def test_an_extra_cable_starts_at_its_natural_length():
+    """By default an extra cable's natural length is its length at the start state (Eq. 22), so
+    at the start its tension is its damping force only, 0 with c = 0; the hub-to-hub distance
+    there is 2 d sin(alpha / 2) (both hubs at the feet's height above the slope)."""
+    config = sw.make_config(extra_cable=[{**HUB_TO_HUB, "c": 0}])
+    from spinewalk.model.geometry import extra_cable_lengths
+
+    d, half = config.d, math.radians(config.spine.alpha) / 2
+    assert extra_cable_lengths(config)[0] == pytest.approx(2 * d * math.sin(half), rel=1e-12)
+    traj = sw.simulate(config, t_end=0.05)
+    assert abs(float(traj.timeseries["extra_tension"].values[0, 0])) < 1e-9
+
+
+@pytest.mark.numerics
+def test_exact_jacobian_matches_differences_with_an_extra_cable():
+    """The variational Jacobian sees an extra cable's pull (complex steps of the dynamics):
+    central differences agree within their own error bound."""
+    c = gait.limit_cycle(sw.make_config(extra_cable=[{**HUB_TO_HUB, "k": 200, "c": 2}]))
+    rmap = gait.ReturnMap(c.config, c.gap_m)
+    diff, bound = fd_jacobian_bound(rmap, c.fixed_point, c.jacobian, 1e-4, c.jacobian_error)
+    assert diff <= bound, (diff, bound)
+
+
+@pytest.mark.parametrize("cable, words", [
+    ({"from": "rear:X", "to": "front:H"}, "unknown point name 'X'"),
+    ({"from": "middle:H", "to": "front:H"}, "WHEEL rear or front"),
+    ({"from": "rear:1.6", "to": "front:H"}, "off the rod"),
+    ({"from": "rear:-0.1", "to": "front:H"}, "off the rod"),
+    ({"from": "rear:H", "to": "rear:A"}, "from a point to itself"),
+    ({"from": "rear:T", "to": "rear:T"}, "from a point to itself"),
+    ({"from": "rear:1.2", "to": "front:1.2"}, "zero-length"),
+    ({"from": "rear:H", "to": "front:H", "k": -5}, "'k'"),
+    ({"from": "rear:H", "to": "front:H", "kk": 5}, "did you mean 'k'"),
+])
+def test_bad_extra_cables_get_one_clear_error(cable, words):
+    with pytest.raises(ParameterError, match=re.escape(words)):
+        sw.make_config(extra_cable=[cable])
+
+
+def test_extra_cables_from_toml(tmp_path):
+    """[[spine.extra_cable]] tables next to [spine] cable (the shared law) load as records."""
+    path = tmp_path / "spine.toml"
+    path.write_text('[spine]\ncable = "tension_only"\nk_top = 800\n\n'
+                    '[[spine.extra_cable]]\nfrom = "rear:H"\nto = "front:H"\nk = 120\n\n'
+                    '[[spine.extra_cable]]\nfrom = "rear:T"\nto = "front:0.75"\n'
+                    'law = "linear"\nnatural_length = 0.9\n')
+    config = sw.make_config(**sw.load_toml(path))
+    first, second = config.spine.extra_cable
+    assert (first.from_, first.to, first.k, first.law) == ("rear:H", "front:H", 120, None)
+    assert second.natural_length == 0.9 and second.law == "linear"
+    assert config.spine.law(0) == (800, 5.0, "tension_only")

@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 
 class ParameterError(ValueError):
@@ -261,6 +261,16 @@ class Spine(_Checked):
         "with from, to (WHEEL:POINT: rear:H, front:A, rear:T or front:0.75, metres from the "
         "hub) and optional k, c, law, natural_length (TOML: [[spine.extra_cable]]; "
         "docs/model.md, General spine)")
+
+    @field_validator("extra_cable", mode="before")
+    @classmethod
+    def _records(cls, value: Any) -> Any:
+        """Each record checked on its own, so that its message names its field."""
+        if isinstance(value, Mapping):
+            value = [value]
+        if isinstance(value, (list, tuple)):
+            return tuple(ExtraCable(**v) if isinstance(v, Mapping) else v for v in value)
+        return value
 
     def law(self, j: int) -> Law:
         """Cable j's force law (cable order: top, front side, bottom, rear side), each per-cable
