@@ -233,3 +233,21 @@ def test_extra_cables_from_toml(tmp_path):
     assert (first.from_, first.to, first.k, first.law) == ("rear:H", "front:H", 120, None)
     assert second.natural_length == 0.9 and second.law == "linear"
     assert config.spine.law(0) == (800, 5.0, "tension_only")
+
+
+def test_extra_cables_as_one_line_of_text_round_trip():
+    """--set extra_cable=... and the explorer's field read records from one line; the explorer's
+    TOML and command line write them back to the same configuration."""
+    from spinewalk.explore.report import command_line, to_toml
+    from spinewalk.model.params import parse_assignment
+
+    name, value = parse_assignment("extra_cable=rear:H front:H k=300; rear:T front:0.75 "
+                                   "law=tension_only")
+    config = sw.make_config(**{name: value})
+    assert [(c.from_, c.to, c.k, c.law) for c in config.spine.extra_cable] == [
+        ("rear:H", "front:H", 300, None), ("rear:T", "front:0.75", None, "tension_only")]
+    import tomllib
+
+    again = sw.make_config(**sw.model.params.flatten_params(tomllib.loads(to_toml(config)), "x"))
+    assert again.spine.extra_cable == config.spine.extra_cable
+    assert "extra_cable=rear:H front:H k=300" in command_line(config)

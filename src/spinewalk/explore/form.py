@@ -18,7 +18,15 @@ from typing import Any
 import panel as pn
 
 from ..model.catalog import describe
-from ..model.params import FIELDS, SECTIONS, Config, ParameterError, make_config, parse_value
+from ..model.params import (
+    FIELDS,
+    SECTIONS,
+    Config,
+    ParameterError,
+    extra_cables_text,
+    make_config,
+    parse_value,
+)
 from ..model.presets import DEFAULT, PRESETS, get_preset
 from .security import Root
 
@@ -55,6 +63,8 @@ def text_of(value: Any) -> str:
     """A parameter value as typed in its field (and in TOML and --set): "" for unset."""
     if value is None:
         return ""
+    if isinstance(value, (tuple, list)):  # extra cables, as --set extra_cable=... reads them
+        return extra_cables_text(value)
     if isinstance(value, bool):
         return str(value).lower()
     if isinstance(value, float):

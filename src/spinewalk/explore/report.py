@@ -12,7 +12,7 @@ import shlex
 from html import escape
 from typing import Any
 
-from ..model.params import SECTIONS, Config
+from ..model.params import SECTIONS, Config, extra_cables_text
 from ..summary import SUMMARY_FIELDS, format_value
 
 #: The summary fields shown first (the issue's headline measures); the others follow.
@@ -70,7 +70,7 @@ def diff_html(pinned: dict[str, Any], current: dict[str, Any], pinned_params: di
 
 def declared(config: Config) -> dict[str, dict[str, Any]]:
     """The parameters as set, by section (l_c and I_l None when they follow the rod)."""
-    return {section: getattr(config, section).model_dump() for section in SECTIONS}
+    return {section: getattr(config, section).model_dump(by_alias=True) for section in SECTIONS}
 
 
 def changed(config: Config) -> dict[str, Any]:
@@ -97,14 +97,19 @@ def to_toml(config: Config) -> str:
         lines.append(f"\n[{section}]")
         model = SECTIONS[section]
         for name, value in values.items():
-            if value is None:
+            if value is None or name == "extra_cable":
                 continue
             doc = model.model_fields[name].description or ""
             lines.append(f"{name} = {_toml_value(value)}  # {doc}")
+    for record in declared(config)["spine"]["extra_cable"]:  # an array of tables
+        lines.append("\n[[spine.extra_cable]]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in record.items() if v is not None]
     return "\n".join(lines) + "\n"
 
 
 def _set_value(value: Any) -> str:
+    if isinstance(value, (list, tuple)):  # extra cables
+        return extra_cables_text(value)
     if isinstance(value, bool):
         return str(value).lower()
     return repr(value) if isinstance(value, float) else str(value)

@@ -111,10 +111,13 @@ class WalkerView:
             width.append(4.0)
         self.legs.data = {"xs": xs, "ys": ys, "color": color, "width": width}
         cmap = colormaps[TENSION_CMAP]
-        self.cables.data = {"xs": [s[:, 0] for s in geo["cables"]],
-                            "ys": [s[:, 1] for s in geo["cables"]],
-                            "color": [to_hex(cmap(self.norm(t))) for t in geo["tension"]],
-                            "tension": [float(t) for t in geo["tension"]], "cable": list(CABLES)}
+        # The four cables, then the extra ones (named by their ends).
+        segments = list(geo["cables"]) + list(geo["extra_cables"])
+        tensions = list(geo["tension"]) + list(geo["extra_tension"])
+        names = list(CABLES) + [f"{c.from_}-{c.to}" for c in self.traj.config.spine.extra_cable]
+        self.cables.data = {"xs": [s[:, 0] for s in segments], "ys": [s[:, 1] for s in segments],
+                            "color": [to_hex(cmap(self.norm(t))) for t in tensions],
+                            "tension": [float(t) for t in tensions], "cable": names}
         self.hubs.data = {"x": geo["hubs"][:, 0], "y": geo["hubs"][:, 1]}
         cx, cz = geo["hubs"].mean(axis=0)
         L = self.traj.config.walker.L

@@ -223,6 +223,38 @@ class ExtraCable(_Checked):
                                  f" - {data.get('to', '?')!s:.64}: {err}") from None
 
 
+def extra_cables_from_text(text: str) -> list[dict[str, Any]]:
+    """Extra cables from one line of text (``--set extra_cable=...``, the explorer's field):
+    records separated by ``;``, each ``FROM TO`` then optional ``KEY=VALUE`` words, e.g.
+    ``rear:H front:H k=300; rear:T front:0.75 law=tension_only``. An empty text: none."""
+    out = []
+    for part in filter(None, (p.strip() for p in text.split(";"))):
+        words = part.split()
+        ends = [w for w in words if "=" not in w]
+        if len(ends) != 2:
+            raise ParameterError(f"invalid 'extra_cable' record '{part}': expected FROM TO "
+                                 f"[k=.. c=.. law=.. natural_length=..], e.g. rear:H front:H k=300")
+        record: dict[str, Any] = {"from": ends[0], "to": ends[1]}
+        for word in words:
+            if "=" in word:
+                key, _, value = word.partition("=")
+                record[key] = parse_value(value)
+        out.append(record)
+    return out
+
+
+def extra_cables_text(cables: Sequence[Any]) -> str:
+    """The text :func:`extra_cables_from_text` reads, for records or ExtraCables."""
+    parts = []
+    for cable in cables:
+        record = (cable.model_dump(by_alias=True, exclude_none=True)
+                  if isinstance(cable, BaseModel) else dict(cable))
+        words = [str(record.pop("from")), str(record.pop("to"))]
+        words += [f"{k}={v}" for k, v in record.items() if v is not None]
+        parts.append(" ".join(words))
+    return "; ".join(parts)
+
+
 class Spine(_Checked):
     """The tensegrity spine: rest shape of the X (paper Eq. 23) and the four cables, which share
     their force law unless a per-cable one (``k_top``, ``c_rear``, ``cable_bottom`` ...) is set."""
@@ -259,13 +291,15 @@ class Spine(_Checked):
     extra_cable: tuple[ExtraCable, ...] = Field(
         (), max_length=1000, description="extra cables between named points, each a record "
         "with from, to (WHEEL:POINT: rear:H, front:A, rear:T or front:0.75, metres from the "
-        "hub) and optional k, c, law, natural_length (TOML: [[spine.extra_cable]]; "
-        "docs/model.md, General spine)")
+        "hub) and optional k, c, law, natural_length (in TOML an array of tables "
+        "spine.extra_cable; docs/model.md, General spine)")
 
     @field_validator("extra_cable", mode="before")
     @classmethod
     def _records(cls, value: Any) -> Any:
         """Each record checked on its own, so that its message names its field."""
+        if isinstance(value, str):
+            value = extra_cables_from_text(value)
         if isinstance(value, Mapping):
             value = [value]
         if isinstance(value, (list, tuple)):
@@ -740,7 +774,7 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     if not sep or not name or not raw:
         raise ParameterError(f"malformed --set '{text}': expected NAME=VALUE, e.g. --set k=200")
     if name not in FIELDS:
-        raise ParameterError(f"unknown parameter '{name}' in --set (known: {', '.join(FIELDS)})")
+        raise ParameterError(unknown_name(name, list(FIELDS)) + " (in --set)")
     return name, parse_value(raw)
 
 

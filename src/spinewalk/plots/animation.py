@@ -28,7 +28,14 @@ import numpy as np  # noqa: E402
 from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 
-from ..model.geometry import CABLES, State, cable_endpoints, hubs, rod_point  # noqa: E402
+from ..model.geometry import (  # noqa: E402
+    CABLES,
+    State,
+    cable_endpoints,
+    extra_cable_points,
+    hubs,
+    rod_point,
+)
 from ..model.params import ParameterError  # noqa: E402
 from .ground import SLOPE_EXTENT_M, WHEEL_COLORS, draw_ground, footholds, is_flat, run_extent  # noqa: E402
 from .trajectory import ending  # noqa: E402
@@ -46,7 +53,8 @@ STROKE_LABELS = ("top", "front", "bottom", "rear")
 def walker_geometry(traj, i: int) -> dict[str, np.ndarray]:
     """Segments of time sample ``i``: ``legs`` (2, N, 2, 2) hub to foot of every leg of the rear
     and front wheel, ``rods`` (2, 2, 2) hub to top, ``cables`` (4, 2, 2) in CABLES order,
-    ``hubs`` (2, 2), ``tension`` (4,) [N], ``stroke`` (4,) [m], ``time`` [s]."""
+    ``hubs`` (2, 2), ``tension`` (4,) [N], ``stroke`` (4,) [m], ``time`` [s], and the extra
+    cables' ``extra_cables`` (n, 2, 2) and ``extra_tension`` (n,) [N]."""
     ts, config = traj.timeseries, traj.config
     w = config.walker
     theta, gamma = ts["theta"].values[i], ts["gamma"].values[i]
@@ -64,7 +72,10 @@ def walker_geometry(traj, i: int) -> dict[str, np.ndarray]:
     rods = np.array([[hub[wheel], rod_point(state, config, wheel, w.L)] for wheel in range(2)])
     return {"legs": legs, "rods": rods, "cables": cable_endpoints(state, config), "hubs": hub,
             "tension": ts["tension"].values[i], "stroke": ts["stroke"].values[i],
-            "time": float(ts["time"].values[i])}
+            "time": float(ts["time"].values[i]),
+            "extra_cables": extra_cable_points(state, config),
+            "extra_tension": (ts["extra_tension"].values[i] if "extra_tension" in ts
+                              else np.zeros(0))}
 
 
 def cable_widths(traj, stroke: np.ndarray) -> np.ndarray:
@@ -113,6 +124,8 @@ def draw_walker(ax, traj, i: int, artists: dict | None = None, norm=None,
             "rods": [ax.plot([], [], color="k", lw=3, solid_capstyle="round")[0]
                      for _ in range(2)],
             "cables": [ax.plot([], [], lw=2.2)[0] for _ in CABLES],
+            "extra_cables": [ax.plot([], [], lw=1.6, ls="--")[0]
+                             for _ in traj.config.spine.extra_cable],
             "hubs": ax.plot([], [], "o", color="k", ms=6)[0],
             "label": ax.text(0.02, 0.95, "", transform=ax.transAxes, fontsize=9, va="top"),
         }
@@ -134,6 +147,10 @@ def draw_walker(ax, traj, i: int, artists: dict | None = None, norm=None,
         line.set_data(seg[:, 0], seg[:, 1])
         line.set_color(cmap(norm(tension)))
         line.set_linewidth(width)
+    for line, seg, tension in zip(artists["extra_cables"], geo["extra_cables"],
+                                  geo["extra_tension"]):
+        line.set_data(seg[:, 0], seg[:, 1])
+        line.set_color(cmap(norm(tension)))
     artists["hubs"].set_data(geo["hubs"][:, 0], geo["hubs"][:, 1])
     label = f"t = {geo['time']:.2f} s"
     artists["label"].set_text(label + ("\n" + stroke_text(geo["stroke"]) if driven else ""))
