@@ -2,7 +2,7 @@
 costs a little.
 
     .venv/bin/python bench/bench_general_spine.py [--repeat 7] [--extra 0,1,2,4,8] [--json FILE]
-    .venv/bin/python bench/bench_general_spine.py --default-only   # one default run, for A/B timing
+    .venv/bin/python bench/bench_general_spine.py --default-only --runs 20   # for A/B timing
 
 Times (wall clock, after warm-up, median of the repeats) the paper's default 40 s run without time
 series (``output_rate = 0``), then the same run with n extra cables (soft, lightly damped, between
@@ -48,10 +48,13 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--extra", default="0,1,2,4,8", help="numbers of extra cables")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
-    ap.add_argument("--default-only", action="store_true", help="one default run, then exit")
+    ap.add_argument("--default-only", action="store_true",
+                    help="only the default run, --runs times, then exit (for A/B timing)")
+    ap.add_argument("--runs", type=int, default=1, help="default runs with --default-only")
     args = ap.parse_args()
     if args.default_only:
-        sw.simulate(output_rate=0).summary()
+        for _ in range(args.runs):
+            sw.simulate(output_rate=0).summary()
         return
 
     counts = [int(v) for v in args.extra.split(",")]

@@ -48,8 +48,11 @@ def describe(name: str) -> dict[str, Any]:
     allowed = (" | ".join(str(c).lower() if isinstance(c, bool) else str(c) for c in choices)
                if choices else _allowed(name))
     kind = info.annotation if isinstance(info.annotation, type) else None
+    records = typing.get_origin(info.annotation) is tuple  # extra_cable: a list of records
+    if records:
+        allowed = "records: from, to, and k, c, law, natural_length"
     return {"name": name, "section": section,
-            "type": kind.__name__ if kind is not None else
+            "type": "records" if records else kind.__name__ if kind is not None else
             (("str or unset" if info.default is None else "str") if choices else "float or unset"),
             "unit": unit, "default": info.default, "allowed": allowed or "any",
             "bounds": _bounds(info), "choices": choices, "description": description}
