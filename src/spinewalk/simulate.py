@@ -39,8 +39,9 @@ UNITS = {"time": "s", "theta": "rad", "gamma": "rad", "dtheta": "rad/s", "dgamma
          "gravity_energy": "J", "elastic_energy": "J", "total_energy": "J",
          "damping_loss": "J", "impact_loss": "J", "stroke": "m", "stroke_rate": "m/s",
          "actuator_force": "N", "actuator_power": "W", "actuator_work": "J",
-         "actuator_net_work": "J", "hinge_torque": "N m", "hinge_power": "W",
-         "extra_tension": "N"}
+         "actuator_net_work": "J", "hinge_torque": "N m", "hinge_power": "W"}
+# The time series' variables that only a run with extra cables has (docs/model.md, General spine).
+EXTRA_UNITS = {"extra_tension": "N"}
 
 
 @dataclass(frozen=True)
@@ -436,7 +437,8 @@ class Trajectory:
             coords["extra_cable"] = [f"{c.from_}-{c.to}" for c in extra]
         import xarray as xr
 
-        ds = xr.Dataset({k: (dims, v, {"units": UNITS[k]}) for k, (dims, v) in data.items()},
+        units = {**UNITS, **EXTRA_UNITS}
+        ds = xr.Dataset({k: (dims, v, {"units": units[k]}) for k, (dims, v) in data.items()},
                         coords=coords)
         ds.attrs.update({k: _attr(v) for k, v in self.config.flat().items()})
         ds.attrs.update({f"summary_{k}": _attr(v) for k, v in self.summary().items()})
@@ -451,7 +453,7 @@ class Trajectory:
         """Time series as one flat table (one column per variable and wheel or cable)."""
         frame = {"time_s": self.timeseries["time"].values}
         for name, var in self.timeseries.data_vars.items():
-            unit = UNITS[name].replace("/", "_per_").replace(" ", "")
+            unit = {**UNITS, **EXTRA_UNITS}[name].replace("/", "_per_").replace(" ", "")
             if var.ndim == 1:
                 frame[f"{name}_{unit}"] = var.values
             else:

@@ -26,6 +26,7 @@ class SummaryField:
     description: str
     json: type  # type of the value in summary(): str, float or int
     nullable: bool = False  # None where undefined (e.g. the speed of a run that fell)
+    stored: bool = True  # a sweep store holds it (False: the run's summary only)
 
 
 _NONE_INT = "; -1 where undefined"
@@ -69,8 +70,8 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("specific_resistance", "f8", math.nan, "1", "(W_gravity + W+) / (M g Dx) over "
                  "the last 10 front steps (sin(phi) for a passive periodic gait)", float, True),
     SummaryField("extra_tension_max_N", "f8", math.nan, "N", "largest tension of an extra "
-                 "cable over the touchdowns and samples of the run (None: no extra cables)",
-                 float, True),
+                 "cable over the touchdowns and samples of the run (None: no extra cables; "
+                 "not kept in sweep stores)", float, True, stored=False),
 )
 SUMMARY_NAMES: tuple[str, ...] = tuple(f.name for f in SUMMARY_FIELDS)
 _BY_NAME = {f.name: f for f in SUMMARY_FIELDS}

@@ -17,7 +17,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_serializer,
+    field_validator,
+    model_validator,
+)
 
 
 class ParameterError(ValueError):
@@ -216,6 +224,12 @@ class ExtraCable(_Checked):
                                          "its length at the start state (paper Eq. 22)")
 
     def __init__(self, **data: Any) -> None:
+        driven = [key for key in ("A", "psi") if key in data]
+        if driven:
+            raise ParameterError(f"extra cable {data.get('from', '?')!s:.64} - "
+                                 f"{data.get('to', '?')!s:.64}: '{driven[0]}': extra cables are "
+                                 f"passive (the actuators drive the four cables and the hinges: "
+                                 f"A_top ..., T_rear ...)")
         try:
             super().__init__(**data)
         except ParameterError as err:
@@ -305,6 +319,11 @@ class Spine(_Checked):
         if isinstance(value, (list, tuple)):
             return tuple(ExtraCable(**v) if isinstance(v, Mapping) else v for v in value)
         return value
+
+    @field_serializer("extra_cable")
+    def _dump_records(self, value: tuple[ExtraCable, ...]) -> list[dict[str, Any]]:
+        """As plain records (``from``, not ``from_``), what TOML and JSON hold."""
+        return [c.model_dump(by_alias=True) for c in value]
 
     def law(self, j: int) -> Law:
         """Cable j's force law (cable order: top, front side, bottom, rear side), each per-cable

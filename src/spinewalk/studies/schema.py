@@ -52,7 +52,8 @@ _STORE_CODES = {
 }
 VARIABLES: tuple[Variable, ...] = tuple(
     Variable(f.name, f.dtype, *_STORE_CODES[f.name], units=f.units) if f.name in _STORE_CODES
-    else Variable(f.name, f.dtype, f.fill, f.description, f.units) for f in SUMMARY_FIELDS)
+    else Variable(f.name, f.dtype, f.fill, f.description, f.units) for f in SUMMARY_FIELDS
+    if f.stored)
 DONE = Variable("done", "bool", False, "the point has been computed")
 SUMMARY_NAMES = tuple(v.name for v in VARIABLES)
 MEASURES = VARIABLES[2:]  # the numbers, after the two categorical codes

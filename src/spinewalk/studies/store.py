@@ -35,14 +35,13 @@ from ..model.params import FIELDS, SECTIONS, ParameterError
 from .grid import Sweep
 from .schema import CAUSES, DONE, MEASURES, OUTCOMES, SUMMARY_NAMES, VARIABLES, labels, var_attrs
 
-STORE_FORMAT = 5  # 5: with extra_tension_max_N; 4: without it; 3: without distance_m;
-#                   2: without the actuator's work; 1: causes as indices into a text table
+STORE_FORMAT = 4  # 4: with distance_m; 3: without it; 2: without the actuator's work; 1: causes
+#                   as indices into a text table
 FINGERPRINT_ATTR = "spinewalk_sweep"
 LAYOUT_ATTR = "spinewalk_store_layout"
 _FORMATS = {1: "causes as indices into a table of texts",  # what older formats held
             2: "summaries without the actuator's work and cost of transport",
-            3: "summaries without the distance walked (distance_m) and the terrain's causes",
-            4: "summaries without the extra cables' largest tension (extra_tension_max_N)"}
+            3: "summaries without the distance walked (distance_m) and the terrain's causes"}
 
 # ---- blocks: the unit of work and of storage ----------------------------------------------------
 
