@@ -385,26 +385,33 @@ def _extra_forces(p, rear, front):
     """The extra cables' total pull on each half: (Fx, Fz, Q_theta, Q_gamma) of the rear, the same
     of the front, and their dissipated power. A pull f at the point s of rod i adds
     R (fx cos theta - fz sin theta) to Q_theta and s (fx cos gamma - fz sin gamma) to Q_gamma
-    (the point's Jacobian, docs/model.md)."""
+    (the point's Jacobian, docs/model.md). Sums in scalars: no allocation per call."""
     R = p.model[P_R]
     zero = 0.0 * rear[0]
-    out = [zero, zero, zero, zero, zero, zero, zero, zero, zero]
+    rfx, rfz, rqt, rqg = zero, zero, zero, zero
+    ffx, ffz, fqt, fqg = zero, zero, zero, zero
+    power = zero
     for j in range(int(p.model[P_N_EXTRA])):
         F, ux, uz, w, s, r = extra_cable(p, j, rear, front)
         b = extra_record(p, j)
-        out[8] += w
-        for end, sign in ((EX_HALF_P, 1.0), (EX_HALF_Q, -1.0)):
-            half = int(p.model[b + end])
-            kin = rear if half == REAR else front
-            st, ct, sg, cg = kin[0], kin[1], kin[2], kin[3]
+        power += w
+        for end in range(2):  # +F u on the first end, -F u on the second
+            half = p.model[b + EX_HALF_P] if end == 0 else p.model[b + EX_HALF_Q]
+            at = p.model[b + EX_S_P] if end == 0 else p.model[b + EX_S_Q]
+            sign = 1.0 if end == 0 else -1.0
             fx = sign * F * ux
             fz = sign * F * uz
-            o = 4 * half
-            out[o] += fx
-            out[o + 1] += fz
-            out[o + 2] += R * (fx * ct - fz * st)
-            out[o + 3] += p.model[b + end + 1] * (fx * cg - fz * sg)
-    return out
+            if half == 0.0:
+                rfx += fx
+                rfz += fz
+                rqt += R * (fx * rear[1] - fz * rear[0])
+                rqg += at * (fx * rear[3] - fz * rear[2])
+            else:
+                ffx += fx
+                ffz += fz
+                fqt += R * (fx * front[1] - fz * front[0])
+                fqg += at * (fx * front[3] - fz * front[2])
+    return rfx, rfz, rqt, rqg, ffx, ffz, fqt, fqg, power
 
 
 @njit(cache=True)
