@@ -252,3 +252,10 @@ def test_extra_cables_as_one_line_of_text_round_trip():
     again = sw.make_config(**sw.model.params.flatten_params(tomllib.loads(to_toml(config)), "x"))
     assert again.spine.extra_cable == config.spine.extra_cable
     assert "extra_cable=rear:H front:H k=300" in command_line(config)
+
+
+def test_a_rod_whose_inertia_overflows_is_a_parameter_error():
+    """L = 1e300 makes m_l L^2 / 12 overflow a float: one ParameterError naming L, not an
+    OverflowError (the per-wheel checks compute the same products)."""
+    with pytest.raises(ParameterError, match="'L'"):
+        sw.make_config(L=1e300)

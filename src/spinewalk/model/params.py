@@ -116,6 +116,13 @@ class Walker(_Checked):
 
     @model_validator(mode="after")
     def _rod(self) -> Walker:
+        try:
+            return self._check_rods()
+        except OverflowError:  # m_l l_c^2 or m_l L^2 beyond a float's range
+            raise ValueError(f"invalid 'L' = {self.L:g} (m_l = {self.m_l:g}): the rod's inertia "
+                             f"m_l l_c^2 + I_l overflows a float; give a smaller rod") from None
+
+    def _check_rods(self) -> Walker:
         if self.l_c is not None and self.l_c > self.L:
             raise ValueError(f"l_c must lie on the rod, 0 <= l_c <= L = {self.L}; got {self.l_c}")
         if self.m_l * self.lc ** 2 + self.Il <= 0:
