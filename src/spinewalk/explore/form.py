@@ -18,7 +18,15 @@ from typing import Any
 import panel as pn
 
 from ..model.catalog import describe
-from ..model.params import FIELDS, SECTIONS, Config, ParameterError, make_config, parse_value
+from ..model.params import (
+    FIELDS,
+    SECTIONS,
+    Config,
+    ParameterError,
+    extra_cables_text,
+    make_config,
+    parse_value,
+)
 from ..model.presets import DEFAULT, PRESETS, get_preset
 from .security import Root
 
@@ -55,6 +63,8 @@ def text_of(value: Any) -> str:
     """A parameter value as typed in its field (and in TOML and --set): "" for unset."""
     if value is None:
         return ""
+    if isinstance(value, (tuple, list)):  # extra cables, as --set extra_cable=... reads them
+        return extra_cables_text(value)
     if isinstance(value, bool):
         return str(value).lower()
     if isinstance(value, float):
@@ -78,8 +88,9 @@ class ParamField:
             self.input = pn.widgets.Checkbox(name=label, value=bool(info["default"]),
                                              css_classes=css)
         elif info["choices"]:
-            self.input = pn.widgets.Select(name=label, options=[str(c) for c in info["choices"]],
-                                           value=str(info["default"]), description=tip,
+            unset = [""] if info["default"] is None else []  # "": the shared value's default
+            self.input = pn.widgets.Select(name=label, options=unset + [str(c) for c in info["choices"]],
+                                           value=text_of(info["default"]), description=tip,
                                            css_classes=css, width=220)
         else:
             self.input = pn.widgets.TextInput(name=label, value=text_of(info["default"]),
@@ -124,7 +135,7 @@ class ParamField:
             if isinstance(self.input, pn.widgets.Checkbox):
                 self.input.value = bool(value)
             elif isinstance(self.input, pn.widgets.Select):
-                self.input.value = str(value)
+                self.input.value = text_of(value)
             else:
                 self.input.value = text_of(value)
             self._sync_slider(value)
