@@ -136,3 +136,103 @@ def test_feedback_needs_the_phase_controller_and_driven_actuators():
         run_feedback(sw.make_config(), speed_law("A_bottom", 0.1, 0.5))
     with pytest.raises(sw.ParameterError, match="A_top"):
         run_feedback(sw.preset("level-walker-hinge"), speed_law("A_top", 0.1, 0.5))
+
+
+# ---- the closed loop from the command line (spinewalk gait --feedback) -----------------------
+
+UNSTABLE_SET = ["--set", "k=1000", "--set", "phi=0.05", "--set", "controller=phase",
+                "--set", "A_bottom=0.001", "--set", "A_top=0.001", "--set", "t_ramp=0"]
+
+
+def _gait(*args):
+    from typer.testing import CliRunner
+
+    from spinewalk.cli import app
+
+    return CliRunner().invoke(app, ["gait", *args])
+
+
+@pytest.mark.numerics
+def test_gait_feedback_lqr_is_control_closed_loop_and_stabilises_the_unstable_gait():
+    """`spinewalk gait --feedback lqr` on the open-loop-unstable gait: the open loop's largest
+    multiplier is above 1.5 and the closed loop's below 0.6, and every number of the closed loop
+    (gain, fixed point, period, multipliers) is control.closed_loop's on lqr_law's law to 1e-12:
+    the command runs the same computation on the same cycle."""
+    import json
+
+    result = _gait(*UNSTABLE_SET, "--feedback", "lqr", "--feedback-on", "A_bottom,A_top",
+                   "--json")
+    assert result.exit_code == 0, result.output
+    d = json.loads(result.stdout)
+    cl_d = d["closed_loop"]
+    assert d["spectral_radius"] > 1.5 and d["stable"] is False
+    assert cl_d["spectral_radius"] < 0.6 and cl_d["stable"] is True
+    assert cl_d["open_loop_spectral_radius"] > 1.5
+    cycle = limit_cycle(UNSTABLE)
+    law, _ = lqr_law(UNSTABLE, cycle, ["A_bottom", "A_top"], q=1.0, r=1.0)
+    cl = closed_loop(UNSTABLE, law, cycle)
+    assert d["spectral_radius"] == pytest.approx(cycle.spectral_radius, abs=1e-12)
+    assert cl_d["corrections"] == ["A_bottom", "A_top"] and (cl_d["q"], cl_d["r"]) == (1.0, 1.0)
+    np.testing.assert_allclose(cl_d["K"], law.K, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cl_d["D"], law.D, rtol=0, atol=1e-12)
+    z = [cl_d["fixed_point"][c] for c in cl_d["K_columns"]]
+    np.testing.assert_allclose(z, cl.z, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(list(cl_d["memory"].values()), cl.m, rtol=0, atol=1e-12)
+    assert cl_d["step_period_s"] == pytest.approx(cl.tau_s, abs=1e-12)
+    assert cl_d["speed_mps"] == pytest.approx(UNSTABLE.walker.step_length / cl.tau_s, abs=1e-12)
+    mu = np.array([complex(*m) for m in cl_d["multipliers"]])
+    assert len(mu) == 7 + 2 == len(cl_d["state"])
+    np.testing.assert_allclose(mu, cl.multipliers, rtol=0, atol=1e-12)
+    assert cl_d["spectral_radius"] == pytest.approx(cl.spectral_radius, abs=1e-12)
+    mu_open = np.array([complex(*m) for m in cl_d["open_loop_multipliers"]])
+    np.testing.assert_allclose(mu_open, cl.open_loop_multipliers, rtol=0, atol=1e-12)
+
+
+@pytest.mark.numerics
+def test_gait_feedback_speed_walks_at_v_ref_and_prints_both_loops_side_by_side():
+    """`spinewalk gait --feedback speed` on the level walker: the closed loop's cycle walks at
+    --v-ref to Newton's tolerance (the law's integral action), with one multiplier more than the
+    open loop's 7 + 1 (the step period it reads), inside the unit circle for the gain's stable
+    sign; the table shows both loops' multipliers and the law's gains."""
+    import json
+
+    result = _gait("--preset", "level-walker", "--feedback", "speed", "--feedback-on",
+                   "A_bottom", "--gain", "0.01", "--v-ref", "0.70", "--json")
+    assert result.exit_code == 0, result.output
+    cl_d = json.loads(result.stdout)["closed_loop"]
+    assert cl_d["speed_mps"] == pytest.approx(0.70, abs=1e-8)
+    assert (cl_d["gain"], cl_d["v_ref"], cl_d["k_v"]) == (0.01, 0.70, [0.01])
+    assert len(cl_d["multipliers"]) == 7 + 1 + 1
+    assert cl_d["state"][-2:] == ["m_A_bottom", "step_period_s"]
+    assert cl_d["stable"] is True and cl_d["spectral_radius"] < 1
+    table = _gait("--preset", "level-walker", "--feedback", "speed", "--feedback-on",
+                  "A_bottom", "--gain", "0.01", "--v-ref", "0.70")
+    assert table.exit_code == 0, table.output
+    largest = f"{cl_d['multiplier_moduli'][0]:.8f}"
+    for text in ("closed loop", "open |mu|", "closed |mu|", "k_v", largest):
+        assert text in table.stdout
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--feedback", "pid"], "--feedback must be one of lqr, speed"),
+    ([*UNSTABLE_SET, "--feedback", "lqr", "--feedback-on", "A_bottom,A_nope"], "--feedback-on"),
+    ([*UNSTABLE_SET, "--feedback", "lqr", "--feedback-on", "A_bottom,A_rear"], "--feedback-on"),
+    ([*UNSTABLE_SET, "--feedback", "lqr", "--feedback-on", "A_bottom,"], "--feedback-on"),
+    (["--feedback", "lqr"], "--feedback lqr corrects the phase controller"),
+    ([*UNSTABLE_SET, "--feedback", "lqr", "--q", "nan"], "--q"),
+    ([*UNSTABLE_SET, "--feedback", "lqr", "--r", "-1"], "--r"),
+    ([*UNSTABLE_SET, "--feedback", "speed", "--gain", "inf"], "--gain"),
+    ([*UNSTABLE_SET, "--feedback", "speed", "--gain", "0.01", "--v-ref", "nan"], "--v-ref"),
+    ([*UNSTABLE_SET, "--feedback", "speed"], "--gain"),
+    ([*UNSTABLE_SET, "--feedback", "speed", "--gain", "0.01", "--q", "2"], "--q"),
+    ([*UNSTABLE_SET, "--feedback", "lqr", "--period", "2"], "--period"),
+    ([*UNSTABLE_SET, "--feedback-on", "A_bottom"], "--feedback-on needs --feedback"),
+], ids=["kind", "unknown", "undriven", "empty", "controller", "q-nan", "r-negative", "gain-inf",
+        "v-ref-nan", "gain-missing", "other-law", "period", "no-feedback"])
+def test_gait_feedback_bad_input_is_one_error_naming_the_option(args, option):
+    """Every option is checked before any work: one line on stderr naming the option, exit 2,
+    no traceback."""
+    result = _gait(*args)
+    assert result.exit_code == 2, result.output
+    assert option in result.stderr
+    assert "Traceback" not in result.output and len(result.stderr.strip().splitlines()) == 1

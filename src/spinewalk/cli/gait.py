@@ -36,10 +36,22 @@ from .common import (
     print_json,
     summary_table,
 )
+from .feedback import (
+    FeedbackOnOpt,
+    FeedbackOpt,
+    GainOpt,
+    QOpt,
+    ROpt,
+    VRefOpt,
+    check_feedback,
+    close_loop,
+    closed_loop_tables,
+)
 from .simulate import changed_parameters
 
 
-def _cycle_tables(cycle, title: str, sensitivity: dict[str, Any]) -> list[Table]:
+def _cycle_tables(cycle, title: str, sensitivity: dict[str, Any],
+                  multipliers: bool = True) -> list[Table]:
     d = cycle.to_dict()
     summary = {
         "period": d["period"], "stable": d["stable"], "speed_mps": d["speed_mps"],
@@ -65,7 +77,7 @@ def _cycle_tables(cycle, title: str, sensitivity: dict[str, Any]) -> list[Table]
         mult.add_column(col, justify="right")
     for (re, im), mod, neutral in zip(d["multipliers"], d["multiplier_moduli"], d["neutral"]):
         mult.add_row(f"{re:.8f}", f"{im:.8f}", f"{mod:.8f}", "yes" if neutral else "")
-    return [summary_table(summary, title), point, mult]
+    return [summary_table(summary, title), point, *([mult] if multipliers else [])]
 
 
 def gait(
@@ -82,6 +94,12 @@ def gait(
                            "variational equations with saltation matrices, exact to the "
                            "integration error) or fd (central finite differences, a check); "
                            "default variational")] = "variational",
+    feedback: FeedbackOpt = None,
+    feedback_on: FeedbackOnOpt = None,
+    q: QOpt = None,
+    r: ROpt = None,
+    gain: GainOpt = None,
+    v_ref: VRefOpt = None,
     plot: PlotOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -90,7 +108,9 @@ def gait(
     sensitivity norm (Hobbelen and Wisse 2007): the cycle's response to one front touchdown
     offset epsilon R on the step terrain, GSN = sqrt(sum_n sum_indicators ((g_n - g_inf) /
     epsilon)^2) over the front's step period and the hubs' midpoint step length, each relative
-    to the cycle's (gsn, and its parts gsn_period and gsn_step_length; docs/gait.md)."""
+    to the cycle's (gsn, and its parts gsn_period and gsn_step_length; docs/gait.md). With
+    --feedback, a step-to-step feedback law built about that cycle and the closed loop's cycle
+    with its multipliers beside the open loop's (JSON: closed_loop; docs/how-to/control.md)."""
     from ..analysis.gait import JACOBIANS, limit_cycle
 
     with interruptible():
@@ -100,10 +120,12 @@ def gait(
                 raise ParameterError(f"--jacobian must be one of {', '.join(JACOBIANS)}, got "
                                      f"'{jacobian}'")
             params = gather_params(config, set_, preset, alpha=alpha, kappa=kappa, t_end=t_end)
-            make_config(**params)
+            request = check_feedback(feedback, feedback_on, q, r, gain, v_ref, period,
+                                     make_config(**params))
             note_compiling()
             cycle = limit_cycle(params, period, jacobian=jacobian)
             sensitivity = _sensitivity(cycle)
+            closed = None if request is None else close_loop(cycle, request)
         except ParameterError as err:
             fail(str(err))
         if plot is not None:
@@ -111,9 +133,12 @@ def gait(
 
             multipliers_figure(cycle, plot)
     if as_json:
-        print_json({**cycle.to_dict(), **sensitivity})
+        out = {**cycle.to_dict(), **sensitivity}
+        if closed is not None:
+            out["closed_loop"] = closed.to_dict()
+        print_json(out)
         return
-    _print_cycle(cycle, period, plot, sensitivity)
+    _print_cycle(cycle, period, plot, sensitivity, closed)
 
 
 def _sensitivity(cycle) -> dict[str, Any]:
@@ -128,14 +153,22 @@ def _sensitivity(cycle) -> dict[str, Any]:
         return {"gsn": None, "gsn_period": None, "gsn_step_length": None, "gsn_note": str(err)}
 
 
-def _print_cycle(cycle, period: int, plot, sensitivity: dict[str, Any]) -> None:
+def _print_cycle(cycle, period: int, plot, sensitivity: dict[str, Any], closed=None) -> None:
     console = Console()
     changed = changed_parameters(cycle.config)
     title = f"spinewalk gait: period-{period} cycle at " + (
         assignments(changed) if changed else "the model's defaults")
-    for table in _cycle_tables(cycle, title, sensitivity):
+    tables = _cycle_tables(cycle, title, sensitivity, multipliers=closed is None)
+    if closed is not None:
+        tables += closed_loop_tables(closed, cycle.to_dict())
+    for table in tables:
         console.print(table)
     console.print(f"multipliers: {cycle.method}")
+    if closed is not None:
+        console.print("closed loop: eigenvalues of the Jacobian of the map of (z, m) (and the "
+                      "last step's period, for the speed law) by the chain rule: the open "
+                      "loop's exact Jacobian, the corrections' columns by central differences "
+                      "(docs/model.md, Feedback controllers)")
     if sensitivity["gsn"] is None:
         console.print(f"no gait sensitivity norm: {sensitivity['gsn_note']}")
     else:
