@@ -149,7 +149,7 @@ def _gait(*args):
 
     from spinewalk.cli import app
 
-    return CliRunner().invoke(app, ["gait", *args])
+    return CliRunner().invoke(app, ["gait", *args], env={"COLUMNS": "200"})  # tables unwrapped
 
 
 @pytest.mark.numerics

@@ -217,22 +217,23 @@ def close_loop(cycle, request: FeedbackRequest) -> FeedbackResult:
 
 def _describe_law(d: dict[str, Any]) -> str:
     if d["law"] == "lqr":
-        return f"discrete LQR, q = {d['q']:g}, r = {d['r']:g}"
-    return (f"speed law, A_(n+1) = A_n + {d['gain']:g} (v_ref - v_n), "
-            f"v_ref = {d['v_ref']:.6g} m/s")
+        return f"discrete LQR, q {d['q']:g}, r {d['r']:g}"
+    return f"speed law, gain {d['gain']:g}, v_ref {d['v_ref']:.6g} m/s"
 
 
 def closed_loop_tables(result: FeedbackResult, open_cycle: dict[str, Any]) -> list[Table]:
-    """The closed loop's summary, the two loops' multipliers side by side (each by decreasing
-    modulus; the closed loop's state has the corrections' memory too, and the step period for
-    the speed law, so it has more) and the law's gains."""
+    """The closed loop's summary (with the open loop's spectral radius at the closed loop's
+    strokes, which differ from ``open_cycle``'s where the cycle needs a correction), the two
+    cycles' multipliers side by side (each by decreasing modulus; the closed loop's state has the
+    corrections' memory too, and the step period for the speed law, so it has more) and the law's
+    gains."""
     d = result.to_dict()
     summary = {
         "law": _describe_law(d), "corrections": ",".join(d["corrections"]), "period": 1,
         "stable": d["stable"], "speed_mps": d["speed_mps"],
         "step_period_s": d["step_period_s"], "gap_m": d["fixed_point"]["gap_m"],
         "spectral_radius": d["spectral_radius"],
-        "open_loop_spectral_radius": open_cycle["spectral_radius"],
+        "open_loop_spectral_radius": d["open_loop_spectral_radius"],
         **{f"memory {name}": value for name, value in d["memory"].items()},
     }
     tables = [summary_table(summary, "closed loop: the cycle under the feedback law")]
