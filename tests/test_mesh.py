@@ -137,18 +137,23 @@ def test_the_risk_fit_recovers_a_quadratic_log_odds():
     assert np.all(M.predicted_risk(None, x) == 0.0)
 
 
+NOISE = 1.3  # the mesh's sampling spread at 2000 samples (docs/how-to/rough-ground.md)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sigma, runs", [(0.05, 400), (0.04, 200)])
 def test_the_mesh_agrees_with_monte_carlo(sigma, runs):
     """The two estimate the same number, the expected front steps from the start on the step
-    terrain: the mesh's (2000 samples) lies within Monte Carlo's exact 95 % interval (runs
-    seeds 0 .. runs - 1, every run failing within the 1000-step cap). The integrator's 1e-10
-    tolerances move a step's end state by ~1e-9, far below the mesh's spacing; what another
-    CPU's rounding can change is which states the chaotic sampling walkers visit, i.e. the
-    mesh's sampling noise, which docs/how-to/rough-ground.md measures over sampling seeds
-    against the interval's margin."""
+    terrain. The mesh's (2000 samples) must lie within Monte Carlo's exact 95 % interval (runs
+    seeds 0 .. runs - 1, every run failing within the 1000-step cap) widened by the mesh's own
+    sampling noise: over sampling seeds 0, 1, 2 its estimate at sigma = 0.05 spreads 18.6 ..
+    23.7 steps, so a factor NOISE on each side. The nearest-point mesh without its metric and risk
+    coordinate gave 31.2 here (1.7 times Monte Carlo's), which this test refuses. The
+    integrator's 1e-10 tolerances move a step's end state by ~1e-9, far below the mesh's spacing;
+    another CPU's rounding can only change which states the chaotic sampling walkers visit, i.e.
+    draw another sample of that noise."""
     config = make_config(terrain="steps", terrain_sigma=sigma)
     mc = mfpt(config, runs=runs, max_steps=1000, workers=2)
     low, high = mc.estimate.ci95
     mesh = M.mesh_mfpt(config, samples=2000, coarse=20, workers=2).mesh
-    assert low <= mesh["mfpt_steps"] <= high, (mesh["mfpt_steps"], low, high)
+    assert low / NOISE <= mesh["mfpt_steps"] <= high * NOISE, (mesh["mfpt_steps"], low, high)
