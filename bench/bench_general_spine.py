@@ -17,11 +17,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
 from pathlib import Path
 
 import spinewalk as sw
+from bench_walker import timed  # the median of repeated calls (bench/ is on sys.path)
 
 # Where the extra cables go, in turn (WHEEL:POINT, docs/model.md "General spine").
 ENDS = (("rear:H", "front:H"), ("rear:T", "front:0.75"), ("rear:0.75", "front:T"),
@@ -32,15 +31,6 @@ ENDS = (("rear:H", "front:H"), ("rear:T", "front:0.75"), ("rear:0.75", "front:T"
 def extra_cables(n: int) -> list[dict]:
     return [{"from": ENDS[i % len(ENDS)][0], "to": ENDS[i % len(ENDS)][1], "k": 20.0, "c": 0.2}
             for i in range(n)]
-
-
-def timed(fn, repeat: int) -> tuple[float, object]:
-    times, result = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), result
 
 
 def main() -> None:
