@@ -718,10 +718,13 @@ def energy(t, y, p):
     for j in range(N_CABLES):
         k, c, mode = cable_law(p, j)
         elastic += elastic_energy(D[j] - p.model[P_LN + j] - u[j], k, mode)
-    for j in range(int(p.model[P_N_EXTRA])):
-        b = extra_record(p, j)
-        s = extra_lengths(y, p)[j] - p.model[b + EX_LN]
-        elastic += elastic_energy(s, p.model[b + EX_K], p.model[b + EX_LAW])
+    n_extra = int(p.model[P_N_EXTRA])
+    if n_extra > 0:
+        lengths = extra_lengths(y, p)
+        for j in range(n_extra):
+            b = extra_record(p, j)
+            s = lengths[j] - p.model[b + EX_LN]
+            elastic += elastic_energy(s, p.model[b + EX_K], p.model[b + EX_LAW])
     return kinetic, gravity, elastic
 
 
