@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _kernel as K
-from ..model.geometry import State, check_start, rest_state
+from ..metrics import distance
+from ..model.geometry import State, along_slope, check_start, rest_state
 from ..model.outcomes import Cause, Outcome
 from ..model.packing import pack, start_vector
 from ..model.params import AMPLITUDES, PHASES, TORQUE_PHASES, TORQUES, Config, ParameterError
@@ -118,7 +119,6 @@ class Stepper:
         self.clock = clock
         self._driven = np.array(config.actuation.driven_actuators, dtype=int)
         self.y = start_vector(config, start)
-        self._cos_sin = (math.cos(config.walker.phi), math.sin(config.walker.phi))
         self._work = 0.0
         self.t = 0.0
         self._h = 0.0
@@ -237,17 +237,10 @@ class Stepper:
         # Keep the run "walking to t_end": the stop after one step is this class's, not a cause.
         self.cause = _T_END if stepped else cause
         feet1 = self.data[K.D_FEET:K.D_FEET + 4]
-        c, s = self._cos_sin
-        R = self.config.walker.R
-        y1 = self.y
-        # The hubs' midpoint's advance along the mean slope (metrics.distance).
-        dx = 0.5 * (feet1[0] - feet0[0] + feet1[2] - feet0[2]
-                    + R * (math.sin(y1[0]) - math.sin(y0[0]) + math.sin(y1[2]) - math.sin(y0[2])))
-        dz = 0.5 * (feet1[1] - feet0[1] + feet1[3] - feet0[3]
-                    + R * (math.cos(y1[0]) - math.cos(y0[0]) + math.cos(y1[2]) - math.cos(y0[2])))
-        return Segment(self.outcome, cause, bool(stepped), t0, self.t, float(dx * c - dz * s),
-                       self._work - work0,
-                       float((feet1[2] - feet0[2]) * c - (feet1[3] - feet0[3]) * s))
+        phi = self.config.walker.phi
+        return Segment(self.outcome, cause, bool(stepped), t0, self.t,
+                       distance(y0, feet0, self.y, feet1, self.config), self._work - work0,
+                       float(along_slope(feet1[2] - feet0[2], feet1[3] - feet0[3], phi)))
 
     @property
     def done(self) -> bool:
