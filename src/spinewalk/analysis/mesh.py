@@ -407,7 +407,7 @@ def build_chain(mesh: _Mesh, executor, samples: int, seed: int, progress=None) -
     if progress is not None:
         progress(chain)
     yb, db, wb, sb = _transitions(mesh, chain, executor, *rows)
-    x = mesh.scaled(y_s, d_s)
+    x = raw / spread  # the samples, scaled (mesh.scaled)
     inner = sb >= 0
     mesh.metric = fit_metric(x, mesh.scaled(yb[inner], db[inner]), sb[inner], wb[inner])
     survival = np.bincount(sb[inner], weights=wb[inner], minlength=n)
