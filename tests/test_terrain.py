@@ -21,6 +21,7 @@ from typer.testing import CliRunner
 
 import spinewalk as sw
 from spinewalk import _kernel as K
+from spinewalk.analysis.mfpt import MC_TOLERANCE
 from spinewalk.cli import app
 from spinewalk.model import terrain as T
 from spinewalk.model.params import ParameterError, make_config
@@ -426,22 +427,25 @@ def test_seed_zero_outcomes_agree_with_an_independent_implementation(params, out
 # ---- spinewalk mfpt --------------------------------------------------------------------------------
 
 MFPT_KEYS = {"method", "mfpt_steps", "mfpt_lower", "ci95", "runs", "max_steps", "steps",
-             "failures", "modes", "causes", "histogram", "kernel_s"}
+             "failures", "modes", "causes", "histogram", "kernel_s", "rtol", "atol"}
 
 
 def test_the_mfpt_command_counts_the_steps_of_its_runs():
     """``spinewalk mfpt --json --runs 6 --max-steps 30 --seed 4 --set terrain_sigma=0.05``: the
     JSON holds the documented keys; S is the sum of n_steps_front of the six runs simulated one
     by one (terrain_seed = 4 .. 9, at most 30 front steps), F the runs that did not walk, the
-    estimate S / F with its interval, and the modes count the failures' outcomes."""
+    estimate S / F with its interval, and the modes count the failures' outcomes. The runs
+    integrate at the Monte Carlo tolerance the JSON reports (rtol = atol = MC_TOLERANCE)."""
     args = ["mfpt", "--json", "--runs", "6", "--max-steps", "30", "--seed", "4", "--workers",
             "1", "--set", "terrain_sigma=0.05"]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, (result.output, result.exception)
     out = json.loads(result.stdout)
     assert MFPT_KEYS <= set(out), MFPT_KEYS - set(out)
+    assert out["rtol"] == out["atol"] == MC_TOLERANCE
     runs = [sw.simulate(terrain_sigma=0.05, terrain_seed=4 + i, max_steps_front=30, t_end=500.0,
-                        output_rate=0).summary() for i in range(6)]
+                        output_rate=0, rtol=MC_TOLERANCE, atol=MC_TOLERANCE).summary()
+            for i in range(6)]
     steps = sum(r["n_steps_front"] for r in runs)
     failed = [r for r in runs if r["outcome"] != "walking"]
     assert all(r["n_steps_front"] == 30 for r in runs if r["outcome"] == "walking")
@@ -457,6 +461,36 @@ def test_the_mfpt_command_counts_the_steps_of_its_runs():
     assert out["modes"] == modes
     assert sum(out["histogram"]["counts"]) == len(failed)
     assert 0 < out["kernel_s"] < 60
+
+
+def test_the_monte_carlo_tolerance_leaves_the_statistics_unchanged():
+    """Monte Carlo integrates at rtol = atol = MC_TOLERANCE (1e-6), not the default 1e-10. What
+    it estimates does not change: on the same 60 terrains (sigma = 0.05, where every run fails,
+    MFPT ~ 50), the runs' outcomes and step counts agree run by run except where a walker stalls
+    at the edge of standing still (about 1 % of runs at this sigma: 2 of 300 measured), so at
+    most 3 of 60 may differ (for a 1 % rate, more than 3 has probability 0.3 %); the others'
+    times of failure agree to 1 ms (a stall's time is its clock's, not an event's); and the MFPT
+    moves by less than a tenth of its 95 % interval's relative half-width (about 25 % for 60
+    failures). A tolerance the runs set themselves (--set rtol=...) is the one used."""
+    from spinewalk.analysis.mfpt import run_params
+    from spinewalk.analysis.mfpt_stats import mfpt_estimate
+
+    def runs(**tol):
+        base = run_params(make_config(terrain_sigma=0.05, **tol), 200)
+        assert (base["rtol"], base["atol"]) == ((1e-10,) * 2 if tol else (MC_TOLERANCE,) * 2)
+        out = [sw.simulate(**base, terrain_seed=i).summary() for i in range(60)]
+        return [(r["outcome"], r["n_steps_front"]) for r in out], [r["t_end_s"] for r in out]
+
+    (fast, t_fast), (exact, t_exact) = runs(), runs(rtol=1e-10, atol=1e-10)
+    same = [i for i, (x, y) in enumerate(zip(fast, exact)) if x == y and x[0] != "stalled"]
+    assert max(abs(t_fast[i] - t_exact[i]) for i in same) < 1e-3  # failure times to 1 ms
+    differ = sum(1 for x, y in zip(fast, exact) if x != y)
+    assert differ <= 3, [(i, x, y) for i, (x, y) in enumerate(zip(fast, exact)) if x != y]
+    a, b = (mfpt_estimate(sum(n for _, n in r), sum(o != "walking" for o, _ in r))
+            for r in (fast, exact))
+    assert b.failures >= 50
+    half_width = (b.ci95[1] - b.ci95[0]) / 2 / b.mfpt_steps
+    assert abs(a.mfpt_steps - b.mfpt_steps) / b.mfpt_steps < 0.1 * half_width
 
 
 def test_the_mfpt_command_draws_progress_on_stderr_only():

@@ -61,6 +61,7 @@ from .. import _kernel as K
 from ..model.geometry import along_slope, rest_state
 from ..model.packing import pack, start_vector, with_ground
 from ..model.params import Config, ParameterError
+from .mfpt import tolerances
 
 Z_MAX = 3.5  # the quantized draws' inner bins cover [-Z_MAX, Z_MAX] standard deviations
 LEVELS = 7
@@ -136,7 +137,7 @@ class _Mesh:
         self.radius = radius
         self.max_points = max_points
         self.model = transition_model(config)
-        self.options = _options(config)
+        self.options = _options(config.replace(**tolerances(config)))
         self.t_step = 2 * config.run.stall_time + 1.0  # a step takes less, or the walker stalled
         self.spread = np.ones(N_MARKOV)
         self.metric = np.eye(N_MARKOV)  # T: distances are |T (x - x')| in scaled coordinates
@@ -207,8 +208,9 @@ def transition_model(config: Config) -> np.ndarray:
 
 
 def _options(config: Config) -> tuple:
-    """The kernel's options of one transition (a tuple, for the workers): the run's tolerances
-    and a budget of STEP_BUDGET integrator steps."""
+    """The kernel's options of one transition (a tuple, for the workers): ``config``'s
+    tolerances (the mesh's: :func:`.mfpt.tolerances`) and a budget of STEP_BUDGET integrator
+    steps."""
     from ..simulate import kernel_options
 
     return tuple(kernel_options(config.run, STEP_BUDGET))
@@ -579,7 +581,8 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
                "double_rear_steps": fine["double_rear_steps"],
                "triple_rear_steps": fine["triple_rear_steps"],
                "build_s": fine["build_s"], "build_s_coarse": rough["build_s"]}
-    return MfptResult("mesh", None, kernel_s=fine["kernel_s"] + rough["kernel_s"], mesh=numbers)
+    return MfptResult("mesh", None, kernel_s=fine["kernel_s"] + rough["kernel_s"], mesh=numbers,
+                      tolerances=tolerances(config))
 
 
 def _reporter():

@@ -8,6 +8,7 @@ are a sweep over ``terrain_seed`` (:func:`spinewalk.studies.sweep.run_sweep`): p
 processes or a Dask cluster, resumable in a store, with a progress bar. A run that fails at its
 n-th front step contributes n steps, a censored one ``max_steps``; the estimate is
 :func:`spinewalk.analysis.mfpt_stats.mfpt_estimate` (S / F with its exact Poisson interval).
+The runs integrate at :data:`MC_TOLERANCE` unless the configuration sets its own (:func:`tolerances`).
 
 ``method="mesh"`` computes it on the step terrain by the mesh method (:mod:`.mesh`).
 
@@ -19,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +37,13 @@ MAX_STEPS = 1000
 #: The upper limit of t_end (Run.t_end); the runs' t_end is never the limit that stops them.
 _T_END_MAX = 1e5
 HISTOGRAM_BINS = 20
+#: The integrator's tolerance (rtol = atol) of the Monte Carlo runs and the mesh's steps, unless
+#: the configuration sets rtol or atol itself. A failure is a property of the terrain, not of the
+#: last digits: against the default 1e-10, a run's outcome and step count agree on all but the
+#: odd run that stalls at the edge of standing still (where any perturbation decides), collapse
+#: and fall times to ~0.1 ms, the MFPT to a small part of its interval (docs/model.md,
+#: "Stochastic stability"; tests/test_terrain.py), at about half the cost of a step.
+MC_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -51,6 +59,7 @@ class MfptResult:
     steps_to_failure: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=int))
     kernel_s: float = 0.0  # seconds spent simulating (start-up excluded)
     mesh: dict[str, Any] | None = None  # the mesh method's numbers (:mod:`.mesh`)
+    tolerances: dict[str, float] = field(default_factory=dict)  # the runs' rtol and atol
 
     @property
     def mfpt_steps(self) -> float | None:
@@ -67,19 +76,29 @@ class MfptResult:
     def to_dict(self) -> dict[str, Any]:
         """One JSON-ready object (docs/reference/cli.md, ``spinewalk mfpt --json``)."""
         if self.mesh is not None:
-            return {"method": self.method, **self.mesh, "kernel_s": self.kernel_s}
+            return {"method": self.method, **self.mesh, "kernel_s": self.kernel_s,
+                    **self.tolerances}
         e = self.estimate
         return {"method": self.method, "mfpt_steps": e.mfpt_steps, "mfpt_lower": e.mfpt_lower,
                 "ci95": list(e.ci95), "runs": self.runs, "max_steps": self.max_steps,
                 "steps": e.steps, "failures": e.failures, "modes": dict(self.modes),
                 "causes": dict(self.causes), "histogram": self.histogram(),
-                "kernel_s": self.kernel_s}
+                "kernel_s": self.kernel_s, **self.tolerances}
+
+
+def tolerances(config: Config) -> dict[str, float]:
+    """The integrator's ``rtol`` and ``atol`` of ``config``'s Monte Carlo runs and mesh steps:
+    its own where it sets either (``--set rtol=1e-10``), else :data:`MC_TOLERANCE` for both."""
+    run = config.run
+    if {"rtol", "atol"} & run.model_fields_set:
+        return {"rtol": run.rtol, "atol": run.atol}
+    return {"rtol": MC_TOLERANCE, "atol": MC_TOLERANCE}
 
 
 def run_params(config: Config, max_steps: int) -> dict[str, Any]:
     """The parameters of each Monte Carlo run: ``config``'s, no time series, at most
-    ``max_steps`` front steps, and a t_end that never binds (every step must come within
-    stall_time, or the run has stalled)."""
+    ``max_steps`` front steps, a t_end that never binds (every step must come within
+    stall_time, or the run has stalled), and the tolerances of :func:`tolerances`."""
     if not isinstance(max_steps, int) or max_steps < 1:
         raise ParameterError(f"max_steps must be a number of front steps >= 1; got {max_steps!r}")
     t_end = (max_steps + 2) * config.run.stall_time + 1.0
@@ -88,7 +107,7 @@ def run_params(config: Config, max_steps: int) -> dict[str, Any]:
                              f"{config.run.stall_time:g} s would need t_end = {t_end:.4g} s, "
                              f"above its limit {_T_END_MAX:g} s: lower max_steps or stall_time")
     flat = config.flat()
-    flat.update(max_steps_front=max_steps, t_end=t_end, output_rate=0.0)
+    flat.update(max_steps_front=max_steps, t_end=t_end, output_rate=0.0, **tolerances(config))
     flat.pop("terrain_seed")
     return flat
 
@@ -125,7 +144,7 @@ def mfpt(config: Config | Mapping[str, Any] | None = None, *, runs: int = RUNS,
     ds = run_sweep({"terrain_seed": list(range(seed, seed + runs))}, base, store=store,
                    workers=workers, scheduler=scheduler, dask_local=dask_local,
                    progress=progress)
-    return monte_carlo_result(ds, max_steps)
+    return replace(monte_carlo_result(ds, max_steps), tolerances=tolerances(config))
 
 
 #: Parameters a grid of designs cannot sweep (each design's runs set them).
@@ -144,7 +163,7 @@ def mfpt_grid(grid: Mapping[str, Any], config: Config | Mapping[str, Any] | None
 
     Returns an xarray Dataset over the grid's axes: ``mfpt_steps`` (NaN where no run failed),
     ``mfpt_lower`` (S / 3.689 there, else NaN), ``ci_low``, ``ci_high`` (NaN without a failure),
-    ``steps``, ``failures``, and ``kernel_s`` in its attributes.
+    ``steps``, ``failures``, and ``kernel_s``, ``rtol`` and ``atol`` in its attributes.
     """
     import xarray as xr
 
@@ -180,7 +199,7 @@ def mfpt_grid(grid: Mapping[str, Any], config: Config | Mapping[str, Any] | None
                          "steps": (dims, steps.values.astype(np.int64)),
                          "failures": (dims, failed.values.astype(np.int64))}, coords=coords)
     result.attrs.update(runs=runs, max_steps=max_steps, seed=seed,
-                        kernel_s=float(ds.attrs.get("kernel_s", math.nan)))
+                        kernel_s=float(ds.attrs.get("kernel_s", math.nan)), **tolerances(config))
     return result
 
 

@@ -86,7 +86,8 @@ def mfpt(
     """Mean first-passage time on rough ground: Monte Carlo runs on independent terrains (the
     censored maximum-likelihood estimate, its exact Poisson 95% interval, the failure modes), or
     the mesh method on the step terrain; docs/model.md, Stochastic stability. With --grid, the
-    Monte Carlo MFPT of every design of a grid."""
+    Monte Carlo MFPT of every design of a grid. The runs integrate at rtol = atol = 1e-6, which
+    leaves the statistics unchanged (docs/model.md); --set rtol=... sets another."""
     from ..analysis.mfpt import METHODS
     from ..analysis.mfpt import mfpt as run_mfpt
 
@@ -169,7 +170,7 @@ def _grid_output(ds, plot: Path | None, params: dict[str, Any], as_json: bool) -
     out = {"method": "mc", "grid": {a: [v.item() for v in ds[a].values] for a in axes},
            "runs": int(ds.attrs["runs"]), "max_steps": int(ds.attrs["max_steps"]),
            "seed": int(ds.attrs["seed"]), "kernel_s": float(ds.attrs["kernel_s"]),
-           "points": points}
+           "rtol": float(ds.attrs["rtol"]), "atol": float(ds.attrs["atol"]), "points": points}
     if as_json:
         print_json(out)
         return
