@@ -16,7 +16,10 @@ line's help) does not import numba.
 
 import importlib
 
+from . import _cache
 from .layout import *  # noqa: F403
+
+_cache.check()  # before any compiled module loads: no machine code of older sources (_cache)
 
 # Compiled names re-exported here, by the module that defines them.
 _LAZY = {
