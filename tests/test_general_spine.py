@@ -215,7 +215,7 @@ def test_exact_jacobian_matches_differences_with_an_extra_cable():
     ({"from": "rear:1.2", "to": "front:1.2"}, "zero-length"),
     ({"from": "rear:H", "to": "front:H", "k": -5}, "'k'"),
     ({"from": "rear:H", "to": "front:H", "kk": 5}, "did you mean 'k'"),
-    ({"from": "rear:H", "to": "front:H", "A": 0.01}, "extra cables are passive"),
+    ({"from": "rear:H", "to": "front:H", "A": 0.01}, "a driven extra cable needs a controller"),
 ])
 def test_bad_extra_cables_get_one_clear_error(cable, words):
     with pytest.raises(ParameterError, match=re.escape(words)):

@@ -25,7 +25,7 @@ from .metrics import (
 )
 from .model.geometry import CABLES, COORDS, RATES, WHEELS, State, check_start, rest_state
 from .model.outcomes import Cause, Outcome
-from .model.packing import pack, start_vector
+from .model.packing import actuator_work, pack, start_vector
 from .model.params import Actuation, Config, ParameterError, Run, Spine, Walker, make_config
 from .summary import check_summary
 
@@ -41,7 +41,7 @@ UNITS = {"time": "s", "theta": "rad", "gamma": "rad", "dtheta": "rad/s", "dgamma
          "actuator_force": "N", "actuator_power": "W", "actuator_work": "J",
          "actuator_net_work": "J", "hinge_torque": "N m", "hinge_power": "W"}
 # The time series' variables that only a run with extra cables has (docs/model.md, General spine).
-EXTRA_UNITS = {"extra_tension": "N"}
+EXTRA_UNITS = {"extra_tension": "N", "extra_stroke": "m", "extra_power": "W"}
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ class RawRun:
 _MAX_DOUBLINGS = 30
 
 
-# Bytes the buffers of one run take: the kernel's time series (time, up to 15 states, 4 feet, W+)
+# Bytes the buffers of one run take: the kernel's time series (time, up to 17 states, 4 feet, W+)
 # and, when the Trajectory's time series is built from them, its 31 observables and 52 columns of
 # the Dataset.
 _BYTES_PER_SAMPLE = 8 * (1 + K.NY_MAX + 4 + 1 + K.N_OBS + 52)
@@ -226,16 +226,9 @@ class Trajectory:
 
     @property
     def actuator_work(self) -> tuple[float, float]:
-        """(W+, W_net) over the run [J]: the positive and the net work of the actuators, cables
-        and hinges (0, 0 for a run whose actuators cannot do work)."""
-        y, data = self.raw.y_final, self.raw.data_final
-        driven = list(self.config.actuation.driven_actuators)
-        if len(y) == K.NY or not driven:
-            return 0.0, 0.0
-        work = y[K.Y_WORK:]  # W_j of the driven actuators, in actuator order
-        base = data[K.D_WORK_BASE + np.array(driven)]
-        positive = data[K.D_WORK_POS] + np.maximum(work - base, 0.0).sum()
-        return float(positive), float(work.sum())
+        """(W+, W_net) over the run [J]: the positive and the net work of the actuators, cables,
+        hinges and driven extra cables (0, 0 for a run whose actuators cannot do work)."""
+        return actuator_work(self.config, self.raw.y_final, self.raw.data_final)
 
     @cached_property
     def energy_balance(self) -> dict[str, float]:
@@ -253,7 +246,7 @@ class Trajectory:
         # Datum of the relative residual: heights from the start's rear foot.
         e0_datum = e0 - w.total_mass * w.g * feet0[1]
         residual = e1 - e0 + impact + damping
-        if self.config.actuation.driven:  # (passive: exactly the passive residual)
+        if self.config.driven:  # (passive: exactly the passive residual)
             residual -= work_net
         return {"E0_J": float(e0), "E_final_J": float(e1), "impact_loss_J": impact,
                 "damping_loss_J": damping, "actuator_net_work_J": work_net,
@@ -320,10 +313,11 @@ class Trajectory:
         ys = np.concatenate([ev[:, K.EV_Y_BEFORE_COLS], ev[:, K.EV_Y_AFTER_COLS], self.raw.out_y[:, :K.NY]])
         feet = np.concatenate([ev[:, K.EV_FEET_BEFORE_COLS], ev[:, K.EV_FEET_AFTER_COLS],
                                self.raw.out_feet])
+        ts = np.concatenate([ev[:, K.EV_T], ev[:, K.EV_T], self.raw.out_times])
         if not len(ys):
             return None
-        return float(K.observe_extra(np.ascontiguousarray(ys), np.ascontiguousarray(feet),
-                                     self._packed()).max())
+        return float(K.observe_extra(np.ascontiguousarray(ts), np.ascontiguousarray(ys),
+                                     np.ascontiguousarray(feet), self._packed())[0].max())
 
     def _packed(self) -> K.Packed:
         """The run's model vector (its own ground, as far as the run drew it)."""
@@ -393,7 +387,10 @@ class Trajectory:
         p0 = self._packed()  # the run's own ground (drawn as far as the run needed)
         obs = K.observe(t, y, feet, p0) if len(t) else np.zeros((0, K.N_OBS))
         work = raw.out_work
-        work_net = y[:, K.Y_WORK:].sum(axis=1)  # zeros without driven actuators
+        n_work = len(self.config.actuation.driven_actuators)
+        work_net = y[:, K.Y_WORK:K.Y_WORK + n_work].sum(axis=1)  # zeros without driven actuators
+        if self.config.driven_extra_cables:
+            work_net = work_net + y[:, K.Y_WORK + n_work]  # the driven extra cables' W_x
         # Impact losses accumulated up to each sample.
         ev_t = raw.events[:, K.EV_T]
         cum = np.concatenate([[0.0], np.cumsum(raw.events[:, K.EV_KE_LOSS])])
@@ -431,9 +428,11 @@ class Trajectory:
                   "cable": list(CABLES)}
         extra = self.config.spine.extra_cable
         if extra:
-            data["extra_tension"] = (("time", "extra_cable"), K.observe_extra(
-                np.ascontiguousarray(y[:, :K.NY]), np.ascontiguousarray(feet), p0)
-                if len(t) else np.zeros((0, len(extra))))
+            seen = (K.observe_extra(np.ascontiguousarray(t), np.ascontiguousarray(y[:, :K.NY]),
+                                    np.ascontiguousarray(feet), p0)
+                    if len(t) else np.zeros((3, 0, len(extra))))
+            for name, values in zip(EXTRA_UNITS, seen):  # tension, stroke, power
+                data[name] = (("time", "extra_cable"), values)
             coords["extra_cable"] = [f"{c.from_}-{c.to}" for c in extra]
         import xarray as xr
 

@@ -35,7 +35,7 @@ from .layout import (
     P_ROD_M,
     THETA,
 )
-from .walker import carries_work, kinetic_gravity, positive_work
+from .walker import kinetic_gravity, net_work, positive_work
 
 
 @njit(cache=True)
@@ -126,7 +126,4 @@ def impact_reset(y, p, half, step, record):
     record[EV_IMPULSE_N] = impulse[0] * new_nx + impulse[1] * new_nz
     record[EV_IMPULSE_T] = impulse[0] * new_nz - impulse[1] * new_nx
     record[EV_WORK_POS] = positive_work(y, p)
-    record[EV_WORK_NET] = 0.0
-    if carries_work(y):
-        for j in range(NY, y.shape[0]):
-            record[EV_WORK_NET] += y[j]
+    record[EV_WORK_NET] = net_work(y, p)

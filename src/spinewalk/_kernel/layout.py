@@ -22,6 +22,11 @@ changes of each P_j (guards ``G_CLIP`` and ``G_STROKE_TURN`` of the cables, ``G_
 ``G_HINGE_TURN`` of the hinges; run-state ``D_WORK_*``), so no kink enters the integration. A
 run that cannot do work leaves them out: they would be identically zero, and the integrator's
 error norm is a mean over the state, so carrying them would change the passive walker's steps.
+
+Driven extra cables (any number: no guards of their own) share two more quadratures after the
+W_j (``P_EXTRA_WORK``): their net work W_x = sum_j int P_j dt and their positive work
+W_x+ = sum_j int max(P_j, 0) dt, whose kinks (no located sign changes) the step-size control
+resolves, as it does an extra cable's slack switches.
 """
 
 from enum import IntEnum
@@ -106,16 +111,23 @@ P_CABLE_LAW = 76  # 4 values
 # follow the ground's arrays), each record EXTRA_SIZE floats at EX_* offsets.
 P_N_EXTRA = 80
 P_EXTRA = 81
-P_SIZE = 82  # the fixed part
+# Index in y of the driven extra cables' net work W_x = sum_j int P_j dt, their positive work
+# W_x+ = sum_j int max(P_j, 0) dt following it; -1 when no extra cable is driven (every extra
+# cable's amplitude 0, or no controller).
+P_EXTRA_WORK = 82
+P_SIZE = 83  # the fixed part
 P_GROUND = P_SIZE
 TERRAIN_SLOPE = 0.0
 TERRAIN_PROFILE = 1.0
 TERRAIN_STEPS = 2.0
 N_CABLES = 4
 # An extra cable's record: its ends (the half and the distance s [m] along that rod from its hub),
-# force law (stiffness, damping, law code), natural length [m].
+# force law (stiffness, damping, law code), natural length [m], and its actuator as the four
+# cables' (docs/model.md, "Actuated spine"): stroke amplitude [m], phase [rad], sin and cos of the
+# phase.
 EX_HALF_P, EX_S_P, EX_HALF_Q, EX_S_Q, EX_K, EX_C, EX_LAW, EX_LN = range(8)
-EXTRA_SIZE = 8
+EX_A, EX_PSI, EX_SIN_PSI, EX_COS_PSI = range(8, 12)
+EXTRA_SIZE = 12
 N_ACTUATORS = 6  # the 4 cable actuators, then the 2 hinge torques (rear, front)
 HINGE = 4  # actuator index of the rear hinge (the front one is HINGE + 1)
 
@@ -205,7 +217,8 @@ DGAMMA = (DGA_R, DGA_F)
 Y_DAMP = N_MECH  # E_damp, the energy the cables dissipated [J]
 NY = Y_DAMP + 1
 Y_WORK = NY  # first W_j = int P_j dt, a driven actuator's net work [J] (driven runs only)
-NY_MAX = NY + N_ACTUATORS  # a driven state has NY < len(y) <= NY_MAX components
+N_EXTRA_WORK = 2  # the driven extra cables' W_x and W_x+ (P_EXTRA_WORK), after the W_j
+NY_MAX = NY + N_ACTUATORS + N_EXTRA_WORK  # a driven state has NY < len(y) <= NY_MAX components
 
 # Cables, in the paper's order S_a -> S_b -> S_c -> S_d -> S_a with S_a = T_f (docs/model.md):
 # 1: T_f - T_r (top), 2: T_r - A_f (front side), 3: A_f - A_r (bottom), 4: A_r - T_f (rear side).

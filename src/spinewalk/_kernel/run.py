@@ -54,7 +54,7 @@ from .walker import (
     actuators,
     carries_work,
     energy,
-    extra_tensions,
+    extra_actuators,
     ground_reaction,
     hinge_power,
     mechanics_driven,
@@ -213,16 +213,17 @@ def _fill_samples(out, k_from, k_to, first, base, p, work):
 
 
 @njit(cache=True)
-def observe_extra(ys, feet, p_in):
-    """The extra cables' tensions [N] at each sample (state ``ys[i]``, feet ``feet[i]``): one row
-    per sample, one column per extra cable."""
+def observe_extra(ts, ys, feet, p_in):
+    """The extra cables' tensions [N], strokes [m] and actuator powers [W] at each sample (time
+    ``ts[i]``, state ``ys[i]``, feet ``feet[i]``; ``walker.extra_actuators``): (3, samples,
+    extra cables), tensions first."""
     n = ys.shape[0]
-    out = np.empty((n, int(p_in.model[P_N_EXTRA])))
+    out = np.empty((3, n, int(p_in.model[P_N_EXTRA])))
     p = Packed(p_in.model, p_in.data.copy())
     for i in range(n):
         for j in range(N_FEET):
             p.data[D_FEET + j] = feet[i, j]
-        out[i] = extra_tensions(ys[i], p)
+        out[:, i, :] = extra_actuators(ts[i], ys[i], p)
     return out
 
 
@@ -245,7 +246,8 @@ def observe(ts, ys, feet, p_in):
             p.data[D_FEET + j] = feet[i, j]
         start_normals(p)  # a terrain profile's normals under this sample's feet
         u, du, tau = actuators(ts[i], y, p)
-        acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du, tau)
+        mech = mechanics_driven(ts[i], y, p, u, du, tau)
+        acc, tension, force_r, force_f, power, stretch, rate = mech
         for j in range(N_CABLES):
             out[i, OBS_TENSION + j] = tension[j]
             out[i, OBS_STROKE + j] = u[j]

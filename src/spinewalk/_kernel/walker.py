@@ -28,7 +28,9 @@ from .layout import (
     DTH_F,
     DTH_R,
     DTHETA,
+    EX_A,
     EX_C,
+    EX_COS_PSI,
     EX_HALF_P,
     EX_HALF_Q,
     EX_K,
@@ -36,6 +38,7 @@ from .layout import (
     EX_LN,
     EX_S_P,
     EX_S_Q,
+    EX_SIN_PSI,
     EXTRA_SIZE,
     FB_OFF,
     FB_PHASE,
@@ -61,6 +64,7 @@ from .layout import (
     P_COS_PSI,
     P_COS_PSI_T,
     P_EXTRA,
+    P_EXTRA_WORK,
     P_FREQ,
     P_G,
     P_HUB_I,
@@ -178,20 +182,9 @@ def actuators(t, y, p):
     D - l_n - u, dD/dt - du/dt and Q + tau are D - l_n, dD/dt and Q to the bit, and a
     zero-amplitude walker is the passive one exactly."""
     zero = 0.0 * y[TH_F] + 0.0  # 0 of y's type (float, or complex under complex steps)
-    control = p.model[P_CONTROL]
-    if control == CONTROL_NONE:
+    if p.model[P_CONTROL] == CONTROL_NONE:
         return (zero, zero, zero, zero), (zero, zero, zero, zero), (zero, zero)
-    r, dr = ramp(t, p.model[P_T_RAMP])
-    if control == CONTROL_SINE:
-        w = TWO_PI * p.model[P_FREQ]
-        arg = w * t + zero
-        rate = w + zero
-    else:  # CONTROL_PHASE
-        alpha0 = p.model[P_ALPHA0]
-        arg = TWO_PI * (y[TH_F] - (p.model[P_PHI] - alpha0)) / (2.0 * alpha0)
-        rate = TWO_PI * y[DTH_F] / (2.0 * alpha0)
-    sa = np.sin(arg)
-    ca = np.cos(arg)
+    sa, ca, rate, r, dr = controller_clock(t, y, p, zero)
     if p.data[D_FB_CLOCK] != FB_OFF:
         return _feedback_actuators(t, y, p, sa, ca, rate, r, dr, zero)
     m = p.model
@@ -202,6 +195,23 @@ def actuators(t, y, p):
     tr = _torque(sa, ca, r, m[P_TORQUE], m[P_SIN_PSI_T], m[P_COS_PSI_T], zero)
     tf = _torque(sa, ca, r, m[P_TORQUE + 1], m[P_SIN_PSI_T + 1], m[P_COS_PSI_T + 1], zero)
     return (u0, u1, u2, u3), (du0, du1, du2, du3), (tr, tf)
+
+
+@njit(cache=True, inline='always')
+def controller_clock(t, y, p, zero):
+    """The clock of a controller's strokes and torques at (t, y): (sin arg, cos arg, d arg/dt,
+    r, dr/dt) with ``arg`` = 2 pi f t (``sine``) or 2 pi s, s the gait phase (``phase``), and the
+    ramp r(t) (:func:`ramp`); ``zero`` is 0 of y's type. Not for CONTROL_NONE."""
+    r, dr = ramp(t, p.model[P_T_RAMP])
+    if p.model[P_CONTROL] == CONTROL_SINE:
+        w = TWO_PI * p.model[P_FREQ]
+        arg = w * t + zero
+        rate = w + zero
+    else:  # CONTROL_PHASE
+        alpha0 = p.model[P_ALPHA0]
+        arg = TWO_PI * (y[TH_F] - (p.model[P_PHI] - alpha0)) / (2.0 * alpha0)
+        rate = TWO_PI * y[DTH_F] / (2.0 * alpha0)
+    return np.sin(arg), np.cos(arg), rate, r, dr
 
 
 @njit(cache=True, inline='always')
@@ -359,13 +369,21 @@ def mechanics_full(t, y, p):
     """:func:`mechanics`, plus each cable's stretch D - l_n - u and stretch rate dD/dt - du/dt,
     with the controller's strokes u and hinge torques at (t, y)."""
     u, du, tau = actuators(t, y, p)
-    return mechanics_driven(y, p, u, du, tau)
+    return mechanics_driven(t, y, p, u, du, tau)
 
 
 @njit(cache=True)
-def mechanics_driven(y, p, u, du, tau):
+def mechanics_driven(t, y, p, u, du, tau):
     """:func:`mechanics_full` with given strokes ``u`` [m] and rates ``du`` [m/s] (cable order)
-    and hinge torques ``tau`` = (tau_r, tau_f) [N m] on the rods from their wheels.
+    and hinge torques ``tau`` = (tau_r, tau_f) [N m] on the rods from their wheels; the extra
+    cables' strokes are the controller's at (t, y) (:func:`extra_stroke`)."""
+    return mechanics_work(t, y, p, u, du, tau)[:7]
+
+
+@njit(cache=True)
+def mechanics_work(t, y, p, u, du, tau):
+    """:func:`mechanics_driven`, and the driven extra cables' powers (sum_j P_j,
+    sum_j max(P_j, 0)) with P_j = -F_j du_j/dt (zeros without extra cables).
 
     A hinge torque is internal to its half: virtual work tau (d gamma - d theta), so it adds
     +tau to Q_gamma and -tau to Q_theta (docs/model.md, "Hinge torques"); a couple adds no force,
@@ -417,10 +435,11 @@ def mechanics_driven(y, p, u, du, tau):
     Qthf = R * (Ffx * ctf - Ffz * stf) - tau[1]
     Qgaf = L * (fTfx * cgf - fTfz * sgf) + a * (fAfx * cgf - fAfz * sgf) + tau[1]
     power = w1 + w2 + w3 + w4
+    extra_work = (0.0 * power, 0.0 * power)
     if m[P_N_EXTRA] > 0.0:  # the extra cables' pulls, on top of the four's (none: the paper's spine)
         rear = (str_, ctr, sgr, cgr, hxr, hzr, hvxr, hvzr, nur)
         front = (stf, ctf, sgf, cgf, hxf, hzf, hvxf, hvzf, nuf)
-        ex = _extra_forces(p, rear, front)
+        ex = _extra_forces(p, rear, front, extra_clock(t, y, p))
         Frx += ex[0]
         Frz += ex[1]
         Qthr += ex[2]
@@ -430,6 +449,7 @@ def mechanics_driven(y, p, u, du, tau):
         Qthf += ex[6]
         Qgaf += ex[7]
         power += ex[8]
+        extra_work = (ex[9], ex[10])
 
     g = m[P_G]
     ar_th, ar_ga = _half_acc((y[TH_R], y[GA_R], y[DTH_R], y[DGA_R]), str_, sgr, Qthr, Qgar,
@@ -437,7 +457,7 @@ def mechanics_driven(y, p, u, du, tau):
     af_th, af_ga = _half_acc((y[TH_F], y[GA_F], y[DTH_F], y[DGA_F]), stf, sgf, Qthf, Qgaf,
                              half_inertia_terms(p, FRONT, g))
     return ((ar_th, ar_ga, af_th, af_ga), (F1, F2, F3, F4), (Frx, Frz), (Ffx, Ffz),
-            power, (s1, s2, s3, s4), (r1, r2, r3, r4))
+            power, (s1, s2, s3, s4), (r1, r2, r3, r4), extra_work)
 
 
 @njit(cache=True, inline='always')
@@ -473,22 +493,49 @@ def _end_point(kin, s):
     return (hx + s * sg, hz + s * cg, hvx + s * nu * cg, hvz - s * nu * sg)
 
 
+@njit(cache=True, inline='always')
+def extra_clock(t, y, p):
+    """What the extra cables' strokes read (:func:`extra_stroke`): the controller's clock
+    (:func:`controller_clock`) when an extra cable is driven (P_EXTRA_WORK >= 0), else zeros,
+    and 0 of y's type last. Extra cables are open loop: a feedback controller's corrections
+    (D_FB_*) act on the four cables and the hinges only."""
+    zero = 0.0 * y[TH_F] + 0.0
+    if p.model[P_EXTRA_WORK] < 0.0:
+        return zero, zero, zero, 0.0, 0.0, zero
+    sa, ca, rate, r, dr = controller_clock(t, y, p, zero)
+    return sa, ca, rate, r, dr, zero
+
+
+@njit(cache=True, inline='always')
+def extra_stroke(p, j, clock):
+    """Extra cable j's stroke and rate (u, du/dt), the four cables' rule (:func:`_stroke`) with
+    its own amplitude and phase, from the ``clock`` of :func:`extra_clock`; exactly +0 for A = 0."""
+    b = extra_record(p, j)
+    m = p.model
+    sa, ca, rate, r, dr, zero = clock
+    return _stroke(sa, ca, rate, r, dr, m[b + EX_A], m[b + EX_SIN_PSI], m[b + EX_COS_PSI], zero)
+
+
 @njit(cache=True)
-def extra_cable(p, j, rear, front):
-    """Extra cable j at the halves' kinematics: (tension, ux, uz, dissipated power, stretch,
-    stretch rate) as :func:`cable`; its law is evaluated free (max(F, 0) for a tension-only one)."""
+def extra_cable(p, j, rear, front, clock):
+    """Extra cable j at the halves' kinematics, its stroke from ``clock`` (:func:`extra_clock`):
+    (tension, ux, uz, dissipated power, stretch, stretch rate) as :func:`cable`, and its stroke
+    rate du/dt; its law is evaluated free (max(F, 0) for a tension-only one)."""
     b = extra_record(p, j)
     m = p.model
     P = _end_point(rear if m[b + EX_HALF_P] == 0.0 else front, m[b + EX_S_P])
     Q = _end_point(rear if m[b + EX_HALF_Q] == 0.0 else front, m[b + EX_S_Q])
     law = (m[b + EX_K], m[b + EX_C], m[b + EX_LAW])
-    return cable(P, Q, m[b + EX_LN], 0.0, 0.0, law, REGIME_FREE)
+    u, du = extra_stroke(p, j, clock)
+    F, ux, uz, w, s, r = cable(P, Q, m[b + EX_LN], u, du, law, REGIME_FREE)
+    return F, ux, uz, w, s, r, du
 
 
 @njit(cache=True)
-def _extra_forces(p, rear, front):
+def _extra_forces(p, rear, front, clock):
     """The extra cables' total pull on each half: (Fx, Fz, Q_theta, Q_gamma) of the rear, the same
-    of the front, and their dissipated power. A pull f at the point s of rod i adds
+    of the front, their dissipated power, and their actuators' powers sum_j P_j and
+    sum_j max(P_j, 0) with P_j = -F_j du_j/dt. A pull f at the point s of rod i adds
     R (fx cos theta - fz sin theta) to Q_theta and s (fx cos gamma - fz sin gamma) to Q_gamma
     (the point's Jacobian, docs/model.md). Sums in scalars: no allocation per call."""
     R = p.model[P_R]
@@ -496,10 +543,16 @@ def _extra_forces(p, rear, front):
     rfx, rfz, rqt, rqg = zero, zero, zero, zero
     ffx, ffz, fqt, fqg = zero, zero, zero, zero
     power = zero
+    work_net = zero
+    work_pos = zero
     for j in range(int(p.model[P_N_EXTRA])):
-        F, ux, uz, w, s, r = extra_cable(p, j, rear, front)
+        F, ux, uz, w, s, r, du = extra_cable(p, j, rear, front, clock)
         b = extra_record(p, j)
         power += w
+        actuator = -F * du
+        work_net += actuator
+        if actuator.real > 0.0:
+            work_pos += actuator
         for end in range(2):  # +F u on the first end, -F u on the second
             half = p.model[b + EX_HALF_P] if end == 0 else p.model[b + EX_HALF_Q]
             at = p.model[b + EX_S_P] if end == 0 else p.model[b + EX_S_Q]
@@ -516,7 +569,7 @@ def _extra_forces(p, rear, front):
                 ffz += fz
                 fqt += R * (fx * front[1] - fz * front[0])
                 fqg += at * (fx * front[3] - fz * front[2])
-    return rfx, rfz, rqt, rqg, ffx, ffz, fqt, fqg, power
+    return rfx, rfz, rqt, rqg, ffx, ffz, fqt, fqg, power, work_net, work_pos
 
 
 @njit(cache=True)
@@ -602,9 +655,11 @@ def ground_reaction(y, p, half, acc, force):
 def rhs(t, y, p, dydt):
     """dy/dt: the rates, accelerations and dissipated power; for a driven state (``carries_work``)
     also each driven actuator's power: P_j = -F_j du_j/dt of a cable, and
-    tau_i (dgamma_i/dt - dtheta_i/dt) of a hinge (docs/model.md, "Actuated spine")."""
+    tau_i (dgamma_i/dt - dtheta_i/dt) of a hinge (docs/model.md, "Actuated spine"), and the
+    driven extra cables' sum_j P_j and sum_j max(P_j, 0)."""
     u, du, tau = actuators(t, y, p)
-    acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du, tau)
+    acc, tension, force_r, force_f, power, stretch, rate, extra_work = mechanics_work(
+        t, y, p, u, du, tau)
     dydt[TH_R] = y[DTH_R]
     dydt[GA_R] = y[DGA_R]
     dydt[TH_F] = y[DTH_F]
@@ -623,6 +678,10 @@ def rhs(t, y, p, dydt):
             k = int(p.model[P_WORK_INDEX + HINGE + half])
             if k >= 0:
                 dydt[k] = hinge_power(y, tau, half)
+        k = int(p.model[P_EXTRA_WORK])
+        if k >= 0:  # the driven extra cables' W_x and W_x+
+            dydt[k] = extra_work[0]
+            dydt[k + 1] = extra_work[1]
 
 
 @njit(cache=True)
@@ -643,9 +702,20 @@ def carries_work(y):
 def positive_work(y, p):
     """W+ = sum_j int max(P_j, 0) dt so far [J], from a driven state and its run state: between
     two events no P_j changes sign, so each W_j - D_WORK_BASE_j is all positive or all negative
-    work. 0 for a state without the work quadratures."""
+    work; the driven extra cables' W_x+ is carried whole. 0 for a state without the work
+    quadratures."""
     if not carries_work(y):
         return 0.0
+    out = _actuators_positive_work(y, p)
+    k = int(p.model[P_EXTRA_WORK])
+    if k >= 0:
+        out += y[k + 1]
+    return out
+
+
+@njit(cache=True)
+def _actuators_positive_work(y, p):
+    """The four cables' and the hinges' share of :func:`positive_work`."""
     out = p.data[D_WORK_POS]
     for j in range(N_ACTUATORS):
         k = int(p.model[P_WORK_INDEX + j])
@@ -655,12 +725,25 @@ def positive_work(y, p):
 
 
 @njit(cache=True)
+def net_work(y, p):
+    """W_net = sum_j int P_j dt so far [J], from a driven state: its W_j and W_x (0 for a state
+    without the work quadratures)."""
+    out = 0.0
+    if carries_work(y):
+        skip = int(p.model[P_EXTRA_WORK]) + 1  # W_x+ (0 when no extra cable is driven)
+        for j in range(NY, y.shape[0]):
+            if j != skip:
+                out += y[j]
+    return out
+
+
+@njit(cache=True)
 def close_work(y, p):
     """At an event: move the positive work done since the last one into D_WORK_POS and restart
     each W_j's stretch (the run loop's bookkeeping of W+, see ``layout``)."""
     if not carries_work(y):
         return
-    p.data[D_WORK_POS] = positive_work(y, p)
+    p.data[D_WORK_POS] = _actuators_positive_work(y, p)
     for j in range(N_ACTUATORS):
         k = int(p.model[P_WORK_INDEX + j])
         if k >= 0:
@@ -710,7 +793,7 @@ def kinetic_gravity(y, p):
 @njit(cache=True)
 def energy(t, y, p):
     """(kinetic, gravitational, elastic) energy in J at time t; heights are absolute (z up); the
-    elastic energy is 1/2 k (D - l_n - u)^2 with the strokes u at (t, y)."""
+    elastic energy is 1/2 k (D - l_n - u)^2 with the strokes u at (t, y), the extra cables' too."""
     kinetic, gravity = kinetic_gravity(y, p)
     u, du = strokes(t, y, p)
     elastic = 0.0
@@ -721,9 +804,10 @@ def energy(t, y, p):
     n_extra = int(p.model[P_N_EXTRA])
     if n_extra > 0:
         lengths = extra_lengths(y, p)
+        clock = extra_clock(t, y, p)
         for j in range(n_extra):
             b = extra_record(p, j)
-            s = lengths[j] - p.model[b + EX_LN]
+            s = lengths[j] - p.model[b + EX_LN] - extra_stroke(p, j, clock)[0]
             elastic += elastic_energy(s, p.model[b + EX_K], p.model[b + EX_LAW])
     return kinetic, gravity, elastic
 
@@ -752,13 +836,18 @@ def extra_lengths(y, p):
 
 
 @njit(cache=True)
-def extra_tensions(y, p):
-    """The extra cables' tensions [N] at y, in their order (free laws: max(F, 0) for a
-    tension-only one)."""
+def extra_actuators(t, y, p):
+    """The extra cables' tensions F_j [N] (free laws: max(F, 0) for a tension-only one), strokes
+    u_j [m] and actuator powers P_j = -F_j du_j/dt [W] at (t, y): rows in that order, a column per
+    extra cable."""
     n = int(p.model[P_N_EXTRA])
-    out = np.empty(n)
+    out = np.empty((3, n))
     rear = _kinematics(y, p, REAR)
     front = _kinematics(y, p, FRONT)
+    clock = extra_clock(t, y, p)
     for j in range(n):
-        out[j] = extra_cable(p, j, rear, front)[0]
+        F, ux, uz, w, s, r, du = extra_cable(p, j, rear, front, clock)
+        out[0, j] = F
+        out[1, j] = extra_stroke(p, j, clock)[0]
+        out[2, j] = -F * du
     return out

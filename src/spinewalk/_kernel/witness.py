@@ -159,7 +159,7 @@ def guard_inputs(t, y, p, level):
     u, du, tau = actuators(t, y, p)
     if level == LOCATE_ACTUATORS:
         return GuardInputs(u, du, tau, nan4, nan2, nan2, nan4, nan4)
-    acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(y, p, u, du, tau)
+    acc, tension, force_r, force_f, power, stretch, rate = mechanics_driven(t, y, p, u, du, tau)
     return GuardInputs(u, du, tau, acc, force_r, force_f, stretch, rate)
 
 
@@ -416,7 +416,7 @@ def relock(t, y, p, direction, fresh):
     if p.model[P_CABLE] != CABLE_TENSION_ONLY:
         return
     u, du, tau = actuators(t, y, p)
-    stretch, rate = mechanics_driven(y, p, u, du, tau)[5:]
+    stretch, rate = mechanics_driven(t, y, p, u, du, tau)[5:]
     for j in range(N_CABLES):
         prev = p.data[D_REGIME + j]
         if p.model[P_CABLE_LAW + j] != CABLE_TENSION_ONLY or (prev == REGIME_FREE and not fresh):

@@ -532,7 +532,7 @@ def check_mesh_config(config: Config) -> None:
     if t.terrain != "steps" or not t.terrain_sigma > 0:
         raise ParameterError("the mesh method needs the step terrain: terrain = steps and "
                              "terrain_sigma > 0 (docs/model.md, Stochastic stability)")
-    if config.actuation.driven:
+    if config.driven:
         raise ParameterError("the mesh method needs a passive spine: a driven spine's strokes "
                              "depend on time, which the touchdown state does not hold")
 

@@ -69,7 +69,7 @@ class MapStep:
 
 def check_autonomous(config: Config) -> None:
     """ParameterError for a walker clocked by time (the sine controller): it has no return map."""
-    if config.actuation.controller == "sine" and config.actuation.driven:
+    if config.actuation.controller == "sine" and config.driven:
         raise ParameterError("the sine controller is clocked by time, so the walker is not "
                              "autonomous and has no return map; use controller = phase, "
                              "clocked by the front wheel (docs/model.md, Actuated spine)")

@@ -332,6 +332,11 @@ def fmt(value: float) -> str:
     return f"{value:.10g}" if abs(value) >= 1e-3 or value == 0 else f"{value:.3e}"
 
 
+# Summary fields that only a walker with extra cables defines: the table leaves them out where
+# they are None (the JSON output keeps every field).
+EXTRA_CABLE_FIELDS = ("extra_tension_max_N",)
+
+
 def summary_table(summary: dict[str, Any], title: str) -> Table:
     # The table is at least as wide as its title, so that the title wraps only where the
     # terminal is narrower, and then between the comma-separated items.
@@ -343,6 +348,8 @@ def summary_table(summary: dict[str, Any], title: str) -> Table:
     table.add_column("value", justify="right")
     table.add_column("units")
     for key, value in summary.items():
+        if value is None and key in EXTRA_CABLE_FIELDS:
+            continue
         text = format_value(value)
         units = field(key).units if key in SUMMARY_NAMES else ""
         table.add_row(key, text, "" if units in ("", "1") else units)

@@ -24,7 +24,7 @@ from .. import _kernel as K
 from ..metrics import distance
 from ..model.geometry import State, along_slope, check_start, rest_state
 from ..model.outcomes import Cause, Outcome
-from ..model.packing import pack, start_vector
+from ..model.packing import actuator_work, pack, start_vector
 from ..model.params import AMPLITUDES, PHASES, TORQUE_PHASES, TORQUES, Config, ParameterError
 from ..simulate import RawRun, Trajectory, kernel_options, max_steps
 
@@ -117,7 +117,6 @@ class Stepper:
         self.data = packed.data.copy()
         self._clock_code = K.FB_PHASE if clock == "phase" else K.FB_TIME
         self.clock = clock
-        self._driven = np.array(config.actuation.driven_actuators, dtype=int)
         self.y = start_vector(config, start)
         self._work = 0.0
         self.t = 0.0
@@ -176,11 +175,7 @@ class Stepper:
     @property
     def work_pos(self) -> float:
         """Positive actuator work W+ so far [J] (Trajectory.actuator_work's rule)."""
-        driven = self._driven
-        if len(self.y) == K.NY or not len(driven):
-            return 0.0
-        base = self.data[K.D_WORK_BASE + driven]
-        return float(self.data[K.D_WORK_POS] + np.maximum(self.y[K.Y_WORK:] - base, 0.0).sum())
+        return actuator_work(self.config, self.y, self.data)[0]
 
     def advance(self, dt: float | None = None) -> Segment:
         """Run to the front wheel's next forward touchdown (its reset applied), or for ``dt``

@@ -11,7 +11,7 @@ import re
 import typing
 from typing import Any
 
-from .params import FIELDS, SECTIONS, _allowed
+from .params import FIELDS, SECTIONS, ExtraCable, _allowed
 
 _UNIT = re.compile(r"\s*\[([^\]]+)\]")  # the first "[unit]" of a description
 
@@ -50,7 +50,8 @@ def describe(name: str) -> dict[str, Any]:
     kind = info.annotation if isinstance(info.annotation, type) else None
     records = typing.get_origin(info.annotation) is tuple  # extra_cable: a list of records
     if records:
-        allowed = "records: from, to, and k, c, law, natural_length"
+        keys = [f.alias or n for n, f in ExtraCable.model_fields.items()]
+        allowed = f"records: from, to, and {', '.join(keys[2:])}"
     return {"name": name, "section": section,
             "type": "records" if records else kind.__name__ if kind is not None else
             (("str or unset" if info.default is None else "str") if choices else "float or unset"),

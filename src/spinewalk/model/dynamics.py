@@ -60,7 +60,7 @@ def cable_tensions(state: State, config: Config, t: float = 0.0,
         return np.array(K.mechanics(float(t), y, p)[1])
     u = _four(stroke, "stroke")
     du = _four(stroke_rate, "stroke_rate")
-    return np.array(K.mechanics_driven(y, p, u, du, (0.0, 0.0))[1])  # (no hinge in the tensions)
+    return np.array(K.mechanics_driven(float(t), y, p, u, du, (0.0, 0.0))[1])  # (no hinge in the tensions)
 
 
 def actuator_powers(state: State, config: Config, t: float = 0.0) -> np.ndarray:

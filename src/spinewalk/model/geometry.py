@@ -238,8 +238,8 @@ def extra_cable_lengths(config: Config, state: State | None = None) -> np.ndarra
 
 def extra_cable_records(config: Config) -> np.ndarray:
     """The extra cables' records for the kernels' model vector (layout ``EX_*``), one row each:
-    ends, resolved law (the shared k, c, cable where unset) and natural length (its length at the
-    start state where unset)."""
+    ends, resolved law (the shared k, c, cable where unset), natural length (its length at the
+    start state where unset) and stroke amplitude and phase."""
     s = config.spine
     out = np.zeros((len(s.extra_cable), K.EXTRA_SIZE))
     lengths = extra_cable_lengths(config)
@@ -252,4 +252,6 @@ def extra_cable_records(config: Config) -> np.ndarray:
         law = s.cable if cable.law is None else cable.law
         row[K.EX_LAW] = K.CABLE_TENSION_ONLY if law == "tension_only" else K.CABLE_LINEAR
         row[K.EX_LN] = lengths[i] if cable.natural_length is None else cable.natural_length
+        row[K.EX_A], row[K.EX_PSI] = cable.A, cable.psi
+        row[K.EX_SIN_PSI], row[K.EX_COS_PSI] = np.sin(cable.psi), np.cos(cable.psi)
     return out

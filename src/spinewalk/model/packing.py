@@ -69,6 +69,7 @@ def pack(config: Config, state: State | None = None, ground_scale: int = 1) -> K
     p[K.P_WORK_INDEX:K.P_WORK_INDEX + K.N_ACTUATORS] = -1.0
     for slot, j in enumerate(act.driven_actuators):
         p[K.P_WORK_INDEX + j] = K.NY + slot
+    p[K.P_EXTRA_WORK] = K.NY + len(act.driven_actuators) if config.driven_extra_cables else -1.0
     p[K.P_TERRAIN] = ground.code
     p[K.P_TAN_PHI] = np.tan(w.phi)
     p[K.P_N_GROUND] = ground.n
@@ -104,7 +105,31 @@ def _law_code(tension_only: bool) -> float:
 def start_vector(config: Config, state: State) -> np.ndarray:
     """The kernels' start state y: ``state``'s reduced coordinates with E_damp = 0, and the work
     quadrature W_j = 0 of each driven actuator, cables then hinges
-    (``Actuation.driven_actuators``; layout's ``P_WORK_INDEX``)."""
+    (``Actuation.driven_actuators``; layout's ``P_WORK_INDEX``), then the driven extra cables'
+    W_x = W_x+ = 0 (layout's ``P_EXTRA_WORK``)."""
     y0 = state.reduced()[0]
     n = len(config.actuation.driven_actuators)
+    if config.driven_extra_cables:
+        n += K.N_EXTRA_WORK
     return np.concatenate([y0, np.zeros(n)]) if n else y0
+
+
+def actuator_work(config: Config, y: np.ndarray, data: np.ndarray) -> tuple[float, float]:
+    """(W+, W_net) [J] of a run of ``config`` at its state ``y`` and run state ``data``: the
+    positive and the net work of the actuators, cables, hinges and driven extra cables (0, 0 for
+    a state without the work quadratures). Between two events no W_j - D_WORK_BASE_j changes
+    sign (layout); the extra cables' W_x and W_x+ are whole."""
+    driven = list(config.actuation.driven_actuators)
+    if len(y) == K.NY:
+        return 0.0, 0.0
+    positive, net = 0.0, 0.0
+    if driven:
+        work = y[K.Y_WORK:K.Y_WORK + len(driven)]  # W_j of the driven actuators, in actuator order
+        base = data[K.D_WORK_BASE + np.array(driven)]
+        positive = data[K.D_WORK_POS] + np.maximum(work - base, 0.0).sum()
+        net = work.sum()
+    if config.driven_extra_cables:
+        k = K.Y_WORK + len(driven)
+        positive += y[k + 1]
+        net += y[k]
+    return float(positive), float(net)

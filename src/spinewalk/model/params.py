@@ -215,7 +215,9 @@ def _law_field(name: str, cable: str) -> Any:
 class ExtraCable(_Checked):
     """One extra cable between two named points of the rods (docs/model.md, General spine):
     ``WHEEL:POINT`` with WHEEL rear or front and POINT H (the hub), A, T or a distance s [m]
-    along that rod from its hub (0 <= s <= L). Its law defaults to the spine's shared one."""
+    along that rod from its hub (0 <= s <= L). Its law defaults to the spine's shared one; a
+    nonzero stroke amplitude ``A`` drives it as the actuators drive the four cables (the same
+    controller, clock and ramp: docs/model.md, "Actuated spine")."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False,
                               populate_by_name=True, validate_default=True)
@@ -229,14 +231,12 @@ class ExtraCable(_Checked):
                                  "shared cable")
     natural_length: float | None = Field(None, gt=0, description="natural length [m]; default "
                                          "its length at the start state (paper Eq. 22)")
+    A: float = Field(0.0, description="stroke amplitude [m] under the actuators' controller "
+                     "(u = A sin(2 pi f t + psi) or A sin(2 pi s + psi)); |A| < its natural "
+                     "length; 0: passive")
+    psi: float = Field(0.0, description="stroke phase [rad]")
 
     def __init__(self, **data: Any) -> None:
-        driven = [key for key in ("A", "psi") if key in data]
-        if driven:
-            raise ParameterError(f"extra cable {data.get('from', '?')!s:.64} - "
-                                 f"{data.get('to', '?')!s:.64}: '{driven[0]}': extra cables are "
-                                 f"passive (the actuators drive the four cables and the hinges: "
-                                 f"A_top ..., T_rear ...)")
         try:
             super().__init__(**data)
         except ParameterError as err:
@@ -254,7 +254,8 @@ def extra_cables_from_text(text: str) -> list[dict[str, Any]]:
         ends = [w for w in words if "=" not in w]
         if len(ends) != 2:
             raise ParameterError(f"invalid 'extra_cable' record '{part}': expected FROM TO "
-                                 f"[k=.. c=.. law=.. natural_length=..], e.g. rear:H front:H k=300")
+                                 f"[k=.. c=.. law=.. natural_length=.. A=.. psi=..], e.g. "
+                                 f"rear:H front:H k=300")
         record: dict[str, Any] = {"from": ends[0], "to": ends[1]}
         for word in words:
             if "=" in word:
@@ -268,7 +269,7 @@ def extra_cables_text(cables: Sequence[Any]) -> str:
     """The text :func:`extra_cables_from_text` reads, for records or ExtraCables."""
     parts = []
     for cable in cables:
-        record = (cable.model_dump(by_alias=True, exclude_none=True)
+        record = (cable.model_dump(by_alias=True, exclude_defaults=True)
                   if isinstance(cable, BaseModel) else dict(cable))
         words = [str(record.pop("from")), str(record.pop("to"))]
         words += [f"{k}={v}" for k, v in record.items() if v is not None]
@@ -312,8 +313,8 @@ class Spine(_Checked):
     extra_cable: tuple[ExtraCable, ...] = Field(
         (), max_length=1000, description="extra cables between named points, each a record "
         "with from, to (WHEEL:POINT: rear:H, front:A, rear:T or front:0.75, metres from the "
-        "hub) and optional k, c, law, natural_length (in TOML an array of tables "
-        "spine.extra_cable; docs/model.md, General spine)")
+        "hub) and optional k, c, law, natural_length, and A [m], psi [rad] to drive it (in "
+        "TOML an array of tables spine.extra_cable; docs/model.md, General spine)")
 
     @field_validator("extra_cable", mode="before")
     @classmethod
@@ -329,8 +330,9 @@ class Spine(_Checked):
 
     @field_serializer("extra_cable")
     def _dump_records(self, value: tuple[ExtraCable, ...]) -> list[dict[str, Any]]:
-        """As plain records (``from``, not ``from_``), what TOML and JSON hold."""
-        return [c.model_dump(by_alias=True) for c in value]
+        """As plain records (``from``, not ``from_``), what TOML and JSON hold: the keys set
+        to other than their defaults."""
+        return [c.model_dump(by_alias=True, exclude_defaults=True) for c in value]
 
     def law(self, j: int) -> Law:
         """Cable j's force law (cable order: top, front side, bottom, rear side), each per-cable
@@ -538,6 +540,20 @@ class Config(_Checked):
     terrain: Terrain = Terrain()
 
     @property
+    def driven_extra_cables(self) -> tuple[int, ...]:
+        """The extra cables (their indices) whose actuators can do work: nonzero amplitude ``A``
+        (a checked config has a controller then)."""
+        if self.actuation.controller == "none":
+            return ()
+        return tuple(i for i, c in enumerate(self.spine.extra_cable) if c.A != 0)
+
+    @property
+    def driven(self) -> bool:
+        """Whether any actuator can do work: the four cables' and the hinges'
+        (``Actuation.driven``) or an extra cable's."""
+        return self.actuation.driven or bool(self.driven_extra_cables)
+
+    @property
     def d(self) -> float:
         """Hub to rod crossing in the rest shape, kappa L [m] (Eq. 23)."""
         return self.spine.kappa * self.walker.L
@@ -562,7 +578,7 @@ class Config(_Checked):
                **self.terrain.model_dump()}
         out["l_c"] = self.walker.lc
         out["I_l"] = self.walker.Il
-        out["extra_cable"] = [c.model_dump(by_alias=True, exclude_none=True)
+        out["extra_cable"] = [c.model_dump(by_alias=True, exclude_defaults=True)
                               for c in self.spine.extra_cable]
         return out
 
@@ -677,22 +693,34 @@ def parse_point(text: str, L: float, a: float, where: str = "point") -> tuple[in
 
 def check_extra_cables(config: Config) -> None:
     """Each extra cable's ends are points of the rods (:func:`parse_point`), two different ones
-    (with a = 0, H and A of one wheel are the same point), not at the same place at the start."""
+    (with a = 0, H and A of one wheel are the same point), not at the same place at the start;
+    a driven one (A != 0) needs a controller and |A| < its natural length (:func:`check_strokes`'s
+    rule)."""
     from .geometry import extra_cable_lengths  # (geometry imports this module)
 
     L, a = config.walker.L, config.spine.a
     for i, cable in enumerate(config.spine.extra_cable):
         where = f"extra_cable[{i}]"
+        if cable.A != 0 and config.actuation.controller == "none":
+            raise ParameterError(f"invalid '{where}.A' = {cable.A:g}: a driven extra cable needs "
+                                 f"a controller: set controller = sine or phase (docs/model.md, "
+                                 f"Actuated spine)")
         p = parse_point(cable.from_, L, a, f"'{where}.from'")
         q = parse_point(cable.to, L, a, f"'{where}.to'")
         if p == q:
             raise ParameterError(f"invalid '{where}': a cable from a point to itself "
                                  f"({cable.from_} and {cable.to} are the same point)")
     for i, length in enumerate(extra_cable_lengths(config)):
+        c = config.spine.extra_cable[i]
         if not length > 1e-12 * L:
-            c = config.spine.extra_cable[i]
             raise ParameterError(f"invalid 'extra_cable[{i}]': a zero-length cable ({c.from_} "
                                  f"and {c.to} meet at the start state)")
+        ln = length if c.natural_length is None else c.natural_length
+        if abs(c.A) >= ln:
+            raise ParameterError(f"invalid 'extra_cable[{i}].A' = {c.A:g}: a stroke this large "
+                                 f"could make the cable's natural length l_n + u negative; "
+                                 f"allowed: |A| < l_n = {ln:.6g} m (this extra cable's natural "
+                                 f"length)")
 
 
 def make_config(base: Config | None = None, **params: Any) -> Config:
