@@ -1,6 +1,7 @@
 """Driven extra cables (docs/model.md, "General spine", Driven extra cables): an extra cable
 with a stroke amplitude A is actuated like the four cables, by the same controller and ramp."""
 
+import json
 import math
 import re
 import tomllib
@@ -24,6 +25,10 @@ PHASE = dict(controller="phase", t_ramp=0.3)
 # stable walking cycle errors do not grow from step to step, so after the ~1e4 steps of a 6 s
 # run the two differ by at most ~1e4 * 1e-10 = 1e-6 (rad, rad/s, s, J).
 SAME_ODE = 1e-6
+# The driven extra cables' W+ integrates max(P, 0) with its kinks (docs/integrator.md): at the
+# default tolerances its error was measured at 4e-7 of W+ on the top-cable case below, which
+# falls with the tolerances (1.6e-7 at 1e-11, 2e-10 at 1e-12); allowed: 5 times that.
+KINKED_W_POS = 2e-6
 
 
 def _close_runs(a, b, tol=SAME_ODE):
@@ -93,9 +98,11 @@ def test_a_driven_extra_cable_without_stiffness_or_damping_does_no_work():
 def test_a_driven_extra_cable_on_the_top_cable_ends_is_the_top_actuator(spine):
     """The top cable T_f - T_r driven by A_top, psi_top, and the same cable as an extra one
     front:T - rear:T with the top's k, c, law, natural length, A and psi while the top itself
-    has k = c = 0 and no stroke: the same forces, so the same ODE. The trajectories, W_net and
-    W+ agree to integrator tolerance (:data:`SAME_ODE`), though the top's W+ is summed between
-    located sign changes of its power and the extra cable's integrated with its kinks."""
+    has k = c = 0 and no stroke: the same forces, so the same ODE. The trajectories and W_net
+    agree to integrator tolerance (:data:`SAME_ODE`). W+ agrees to KINKED_W_POS of itself: the
+    top's is summed between located sign changes of its power (exact to ~1e-10 here), the extra
+    cable's integrated with its kinks, whose error the step-size control holds less tightly
+    (4e-7 of W+ measured at the default tolerances, 2e-10 at 1e-12; docs/integrator.md)."""
     drive = {**PHASE, **spine, "A_bottom": 0.005}
     top = {"A": 0.004, "psi": 1.0}
     original = sw.simulate(**SHORT, **drive, A_top=top["A"], psi_top=top["psi"])
@@ -106,12 +113,14 @@ def test_a_driven_extra_cable_on_the_top_cable_ends_is_the_top_actuator(spine):
     assert moved.config.driven_extra_cables == (0,)
     _close_runs(original, moved)
     (p0, n0), (p1, n1) = original.actuator_work, moved.actuator_work
-    assert p0 > 0.1 and abs(p1 - p0) < SAME_ODE and abs(n1 - n0) < SAME_ODE, (p0, p1, n0, n1)
+    assert p0 > 0.1 and abs(p1 - p0) < KINKED_W_POS * p0 and abs(n1 - n0) < SAME_ODE, (
+        p0, p1, n0, n1)
     ts0, ts1 = original.timeseries, moved.timeseries
     assert np.abs(ts1["extra_stroke"].values[:, 0] - ts0["stroke"].values[:, 0]).max() < SAME_ODE
-    force = np.abs(ts0["tension"].values[:, 0]).max()
-    assert np.abs(ts1["extra_tension"].values[:, 0]
-                  - ts0["tension"].values[:, 0]).max() < SAME_ODE * max(force, 1.0) * 1e2
+    # F = k (D - l - u) + c (dD/dt - du/dt): D and its rate move with the state by at most the
+    # rod length L per unit of angle or rate, so the tensions differ by <= (k + c) L SAME_ODE.
+    bound = (law.k + law.c) * original.config.walker.L * SAME_ODE
+    assert np.abs(ts1["extra_tension"].values[:, 0] - ts0["tension"].values[:, 0]).max() < bound
 
 
 @pytest.mark.numerics
@@ -152,7 +161,7 @@ def test_driven_extra_cables_from_toml_and_one_line_of_text(tmp_path):
     assert config == from_toml
     (cable,) = config.spine.extra_cable
     assert (cable.A, cable.psi) == (0.01, 1.57) and config.driven_extra_cables == (0,)
-    assert "extra_cable=rear:H front:H k=300 A=0.01 psi=1.57" in command_line(config)
+    assert "extra_cable=rear:H front:H k=300.0 A=0.01 psi=1.57" in command_line(config)
     again = sw.make_config(**flatten_params(tomllib.loads(to_toml(config)), "x"))
     assert again == config
     field = text_of(config.spine.extra_cable)
@@ -184,10 +193,9 @@ def test_the_drawn_extra_cables_join_their_attachment_points():
 
     from spinewalk.plots.animation import draw_walker
 
-    ends = [("rear", 0.0, "front", 0.0), ("rear", 1.0, "front", 0.75)]  # rear:H-front:H, ...
     traj = sw.simulate(t_end=1.0, output_rate=20.0, **PHASE, extra_cable=[
         {**HUB, "A": 0.01}, {"from": "rear:T", "to": "front:0.75", "law": "tension_only"}])
-    assert traj.config.walker.L == 1.0
+    ends = [("rear", 0.0, "front", 0.0), ("rear", traj.config.walker.L, "front", 0.75)]
     ts = traj.timeseries
     R = traj.config.walker.R
     for i in (0, 7, len(ts["time"]) - 1):
@@ -207,3 +215,24 @@ def test_the_drawn_extra_cables_join_their_attachment_points():
                 np.testing.assert_allclose(line.get_xydata(), expected, rtol=0, atol=1e-12)
         finally:
             plt.close(fig)
+
+
+def test_the_summary_table_lists_extra_tension_only_with_extra_cables():
+    """`spinewalk simulate` prints extra_tension_max_N for a walker with extra cables and leaves
+    the row out without them (its value is then None: there is no such tension); the JSON
+    summary keeps the field either way (its schema is fixed)."""
+    from typer.testing import CliRunner
+
+    from spinewalk.cli import app
+
+    plain = CliRunner().invoke(app, ["simulate", "--t-end", "0.5"], terminal_width=120)
+    assert plain.exit_code == 0, plain.output
+    assert "extra_tension_max_N" not in plain.stdout and "actuator_work_J" in plain.stdout
+    line = "rear:H front:H k=300 A=0.01 psi=1.57"
+    driven = CliRunner().invoke(app, ["simulate", "--t-end", "0.5", "--set", "controller=phase",
+                                      "--set", f"extra_cable={line}"], terminal_width=120)
+    assert driven.exit_code == 0, driven.output
+    row = next(r for r in driven.stdout.splitlines() if "extra_tension_max_N" in r)
+    assert float(row.split("\u2502")[2]) > 0  # the value column, between box rules
+    as_json = CliRunner().invoke(app, ["simulate", "--t-end", "0.5", "--json"])
+    assert json.loads(as_json.stdout)["extra_tension_max_N"] is None
