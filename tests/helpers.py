@@ -132,12 +132,12 @@ def fd_jacobian_bound(rmap, z, J, h, jacobian_error=0.0):
     return diff, truncation + 1.5 * delta / h + jacobian_error
 
 
-def assert_driven_cycle_jacobian_is_exact(config):
+def assert_driven_cycle_jacobian_is_exact(config, passive=None):
     """The limit cycle of a driven ``config``: its variational Jacobian agrees with central
     differences within their own error (:func:`fd_jacobian_bound`, at h = 1e-4 where the h^2
     truncation dominates the integrator noise, and at the default step), and differs from the
-    passive cycle's by far more than that (the drive really changes the cycle). Returns the
-    cycle."""
+    passive cycle's (of ``passive``, default the paper's walker) by far more than that (the drive
+    really changes the cycle). Returns the cycle."""
     from spinewalk.analysis import gait
     from spinewalk.model.params import make_config
 
@@ -150,7 +150,7 @@ def assert_driven_cycle_jacobian_is_exact(config):
         assert diff <= bound, (h, diff, bound)
         bounds.append(bound)
     # The check has teeth: the drive changes the Jacobian by far more than the tightest bound.
-    passive = gait.limit_cycle(make_config(t_end=config.run.t_end))
+    passive = gait.limit_cycle(make_config(t_end=config.run.t_end) if passive is None else passive)
     assert np.max(np.abs(c.jacobian - passive.jacobian)) > 1e3 * min(bounds)
     return c
 

@@ -10,10 +10,9 @@ import numpy as np
 import pytest
 
 import spinewalk as sw
-from helpers import fd_jacobian_bound
+from helpers import assert_driven_cycle_jacobian_is_exact
 from spinewalk import ParameterError
 from spinewalk import _kernel as K
-from spinewalk.analysis import gait
 from spinewalk.model.geometry import natural_lengths
 from test_general_spine import _same_raw
 
@@ -128,20 +127,12 @@ def test_exact_jacobian_matches_differences_with_a_driven_extra_cable():
     """The phase controller's extra stroke follows theta_f, dtheta_f; the variational Jacobian
     (complex steps through the dynamics, strokes included) agrees with central differences
     within their own error bound (helpers.fd_jacobian_bound), and the drive changes the
-    Jacobian by far more than that bound (the check has teeth)."""
+    Jacobian from the same walker's with A = 0 by far more than that bound."""
     cable = {**HUB, "k": 200.0, "c": 2.0}
-    c = gait.limit_cycle(sw.make_config(controller="phase", t_end=20.0,
-                                        extra_cable=[{**cable, "A": 0.01, "psi": 0.5}]))
-    rmap = gait.ReturnMap(c.config, c.gap_m)
-    assert rmap.config.actuation.t_ramp == 0.0
-    bounds = []
-    for h in (1e-4, gait.FD_STEP):
-        diff, bound = fd_jacobian_bound(rmap, c.fixed_point, c.jacobian, h, c.jacobian_error)
-        assert diff <= bound, (h, diff, bound)
-        bounds.append(bound)
-    passive = gait.limit_cycle(sw.make_config(controller="phase", t_end=20.0,
-                                              extra_cable=[cable]))
-    assert np.max(np.abs(c.jacobian - passive.jacobian)) > 1e3 * min(bounds)
+    passive = sw.make_config(controller="phase", t_end=20.0, extra_cable=[cable])
+    c = assert_driven_cycle_jacobian_is_exact(
+        passive.replace(extra_cable=[{**cable, "A": 0.01, "psi": 0.5}]), passive)
+    assert c.config.driven_extra_cables == (0,)
 
 
 def test_driven_extra_cables_from_toml_and_one_line_of_text(tmp_path):

@@ -313,8 +313,9 @@ class Spine(_Checked):
     extra_cable: tuple[ExtraCable, ...] = Field(
         (), max_length=1000, description="extra cables between named points, each a record "
         "with from, to (WHEEL:POINT: rear:H, front:A, rear:T or front:0.75, metres from the "
-        "hub) and optional k, c, law, natural_length, and A [m], psi [rad] to drive it (in "
-        "TOML an array of tables spine.extra_cable; docs/model.md, General spine)")
+        "hub) and optional k, c, law, natural_length, and the stroke amplitude A (metres) and "
+        "phase psi (radians) that drive it (in TOML an array of tables spine.extra_cable; "
+        "docs/model.md, General spine)")
 
     @field_validator("extra_cable", mode="before")
     @classmethod
