@@ -8,9 +8,11 @@ Times (wall clock, after warm-up, median of the repeats) the paper's default 40 
 series (``output_rate = 0``), then the same run with n extra cables (soft, lightly damped, between
 the hubs and along the rods, so that the gait stays close to the default's), and prints the cost
 per extra cable: (t_n - t_0) / n, also per right-hand-side evaluation, since more cables may
-also change the number of integrator steps. Compare the default run against another version of
-spinewalk as a whole process, e.g. with ``/usr/bin/time -v`` on ``--default-only`` in each
-checkout (docs/benchmarks.md, General spine).
+also change the number of integrator steps. Then one such cable under the phase controller, passive
+and driven (``--driven``, its stroke amplitude A [m]; 0 skips it): a driven extra cable's positive
+work is integrated with its kinks (docs/integrator.md, Actuator work). Compare the default run
+against another version of spinewalk as a whole process, e.g. with ``/usr/bin/time -v`` on
+``--default-only`` in each checkout (docs/benchmarks.md, General spine).
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ def main() -> None:
     ap.add_argument("--default-only", action="store_true",
                     help="only the default run, --runs times, then exit (for A/B timing)")
     ap.add_argument("--runs", type=int, default=1, help="default runs with --default-only")
+    ap.add_argument("--driven", type=float, default=0.005,
+                    help="stroke amplitude [m] of the driven extra cable's case; 0: skip it")
     args = ap.parse_args()
     if args.default_only:
         for _ in range(args.runs):
@@ -67,8 +71,33 @@ def main() -> None:
         r["us_per_rhs_per_cable"] = per
         print(f"| {n} | {r['seconds']:.3f} | {r['n_rhs']} | {r['us_per_rhs']:.2f} | "
               f"{'' if per is None else f'{per:.3f}'} | {r['outcome']} |")
+    if args.driven:
+        rows += driven_rows(args.driven, args.repeat)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
+
+
+def driven_rows(amplitude: float, repeat: int) -> list[dict]:
+    """One extra cable under the phase controller, passive (A = 0) and driven (A = amplitude)."""
+    cable = extra_cables(1)[0]
+    rows = []
+    print("\n| one extra cable, phase controller | run [s] | rhs evaluations | W+ [J] | outcome |")
+    print("| --- | --- | --- | --- | --- |")
+    for label, record in (("passive", cable), (f"driven, A = {amplitude:g} m",
+                                                {**cable, "A": amplitude})):
+        def run(record=record):
+            traj = sw.simulate(output_rate=0, controller="phase", extra_cable=[record])
+            traj.summary()
+            return traj
+
+        run()  # warm-up
+        seconds, traj = timed(run, repeat)
+        work = traj.summary()["actuator_work_J"]
+        rows.append({"case": label, "seconds": seconds, "n_rhs": int(traj.raw.n_rhs),
+                     "actuator_work_J": work, "outcome": traj.outcome.value})
+        print(f"| {label} | {seconds:.3f} | {traj.raw.n_rhs} | {work:.4g} | "
+              f"{traj.outcome.value} |")
+    return rows
 
 
 if __name__ == "__main__":
