@@ -70,10 +70,11 @@ class RawRun:
 _MAX_DOUBLINGS = 30
 
 
-# Bytes the buffers of one run take: the kernel's time series (time, up to 17 states, 4 feet, W+)
+# Bytes the buffers of one run take: the kernel's time series (time, up to 15 states, 4 feet, W+)
 # and, when the Trajectory's time series is built from them, its 31 observables and 52 columns of
-# the Dataset.
-_BYTES_PER_SAMPLE = 8 * (1 + K.NY_MAX + 4 + 1 + K.N_OBS + 52)
+# the Dataset. Extra cables add a few columns to these ~100 (their time series, and the driven
+# ones' two work states), which the estimate leaves out: it has the margin of MEMORY_SHARE.
+_BYTES_PER_SAMPLE = 8 * (1 + K.NY + K.N_ACTUATORS + 4 + 1 + K.N_OBS + 52)
 _BYTES_PER_EVENT = 8 * K.EV_COLS
 _EVENTS_PER_S = 200  # event buffer size; more touchdowns per second than this is chattering
 # Runs below this size are not checked against the free memory (reading it costs ~50 us a run).
