@@ -134,16 +134,18 @@ def gait_period(states: np.ndarray, max_period: int, tol: float,
     return None
 
 
+def hub_midpoint(y: np.ndarray, feet: np.ndarray, R: float) -> tuple[float, float]:
+    """The hubs' midpoint (x, z) [m] of the state ``y`` on the stance feet ``feet`` (layout
+    D_FEET's order), for wheels of radius ``R``."""
+    hx = 0.5 * (feet[0] + R * np.sin(y[0]) + feet[2] + R * np.sin(y[2]))
+    hz = 0.5 * (feet[1] + R * np.cos(y[0]) + feet[3] + R * np.cos(y[2]))
+    return hx, hz
+
+
 def distance(y0: np.ndarray, feet0: np.ndarray, y1: np.ndarray, feet1: np.ndarray,
              config: Config) -> float:
     """How far the hubs' midpoint went from the start (y0, feet0) to the end (y1, feet1), along
     the mean slope (cos phi, -sin phi) [m] (docs/model.md, Uneven ground: ``distance_m``)."""
     R = config.walker.R
-
-    def midpoint(y, feet):
-        hx = 0.5 * (feet[0] + R * np.sin(y[0]) + feet[2] + R * np.sin(y[2]))
-        hz = 0.5 * (feet[1] + R * np.cos(y[0]) + feet[3] + R * np.cos(y[2]))
-        return hx, hz
-
-    (x0, z0), (x1, z1) = midpoint(y0, feet0), midpoint(y1, feet1)
+    (x0, z0), (x1, z1) = hub_midpoint(y0, feet0, R), hub_midpoint(y1, feet1, R)
     return float(along_slope(x1 - x0, z1 - z0, config.walker.phi))

@@ -22,7 +22,7 @@ from .layout import *  # noqa: F403
 _LAZY = {
     "crossing": "witness", "guards": "witness", "judge": "witness",
     "half_inertia": "impact", "impact_map": "impact", "impact_reset": "impact",
-    "observe": "run", "observe_extra": "run", "simulate_kernel": "run", "RunResult": "run",
+    "observe": "run", "observe_extra": "run", "simulate_kernel": "run", "RunResult": "run", "advance_run": "run",
     "step_batch": "run", "extra_tensions": "walker", "extra_lengths": "walker",
     "Options": "integrator",
     "cable": "walker", "cable_lengths": "walker", "cable_tension": "walker",
@@ -30,7 +30,7 @@ _LAZY = {
     "strokes": "walker", "actuators": "walker", "hinge_power": "walker",
     "elastic_energy": "walker", "energy": "walker", "ground_reaction": "walker",
     "half_kinematics": "walker", "mechanics": "walker", "mechanics_full": "walker",
-    "point": "walker", "rhs": "walker",
+    "point": "walker", "rhs": "walker", "memory_mode": "walker",
 }
 _MODULES = {"integrator", "interrupt", "run", "walker", "witness", "impact", "tableau",
             "variational", "hybrid", "events"}

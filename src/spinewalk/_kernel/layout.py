@@ -159,8 +159,11 @@ D_DRAWS = (28, 29)
 # D_FB_DT over a control interval (FB_TIME). b and b' are 0 at sigma = 0 and b = 1, b' = 0 at
 # sigma = 1, so each stroke and its rate are continuous where a new target is set. The 12
 # corrections: the 6 actuators' amplitudes [m or N m] (cables in cable order, then the rear and
-# front hinges), then their 6 phases [rad]. FB_OFF (0, what a new run-state array holds) leaves the
-# phase controller as it is (and, a correction being 0, is what the owner sets while every one is).
+# front hinges), then their 6 phases [rad]. D_FB_CLOCK says what the strokes do with the memory,
+# decided once by whoever writes it (walker.memory_mode), not at each right-hand side: FB_OFF (0,
+# what a new run-state array holds) leaves the phase controller as it is (every correction 0);
+# FB_HOLD adds constant amplitude corrections (no correction changes over the step, no phase is
+# corrected: no blend); FB_PHASE and FB_TIME blend with their clock.
 D_FB_CLOCK = 30
 D_FB_T0 = 31  # [s]
 D_FB_DT = 32  # [s]
@@ -171,6 +174,7 @@ D_SIZE = 57
 FB_OFF = 0.0
 FB_PHASE = 1.0
 FB_TIME = 2.0
+FB_HOLD = 3.0
 
 CABLE_LINEAR = 0.0
 CABLE_TENSION_ONLY = 1.0

@@ -16,11 +16,13 @@ from .layout import (
     D_LAST_STEP,
     D_REGIME,
     EV_DIR,
+    EV_T,
     EV_WHEEL,
     FORWARD,
     FRONT,
     G_LIFT_F,
     G_LIFT_R,
+    G_TERRAIN_END,
     N_CABLES,
     N_FEET,
     N_GUARDS,
@@ -150,6 +152,52 @@ def simulate_kernel(p_in, y0, t0, t_end, options, out_times, stop_on_lift_off, m
     return RunResult(fate.outcome, fate.cause, t, y, p.data, loop.events, counts.n_events, out.y,
                      out.feet, out.work, out_k, loop.watch.g_min, fate.lift_off_t,
                      fate.lift_off_wheel, n_steps, n_rhs, h)
+
+
+@njit(cache=True)
+def advance_run(model, data, y, t0, t_end, options, out_times, stop_on_lift_off, max_events,
+                stop_after_front_steps, t_last_rear, h0, lift_off_t, lift_off_wheel, g_min,
+                events, n_events, out_y, out_feet, out_work, out_k):
+    """One stretch of a run that goes on where the last one stopped (a step-by-step controller's,
+    ``spinewalk.control.Stepper``): :func:`simulate_kernel` from (t0, ``y``) with the model
+    vector ``model`` and the run state ``data``, the sample times ``out_times`` (those still to
+    come), its books kept in place in the caller's arrays rather than returned, so that a call
+    costs no more than it must.
+
+    Unless it ends at the end of the terrain or at Ctrl-C (nothing is then written: the caller
+    redoes the stretch or stops), it writes ``y`` and ``data`` (the state and run state at its
+    end), lowers ``g_min`` to each guard's minimum over it, writes its touchdowns into ``events``
+    from row ``n_events`` (room for ``max_events`` rows) and its samples into ``out_y``,
+    ``out_feet``, ``out_work`` from row ``out_k``. Returns (outcome, cause, t_final, h_last,
+    lift_off_t, lift_off_wheel, touchdowns, samples, n_steps, n_rhs, front, t_front,
+    t_front_before): those of :func:`simulate_kernel`, how many touchdowns and samples it
+    wrote, and the front wheel's forward touchdowns among them: how many, the last one's time
+    and the one's before it (NaN: none).
+    """
+    res = simulate_kernel(Packed(model, data), y, t0, t_end, options, out_times, stop_on_lift_off,
+                          max_events, stop_after_front_steps, t_last_rear, h0, lift_off_t,
+                          lift_off_wheel)
+    n_new = res.n_events
+    front = 0
+    t_front = np.nan
+    t_front_before = np.nan
+    if res.cause != G_TERRAIN_END and res.cause != EndCause.INTERRUPTED.value:
+        y[:] = res.y_final
+        data[:] = res.data_final
+        for i in range(N_GUARDS):
+            g_min[i] = min(g_min[i], res.g_min[i])
+        for e in range(n_new):
+            events[n_events + e] = res.events[e]
+            if res.events[e, EV_WHEEL] == FRONT and res.events[e, EV_DIR] == FORWARD:
+                front += 1
+                t_front_before = t_front
+                t_front = res.events[e, EV_T]
+        for k in range(res.out_k):
+            out_y[out_k + k] = res.out_y[k]
+            out_feet[out_k + k] = res.out_feet[k]
+            out_work[out_k + k] = res.out_work[k]
+    return (res.outcome, res.cause, res.t_final, res.h_last, res.lift_off_t, res.lift_off_wheel,
+            n_new, res.out_k, res.n_steps, res.n_rhs, front, t_front, t_front_before)
 
 
 @njit(cache=True)

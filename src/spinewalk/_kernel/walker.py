@@ -37,6 +37,7 @@ from .layout import (
     EX_S_P,
     EX_S_Q,
     EXTRA_SIZE,
+    FB_HOLD,
     FB_OFF,
     FB_PHASE,
     FRONT,
@@ -223,22 +224,31 @@ def blend(t, y, p):
     return 0.5 * (1.0 - np.cos(np.pi * sigma)), 0.5 * np.pi * np.sin(np.pi * sigma) * dsigma
 
 
-@njit(cache=True, inline='always')
-def _memory_moves(p):
-    """Whether any correction changes over the step (from != to): else the blend is not needed."""
+@njit(cache=True)
+def memory_mode(data, clock):
+    """What the strokes do with the feedback memory held in the run state ``data``
+    (layout.D_FB_*), for D_FB_CLOCK: FB_OFF where every correction is 0 at both ends (the phase
+    controller's strokes, by its own code), FB_HOLD where no correction changes over the step and
+    no phase is corrected (the phase controller's strokes with the corrected amplitudes), else
+    ``clock`` (FB_PHASE or FB_TIME: the blend). The memory stays as it is over a step, so whoever
+    writes it decides this once, not each right-hand side."""
+    moves = False
+    phases = False
+    zero = True
     for j in range(N_FB):
-        if p.data[D_FB_FROM + j] != p.data[D_FB_TO + j]:
-            return True
-    return False
-
-
-@njit(cache=True, inline='always')
-def _phases_set(p):
-    """Whether any phase correction is nonzero, at either end of the step."""
-    for j in range(N_ACTUATORS, N_FB):
-        if p.data[D_FB_FROM + j] != 0.0 or p.data[D_FB_TO + j] != 0.0:
-            return True
-    return False
+        a0 = data[D_FB_FROM + j]
+        a1 = data[D_FB_TO + j]
+        if a0 != a1:
+            moves = True
+        if a0 != 0.0 or a1 != 0.0:
+            zero = False
+            if j >= N_ACTUATORS:
+                phases = True
+    if zero:
+        return FB_OFF
+    if not moves and not phases:
+        return FB_HOLD
+    return clock
 
 
 @njit(cache=True, inline='always')
@@ -247,14 +257,15 @@ def _feedback_actuators(t, y, p, sa, ca, rate, r, dr, zero):
     actuator's amplitude A_j + a_j(sigma) and phase psi_j + e_j(sigma), a_j and e_j blending from
     the memory's D_FB_FROM to its D_FB_TO values with :func:`blend`. With every correction 0 the
     strokes and torques are the phase controller's to the bit (A_j + 0 = A_j, and the phases'
-    precomputed sines are used while a phase correction is 0 at both ends); the run-state's
-    owner (``spinewalk.control.Stepper``) leaves the clock at FB_OFF while they are, which saves
-    this path's cost."""
+    precomputed sines are used while a phase correction is 0 at both ends); whoever writes the
+    memory sets D_FB_CLOCK by :func:`memory_mode`: FB_OFF while every correction is 0, which
+    saves this path's cost, and FB_HOLD while the corrections are constant amplitudes."""
     m = p.model
     d = p.data
-    if not _memory_moves(p) and not _phases_set(p):
-        # Constant amplitude corrections over this step: the phase controller's strokes with the
-        # corrected amplitudes (the blended formula's numbers, at its cost).
+    if d[D_FB_CLOCK] == FB_HOLD:
+        # Constant amplitude corrections over this step (:func:`memory_mode`): the phase
+        # controller's strokes with the corrected amplitudes (the blended formula's numbers, at
+        # its cost).
         u0, du0 = _stroke(sa, ca, rate, r, dr, m[P_AMP] + d[D_FB_FROM], m[P_SIN_PSI], m[P_COS_PSI], zero)
         u1, du1 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 1] + d[D_FB_FROM + 1], m[P_SIN_PSI + 1], m[P_COS_PSI + 1], zero)
         u2, du2 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 2] + d[D_FB_FROM + 2], m[P_SIN_PSI + 2], m[P_COS_PSI + 2], zero)

@@ -108,9 +108,9 @@ class ReturnMap:
                 raise ParameterError(f"a controller's memory is {2 * K.N_FB} corrections "
                                      f"(from, then to); got {memory.size}")
             data = self._p.data.copy()
-            data[K.D_FB_CLOCK] = K.FB_PHASE
             data[K.D_FB_FROM:K.D_FB_FROM + K.N_FB] = memory[:K.N_FB]
             data[K.D_FB_TO:K.D_FB_TO + K.N_FB] = memory[K.N_FB:]
+            data[K.D_FB_CLOCK] = K.memory_mode(data, K.FB_PHASE)
             self._p = K.Packed(self._p.model, data)
         w = config.walker
         self._stance = (w.phi - w.alpha0, w.phi + w.alpha0)

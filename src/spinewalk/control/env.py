@@ -105,6 +105,7 @@ class WalkerEnv(gym.Env):
         low[-2:] = 0.0
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._low, self._high = low.astype(float), high.astype(float)
+        self._obs = np.empty(len(high))  # the observation's float64 work array
         # Rough ground drawn from a seed (random or step terrain): each episode draws its own.
         self._random_terrain = cfg.terrain.terrain_sigma > 0 and cfg.terrain.terrain_file is None
         self._stepper: Stepper | None = None
@@ -125,7 +126,7 @@ class WalkerEnv(gym.Env):
         st = self._stepper
         if st is None or st.done or self._n >= self.max_steps:
             raise RuntimeError("the episode has ended: call reset()")
-        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        a = np.minimum(np.maximum(np.asarray(action, dtype=float), -1.0), 1.0)
         target = st.target
         target[self._slots] = a * self.bounds
         if self.mode == "event":
@@ -140,14 +141,20 @@ class WalkerEnv(gym.Env):
         reward = seg.progress_m - self.work_weight * seg.work_pos_J / self._weight_N
         terminated = seg.failed
         truncated = not terminated and (st.done or self._n >= self.max_steps)
-        return self._observation(), float(reward), bool(terminated), bool(truncated), self._info(seg)
+        return self._observation(target), float(reward), terminated, truncated, self._info(seg)
 
     # ---- what the agent sees ---------------------------------------------------------------------
-    def _observation(self) -> np.ndarray:
+    def _observation(self, target: np.ndarray | None = None) -> np.ndarray:
+        """The observation now; ``target``: the corrections just set (else the stepper's)."""
         st = self._stepper
+        if target is None:
+            target = st.target
         period = 0.0 if math.isnan(st.last_period_s) else st.last_period_s
-        corrections = st.target[self._slots] / self.bounds
-        obs = np.concatenate([st.y[:K.N_MECH], corrections, [period, self._speed]])
+        obs = self._obs
+        obs[:K.N_MECH] = st.y[:K.N_MECH]
+        obs[K.N_MECH:-2] = target[self._slots] / self.bounds
+        obs[-2] = period
+        obs[-1] = self._speed
         obs[~np.isfinite(obs)] = 0.0  # a diverged state ends the episode: its last view
         np.minimum(obs, self._high, out=obs)
         np.maximum(obs, self._low, out=obs)

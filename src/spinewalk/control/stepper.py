@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _kernel as K
-from ..metrics import distance
+from ..metrics import hub_midpoint
 from ..model.geometry import State, along_slope, check_start, rest_state
 from ..model.outcomes import Cause, Outcome
 from ..model.packing import pack, start_vector
@@ -98,7 +98,8 @@ class Stepper:
     ``clock`` says over what a new target blends in: ``phase``, the front step that follows (the
     gait phase s, for decisions at front touchdowns), or ``time``, the interval given to
     :meth:`advance`. ``samples`` keeps the time series at ``config.run.output_rate`` (for
-    :meth:`trajectory`); without it only the events are kept.
+    :meth:`trajectory`); without it only the events are kept. ``y`` and ``data`` are the state
+    and the run state now, updated in place by each :meth:`advance` (copy them to keep them).
     """
 
     def __init__(self, config: Config, start: State | None = None, *, clock: str = "phase",
@@ -125,14 +126,28 @@ class Stepper:
         self._lift_off = (math.inf, K.NO_HALF)
         self._t_last_rear = math.inf  # the kernel's "none": the rear's last step is the start
         self._options = kernel_options(r, max_steps(r.t_end))
+        self._t_end = float(r.t_end)
+        self._stop_on_lift_off = bool(r.stop_on_lift_off)
+        self._R = float(config.walker.R)
+        self._phi = float(config.walker.phi)
+        self._no_work = len(self.y) == K.NY or not len(self._driven)
+        self._work_base = K.D_WORK_BASE + self._driven
+        # The hubs' midpoint now: where the next segment's progress starts from.
+        self._mid = hub_midpoint(self.y, self.data[K.D_FEET:K.D_FEET + 4], self._R)
         if samples and r.output_rate > 0:
             n_out = int(math.floor(r.t_end * r.output_rate + 1e-9)) + 1
             self._out_times = np.arange(n_out) / r.output_rate
         else:
             self._out_times = np.empty(0)
-        self._samples: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        # The run's books, kept in place by the kernel (_kernel.advance_run): the samples, the
+        # touchdowns (room grows as needed) and each guard's minimum.
+        n_out = len(self._out_times)
+        self._out_y = np.empty((n_out, len(self.y)))
+        self._out_feet = np.empty((n_out, 4))
+        self._out_work = np.empty(n_out)
         self._out_k = 0
-        self._events: list[np.ndarray] = []
+        self._events = np.empty((4 * _EVENTS_PER_STEP, K.EV_COLS))
+        self._n_events = 0
         self._g_min = np.full(K.N_GUARDS, np.inf)
         self._n_steps = 0
         self._n_rhs = 0
@@ -153,15 +168,14 @@ class Stepper:
         :data:`CORRECTIONS`): the strokes blend from the current corrections, the last target,
         to these. Call it at a decision point (after :meth:`advance` or at the start)."""
         corrections = np.asarray(corrections, dtype=float)
-        if corrections.shape != (K.N_FB,) or not np.all(np.isfinite(corrections)):
+        if corrections.shape != (K.N_FB,) or not np.isfinite(corrections).all():
             raise ParameterError(f"corrections must be {K.N_FB} finite numbers")
         d = self.data
         d[K.D_FB_FROM:K.D_FB_FROM + K.N_FB] = d[K.D_FB_TO:K.D_FB_TO + K.N_FB]
         d[K.D_FB_TO:K.D_FB_TO + K.N_FB] = corrections
-        # All corrections 0 at both ends: the strokes are the phase controller's, computed by
-        # its own code (the same numbers, to the bit, at less cost).
-        moving = d[K.D_FB_FROM:K.D_FB_TO + K.N_FB].any()
-        d[K.D_FB_CLOCK] = self._clock_code if moving else K.FB_OFF
+        # Decided once for the step, not at each right-hand side: all corrections 0, the phase
+        # controller's own strokes; constant amplitudes, its strokes with them; else the blend.
+        d[K.D_FB_CLOCK] = K.memory_mode(d, self._clock_code)
         if self.clock == "time":
             if dt is None or not dt > 0:
                 raise ParameterError("a time-clocked target needs its interval dt > 0 s")
@@ -176,91 +190,81 @@ class Stepper:
     @property
     def work_pos(self) -> float:
         """Positive actuator work W+ so far [J] (Trajectory.actuator_work's rule)."""
-        driven = self._driven
-        if len(self.y) == K.NY or not len(driven):
+        if self._no_work:
             return 0.0
-        base = self.data[K.D_WORK_BASE + driven]
-        return float(self.data[K.D_WORK_POS] + np.maximum(self.y[K.Y_WORK:] - base, 0.0).sum())
+        d = self.data
+        base = d[self._work_base]
+        return float(d[K.D_WORK_POS] + np.maximum(self.y[K.Y_WORK:] - base, 0.0).sum())
 
     def advance(self, dt: float | None = None) -> Segment:
         """Run to the front wheel's next forward touchdown (its reset applied), or for ``dt``
         seconds when given, or to the run's t_end, whichever comes first; a failure on the way
         ends the run. Returns what the stretch did."""
-        if self.outcome is not Outcome.WALKING or self.t >= self.config.run.t_end:
+        if self.outcome is not Outcome.WALKING or self.t >= self._t_end:
             raise ParameterError("the run has ended")
-        r = self.config.run
-        t_end = r.t_end if dt is None else min(self.t + dt, r.t_end)
+        t_end = self._t_end if dt is None else min(self.t + dt, self._t_end)
         stop = 1 if dt is None else 0
-        y0, feet0, work0, t0 = self.y, self.feet, self._work, self.t
-        times = self._out_times[self._out_k:]
+        feet0 = self.data[K.D_FEET:K.D_FEET + 4].copy()
+        mid0, work0, t0 = self._mid, self._work, self.t
+        if len(self._events) - self._n_events < _EVENTS_PER_STEP:
+            self._events = np.concatenate([self._events, np.empty_like(self._events)])
         while True:
-            p = K.Packed(self._model, self.data)
-            res = K.simulate_kernel(p, self.y, self.t, t_end, self._options, times,
-                                    r.stop_on_lift_off, _EVENTS_PER_STEP, stop,
-                                    self._t_last_rear, self._h, self._lift_off[0],
-                                    self._lift_off[1])
-            if res.cause == Cause.INTERRUPTED:
+            (code, cause, t, h, lift_t, lift_wheel, n_events, n_samples, n_steps, n_rhs, front,
+             t_front, t_front_before) = K.advance_run(
+                self._model, self.data, self.y, t0, t_end, self._options,
+                self._out_times[self._out_k:], self._stop_on_lift_off, _EVENTS_PER_STEP, stop,
+                self._t_last_rear, self._h, self._lift_off[0], self._lift_off[1], self._g_min,
+                self._events, self._n_events, self._out_y, self._out_feet, self._out_work,
+                self._out_k)
+            if cause == Cause.INTERRUPTED:
                 raise KeyboardInterrupt
-            if res.cause != K.G_TERRAIN_END:
+            if cause != K.G_TERRAIN_END:
                 break
             # The random terrain ran out: draw it twice as far (the same up to here) and redo.
             self._scale *= 2
             self._model = pack(self.config, self.start, ground_scale=self._scale).model
-        self.y = res.y_final
-        self.data = res.data_final
-        self.t = float(res.t_final)
-        self._h = float(res.h_last)
-        if not math.isnan(res.lift_off_t):
-            self._lift_off = (float(res.lift_off_t), int(res.lift_off_wheel))
-        self._t_last_rear = float(self.data[K.D_LAST_STEP + K.REAR])
-        k = res.out_k
-        if k:
-            self._samples.append((res.out_y[:k].copy(), res.out_feet[:k].copy(),
-                                  res.out_work[:k].copy()))
-            self._out_k += k
-        events = res.events[:res.n_events].copy()
-        self._events.append(events)
-        np.minimum(self._g_min, res.g_min, out=self._g_min)
-        self._n_steps += int(res.n_steps)
-        self._n_rhs += int(res.n_rhs)
+        y, d = self.y, self.data
+        self.t = t
+        self._h = h
+        if not math.isnan(lift_t):
+            self._lift_off = (lift_t, lift_wheel)
+        self._t_last_rear = float(d[K.D_LAST_STEP + K.REAR])
+        self._out_k += n_samples
+        self._n_events += n_events
+        self._n_steps += n_steps
+        self._n_rhs += n_rhs
         self._work = self.work_pos
-        self.outcome = Outcome.from_code(int(res.outcome))
-        front = events[(events[:, K.EV_WHEEL] == K.FRONT) & (events[:, K.EV_DIR] == K.FORWARD), K.EV_T]
-        if len(front):
-            self.n_front_steps += len(front)
-            times = np.concatenate([[self._t_last_front], front])
-            if not math.isnan(times[-2]):
-                self.last_period_s = float(times[-1] - times[-2])
-            self._t_last_front = float(front[-1])
-        cause = Cause(int(res.cause))
-        stepped = cause is _STEPPED and self.outcome is Outcome.WALKING
+        self.outcome = outcome = Outcome.from_code(code)
+        if front:
+            self.n_front_steps += front
+            before = self._t_last_front if front == 1 else t_front_before
+            if not math.isnan(before):
+                self.last_period_s = t_front - before
+            self._t_last_front = t_front
+        cause = Cause(cause)
+        stepped = cause is _STEPPED and outcome is Outcome.WALKING
         # Keep the run "walking to t_end": the stop after one step is this class's, not a cause.
         self.cause = _T_END if stepped else cause
-        feet1 = self.data[K.D_FEET:K.D_FEET + 4]
-        phi = self.config.walker.phi
-        return Segment(self.outcome, cause, bool(stepped), t0, self.t,
-                       distance(y0, feet0, self.y, feet1, self.config), self._work - work0,
+        feet1 = d[K.D_FEET:K.D_FEET + 4]
+        self._mid = mid1 = hub_midpoint(y, feet1, self._R)
+        phi = self._phi
+        return Segment(outcome, cause, stepped, t0, self.t,
+                       float(along_slope(mid1[0] - mid0[0], mid1[1] - mid0[1], phi)),
+                       self._work - work0,
                        float(along_slope(feet1[2] - feet0[2], feet1[3] - feet0[3], phi)))
 
     @property
     def done(self) -> bool:
         """The run has ended: it failed, or reached t_end."""
-        return self.outcome is not Outcome.WALKING or self.t >= self.config.run.t_end
+        return self.outcome is not Outcome.WALKING or self.t >= self._t_end
 
     def raw(self) -> RawRun:
         """The run so far as one kernel result (events, samples, books)."""
-        events = (np.concatenate(self._events) if self._events
-                  else np.empty((0, K.EV_COLS)))
-        n_y = len(self.y)
-        if self._samples:
-            out_y = np.concatenate([s[0] for s in self._samples])
-            out_feet = np.concatenate([s[1] for s in self._samples])
-            out_work = np.concatenate([s[2] for s in self._samples])
-        else:
-            out_y, out_feet, out_work = np.empty((0, n_y)), np.empty((0, 4)), np.empty(0)
+        k = self._out_k
         lift_t, lift_wheel = self._lift_off
-        return RawRun(self.outcome.code, self.cause.value, self.t, self.y.copy(), self.data.copy(), events,
-                      self._out_times[:self._out_k], out_y, out_feet, out_work,
+        return RawRun(self.outcome.code, self.cause.value, self.t, self.y.copy(), self.data.copy(),
+                      self._events[:self._n_events].copy(), self._out_times[:k],
+                      self._out_y[:k].copy(), self._out_feet[:k].copy(), self._out_work[:k].copy(),
                       self._g_min.copy(), math.nan if lift_t == math.inf else lift_t,
                       lift_wheel, self._n_steps, self._n_rhs, np.asarray(self._model))
 
