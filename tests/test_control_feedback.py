@@ -189,6 +189,50 @@ def test_gait_feedback_lqr_is_control_closed_loop_and_stabilises_the_unstable_ga
 
 
 @pytest.mark.numerics
+def test_gait_feedback_plot_draws_the_closed_loops_multipliers_of_the_json(tmp_path, monkeypatch):
+    """`spinewalk gait --feedback lqr --json --plot`: the figure's closed-loop points (the
+    crosses, artist ``closed_loop``) are the --json output's closed-loop multipliers exactly
+    (the same numbers drawn, not recomputed), its open-loop points (circles) the open loop's
+    cycle's non-neutral multipliers, with the unit circle and a legend naming both loops."""
+    import json
+
+    from spinewalk.plots import figures
+
+    drawn = []
+    real = figures.multipliers_figure
+
+    def keep(*args, **kwargs):
+        drawn.append(real(*args, **kwargs))
+        return drawn[-1]
+
+    monkeypatch.setattr(figures, "multipliers_figure", keep)
+    plot = tmp_path / "multipliers.png"
+    result = _gait(*UNSTABLE_SET, "--feedback", "lqr", "--feedback-on", "A_bottom,A_top",
+                   "--json", "--plot", str(plot))
+    assert result.exit_code == 0, result.output
+    d = json.loads(result.stdout)
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (fig,) = drawn
+    (ax,) = fig.axes
+    lines = ax.get_lines()
+    closed = [line for line in lines if line.get_gid() == "closed_loop"]
+    assert len(closed) == 1 and closed[0].get_marker() == "x"
+    points = np.column_stack([closed[0].get_xdata(), closed[0].get_ydata()])
+    np.testing.assert_array_equal(points, np.array(d["closed_loop"]["multipliers"]))
+    (open_loop,) = [line for line in lines if line.get_label() == "open loop"]
+    assert open_loop.get_marker() == "o"
+    neutral = np.array(d["neutral"])
+    np.testing.assert_array_equal(np.column_stack([open_loop.get_xdata(), open_loop.get_ydata()]),
+                                  np.array(d["multipliers"])[~neutral])
+    (circle,) = [line for line in lines if line.get_label().startswith("unit circle")]
+    np.testing.assert_allclose(np.hypot(circle.get_xdata(), circle.get_ydata()), 1.0, atol=1e-15)
+    legend = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert {"open loop", "closed loop"} <= set(legend)
+    # The unstable open loop lies outside the circle and the closed loop inside: both in view.
+    assert max(np.abs(ax.get_xlim()).max(), np.abs(ax.get_ylim()).max()) >= np.abs(points).max()
+
+
+@pytest.mark.numerics
 def test_gait_feedback_speed_walks_at_v_ref_and_prints_both_loops_side_by_side():
     """`spinewalk gait --feedback speed` on the level walker: the closed loop's cycle walks at
     --v-ref to Newton's tolerance (the law's integral action), with one multiplier more than the

@@ -110,7 +110,8 @@ def gait(
     epsilon)^2) over the front's step period and the hubs' midpoint step length, each relative
     to the cycle's (gsn, and its parts gsn_period and gsn_step_length; docs/gait.md). With
     --feedback, a step-to-step feedback law built about that cycle and the closed loop's cycle
-    with its multipliers beside the open loop's (JSON: closed_loop; docs/how-to/control.md)."""
+    with its multipliers beside the open loop's (JSON: closed_loop; docs/how-to/control.md); its
+    --plot draws both loops' multipliers."""
     from ..analysis.gait import JACOBIANS, limit_cycle
 
     with interruptible():
@@ -131,7 +132,7 @@ def gait(
         if plot is not None:
             from ..plots.figures import multipliers_figure
 
-            multipliers_figure(cycle, plot)
+            multipliers_figure(cycle, plot, closed=None if closed is None else closed.closed)
     if as_json:
         out = {**cycle.to_dict(), **sensitivity}
         if closed is not None:

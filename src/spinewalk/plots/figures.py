@@ -53,21 +53,35 @@ def _save(fig, path):
     return fig
 
 
-def multipliers_figure(cycle, path: str | Path | None = None, ax=None):
+def multipliers_figure(cycle, path: str | Path | None = None, ax=None, closed=None):
     """The Floquet multipliers of a LimitCycle in the complex plane, with the unit circle;
-    structurally neutral ones hollow."""
+    structurally neutral ones hollow. ``closed``: a closed loop's cycle under a feedback law
+    (``spinewalk.control``'s ClosedLoop, as ``spinewalk gait --feedback`` builds), whose
+    multipliers are drawn over the open loop's as crosses (the artist with gid
+    ``closed_loop``)."""
     fig = None
     if ax is None:
         fig, ax = plt.subplots(figsize=(4.5, 4.5))
     t = np.linspace(0, 2 * np.pi, 361)
-    ax.plot(np.cos(t), np.sin(t), color="0.5", lw=1)
+    ax.plot(np.cos(t), np.sin(t), color="0.5", lw=1, label=r"unit circle $|\mu| = 1$")
     mu = cycle.multipliers
     neutral = cycle.neutral
-    ax.plot(mu[~neutral].real, mu[~neutral].imag, "o", color="C0", label="multipliers")
+    ax.plot(mu[~neutral].real, mu[~neutral].imag, "o", color="C0",
+            label="multipliers" if closed is None else "open loop")
     if neutral.any():
         ax.plot(mu[neutral].real, mu[neutral].imag, "o", mfc="none", color="C1",
                 label="structurally neutral")
-    lim = max(1.1, float(np.max(np.abs(mu))) * 1.1)
+    radius = float(np.max(np.abs(mu)))
+    title = (f"period-{cycle.period} cycle, {'stable' if cycle.stable else 'unstable'}: "
+             f"|mu|max = {cycle.spectral_radius:.3f}")
+    if closed is not None:
+        lam = np.asarray(closed.multipliers)
+        ax.plot(lam.real, lam.imag, "x", color="C3", ms=8, mew=1.6, label="closed loop",
+                gid="closed_loop")
+        radius = max(radius, float(np.max(np.abs(lam))))
+        title = (f"open loop |mu|max = {cycle.spectral_radius:.3f}, closed loop "
+                 f"{closed.spectral_radius:.3f} ({'stable' if closed.stable else 'unstable'})")
+    lim = max(1.1, radius * 1.1)
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)
     ax.set_aspect("equal")
@@ -75,8 +89,7 @@ def multipliers_figure(cycle, path: str | Path | None = None, ax=None):
     ax.axvline(0, color="0.85", lw=0.8, zorder=0)
     ax.set_xlabel(r"Re $\mu$ [-]")
     ax.set_ylabel(r"Im $\mu$ [-]")
-    ax.set_title(f"period-{cycle.period} cycle, {'stable' if cycle.stable else 'unstable'}: "
-                 f"|mu|max = {cycle.spectral_radius:.3f}", fontsize=9)
+    ax.set_title(title, fontsize=9)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=7, ncol=2, frameon=False)
     if fig is not None:
         fig.tight_layout()
