@@ -193,15 +193,25 @@ def actuators(t, y, p):
         rate = TWO_PI * y[DTH_F] / (2.0 * alpha0)
     sa = np.sin(arg)
     ca = np.cos(arg)
-    if p.data[D_FB_CLOCK] != FB_OFF:
-        return _feedback_actuators(t, y, p, sa, ca, rate, r, dr, zero)
     m = p.model
-    u0, du0 = _stroke(sa, ca, rate, r, dr, m[P_AMP], m[P_SIN_PSI], m[P_COS_PSI], zero)
-    u1, du1 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 1], m[P_SIN_PSI + 1], m[P_COS_PSI + 1], zero)
-    u2, du2 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 2], m[P_SIN_PSI + 2], m[P_COS_PSI + 2], zero)
-    u3, du3 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 3], m[P_SIN_PSI + 3], m[P_COS_PSI + 3], zero)
-    tr = _torque(sa, ca, r, m[P_TORQUE], m[P_SIN_PSI_T], m[P_COS_PSI_T], zero)
-    tf = _torque(sa, ca, r, m[P_TORQUE + 1], m[P_SIN_PSI_T + 1], m[P_COS_PSI_T + 1], zero)
+    d = p.data
+    A0, A1, A2, A3 = m[P_AMP], m[P_AMP + 1], m[P_AMP + 2], m[P_AMP + 3]
+    T0, T1 = m[P_TORQUE], m[P_TORQUE + 1]
+    clock = d[D_FB_CLOCK]
+    if clock == FB_HOLD:
+        # Constant amplitude corrections over this step (:func:`memory_mode`): the phase
+        # controller's strokes with the corrected amplitudes (the blend's numbers, at no cost).
+        A0, A1 = A0 + d[D_FB_FROM], A1 + d[D_FB_FROM + 1]
+        A2, A3 = A2 + d[D_FB_FROM + 2], A3 + d[D_FB_FROM + 3]
+        T0, T1 = T0 + d[D_FB_FROM + HINGE], T1 + d[D_FB_FROM + HINGE + 1]
+    elif clock != FB_OFF:
+        return _feedback_actuators(t, y, p, sa, ca, rate, r, dr, zero)
+    u0, du0 = _stroke(sa, ca, rate, r, dr, A0, m[P_SIN_PSI], m[P_COS_PSI], zero)
+    u1, du1 = _stroke(sa, ca, rate, r, dr, A1, m[P_SIN_PSI + 1], m[P_COS_PSI + 1], zero)
+    u2, du2 = _stroke(sa, ca, rate, r, dr, A2, m[P_SIN_PSI + 2], m[P_COS_PSI + 2], zero)
+    u3, du3 = _stroke(sa, ca, rate, r, dr, A3, m[P_SIN_PSI + 3], m[P_COS_PSI + 3], zero)
+    tr = _torque(sa, ca, r, T0, m[P_SIN_PSI_T], m[P_COS_PSI_T], zero)
+    tf = _torque(sa, ca, r, T1, m[P_SIN_PSI_T + 1], m[P_COS_PSI_T + 1], zero)
     return (u0, u1, u2, u3), (du0, du1, du2, du3), (tr, tf)
 
 
@@ -253,26 +263,16 @@ def memory_mode(data, clock):
 
 @njit(cache=True, inline='always')
 def _feedback_actuators(t, y, p, sa, ca, rate, r, dr, zero):
-    """:func:`actuators` of a phase controller with step-to-step feedback (layout.D_FB_*): each
-    actuator's amplitude A_j + a_j(sigma) and phase psi_j + e_j(sigma), a_j and e_j blending from
-    the memory's D_FB_FROM to its D_FB_TO values with :func:`blend`. With every correction 0 the
+    """:func:`actuators` of a phase controller with step-to-step feedback whose corrections
+    blend over the step (layout.D_FB_*, FB_PHASE or FB_TIME): each actuator's amplitude
+    A_j + a_j(sigma) and phase psi_j + e_j(sigma), a_j and e_j blending from the memory's
+    D_FB_FROM to its D_FB_TO values with :func:`blend`. With every correction 0 the
     strokes and torques are the phase controller's to the bit (A_j + 0 = A_j, and the phases'
     precomputed sines are used while a phase correction is 0 at both ends); whoever writes the
-    memory sets D_FB_CLOCK by :func:`memory_mode`: FB_OFF while every correction is 0, which
-    saves this path's cost, and FB_HOLD while the corrections are constant amplitudes."""
+    memory sets D_FB_CLOCK by :func:`memory_mode`: FB_OFF while every correction is 0 and FB_HOLD
+    while the corrections are constant amplitudes, which :func:`actuators` computes without this
+    path's cost."""
     m = p.model
-    d = p.data
-    if d[D_FB_CLOCK] == FB_HOLD:
-        # Constant amplitude corrections over this step (:func:`memory_mode`): the phase
-        # controller's strokes with the corrected amplitudes (the blended formula's numbers, at
-        # its cost).
-        u0, du0 = _stroke(sa, ca, rate, r, dr, m[P_AMP] + d[D_FB_FROM], m[P_SIN_PSI], m[P_COS_PSI], zero)
-        u1, du1 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 1] + d[D_FB_FROM + 1], m[P_SIN_PSI + 1], m[P_COS_PSI + 1], zero)
-        u2, du2 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 2] + d[D_FB_FROM + 2], m[P_SIN_PSI + 2], m[P_COS_PSI + 2], zero)
-        u3, du3 = _stroke(sa, ca, rate, r, dr, m[P_AMP + 3] + d[D_FB_FROM + 3], m[P_SIN_PSI + 3], m[P_COS_PSI + 3], zero)
-        tr = _torque(sa, ca, r, m[P_TORQUE] + d[D_FB_FROM + HINGE], m[P_SIN_PSI_T], m[P_COS_PSI_T], zero)
-        tf = _torque(sa, ca, r, m[P_TORQUE + 1] + d[D_FB_FROM + HINGE + 1], m[P_SIN_PSI_T + 1], m[P_COS_PSI_T + 1], zero)
-        return (u0, u1, u2, u3), (du0, du1, du2, du3), (tr, tf)
     b, db = blend(t, y, p)
     u0, du0 = _fed(p, 0, m[P_AMP], m[P_PSI], m[P_SIN_PSI], m[P_COS_PSI], sa, ca, rate, r, dr, b, db, zero)
     u1, du1 = _fed(p, 1, m[P_AMP + 1], m[P_PSI + 1], m[P_SIN_PSI + 1], m[P_COS_PSI + 1], sa, ca, rate, r, dr, b, db, zero)
