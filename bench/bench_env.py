@@ -1,7 +1,8 @@
 """Benchmark of the Gymnasium environment: its steps per second (event mode) against a plain
 ``simulate`` of the same length.
 
-    .venv/bin/python bench/bench_env.py [--what both|env|simulate] [--episodes 20] [--json FILE]
+    .venv/bin/python bench/bench_env.py [--what both|env|simulate] [--episodes 20] [--action 0]
+                                        [--json FILE]
 
 One episode is the ``level-walker`` preset's 40 s run: in the environment, ``reset`` and one
 ``step`` per front touchdown (about 210 steps) to the run's ``t_end``, with zero actions (the
@@ -13,7 +14,8 @@ warm-up episode (the numba cache loaded), CPU and wall seconds of ``--episodes``
 interleaved so that a drifting machine loads all alike. Goal: environment / simulate <= 1.5.
 
 ``--what env`` or ``--what simulate`` runs only one side (for a whole-process comparison with
-an external timer: the same number of episodes, start-up included).
+an external timer: the same number of episodes, start-up included); ``--action A`` gives the
+``--what env`` side's action at every step (default 0: the preset's strokes).
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--what", choices=("both", "env", "simulate"), default="both")
     ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--action", type=float, default=0.0)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     config = sw.preset("level-walker")
@@ -66,7 +69,7 @@ def main() -> None:
              "simulate_events": lambda: simulate_episode(config, 0.0),
              "simulate_200Hz": lambda: simulate_episode(config, 200.0)}
     if args.what == "env":
-        sides = {"env": sides["env"]}
+        sides = {"env": lambda: env_episode(env, args.action)}
     elif args.what == "simulate":
         sides = {"simulate_events": sides["simulate_events"]}
     for fn in sides.values():  # warm-up: the kernels from numba's cache
