@@ -57,6 +57,50 @@ def test_the_feedback_path_with_zero_corrections_is_the_phase_controllers_to_the
             assert np.array(a[0] + a[1] + a[2]).tobytes() == np.array(b[0] + b[1] + b[2]).tobytes()
 
 
+def test_a_held_memory_is_the_blend_of_equal_ends_and_the_corrected_walker_to_the_bit():
+    """Constant amplitude corrections (the same at both ends, no phase corrected) are held
+    (memory_mode gives FB_HOLD, decided once per step): the held strokes, rates and torques are
+    the blend's on the same memory (FB_PHASE) and the phase controller's of the walker whose
+    amplitudes are the corrected ones, bit for bit, at any state and time (ramp-in included).
+    A memory that moves or corrects a phase blends with the clock given; all zeros is off."""
+    from spinewalk.control.stepper import CORRECTIONS
+
+    rng = np.random.default_rng(11)
+    for name in ("level-walker", "level-walker-hinge"):
+        cfg = sw.preset(name)
+        p = pack(cfg, sw.rest_state(cfg))
+        driven = list(cfg.actuation.driven_actuators)
+        nominal = np.array(cfg.actuation.amplitudes + cfg.actuation.torques)
+        corr = np.zeros(K.N_FB)
+        corr[driven] = rng.uniform(-0.3, 0.3, len(driven)) * np.abs(nominal[driven])
+        data = p.data.copy()
+        data[K.D_FB_FROM:K.D_FB_FROM + K.N_FB] = corr
+        data[K.D_FB_TO:K.D_FB_TO + K.N_FB] = corr
+        assert K.memory_mode(data, K.FB_PHASE) == K.FB_HOLD
+        held, blended = data.copy(), data.copy()
+        held[K.D_FB_CLOCK] = K.FB_HOLD
+        blended[K.D_FB_CLOCK] = K.FB_PHASE
+        corrected = cfg.replace(**{CORRECTIONS[j]: float(nominal[j] + corr[j]) for j in driven})
+        plain = pack(corrected, sw.rest_state(corrected))
+        for _ in range(200):
+            y = np.zeros(K.NY)
+            y[:K.N_MECH] = rng.uniform(-1, 1, K.N_MECH)
+            t = rng.uniform(0, 0.6)
+            outs = [K.actuators(t, y, q) for q in (K.Packed(p.model, held),
+                                                    K.Packed(p.model, blended), plain)]
+            a, b, c = (np.array(o[0] + o[1] + o[2]).tobytes() for o in outs)
+            assert a == b == c
+        moving = data.copy()
+        moving[K.D_FB_TO + driven[0]] += 1e-4
+        assert K.memory_mode(moving, K.FB_PHASE) == K.FB_PHASE
+        assert K.memory_mode(moving, K.FB_TIME) == K.FB_TIME
+        phase = data.copy()
+        phase[K.D_FB_FROM + K.N_ACTUATORS + driven[0]] = 0.1
+        phase[K.D_FB_TO + K.N_ACTUATORS + driven[0]] = 0.1
+        assert K.memory_mode(phase, K.FB_PHASE) == K.FB_PHASE
+        assert K.memory_mode(p.data, K.FB_PHASE) == K.FB_OFF
+
+
 def test_a_new_target_keeps_every_stroke_and_its_rate_continuous_at_the_touchdown():
     """The stroke just before a front touchdown (gait phase s = 1, blending m0 -> m1) equals the
     one just after (s = 0, blending m1 -> m2), and so do their rates at the same dtheta_f: the
