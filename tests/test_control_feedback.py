@@ -57,6 +57,50 @@ def test_the_feedback_path_with_zero_corrections_is_the_phase_controllers_to_the
             assert np.array(a[0] + a[1] + a[2]).tobytes() == np.array(b[0] + b[1] + b[2]).tobytes()
 
 
+def test_a_held_memory_is_the_blend_of_equal_ends_and_the_corrected_walker_to_the_bit():
+    """Constant amplitude corrections (the same at both ends, no phase corrected) are held
+    (memory_mode gives FB_HOLD, decided once per step): the held strokes, rates and torques are
+    the blend's on the same memory (FB_PHASE) and the phase controller's of the walker whose
+    amplitudes are the corrected ones, bit for bit, at any state and time (ramp-in included).
+    A memory that moves or corrects a phase blends with the clock given; all zeros is off."""
+    from spinewalk.control.stepper import CORRECTIONS
+
+    rng = np.random.default_rng(11)
+    for name in ("level-walker", "level-walker-hinge"):
+        cfg = sw.preset(name)
+        p = pack(cfg, sw.rest_state(cfg))
+        driven = list(cfg.actuation.driven_actuators)
+        nominal = np.array(cfg.actuation.amplitudes + cfg.actuation.torques)
+        corr = np.zeros(K.N_FB)
+        corr[driven] = rng.uniform(-0.3, 0.3, len(driven)) * np.abs(nominal[driven])
+        data = p.data.copy()
+        data[K.D_FB_FROM:K.D_FB_FROM + K.N_FB] = corr
+        data[K.D_FB_TO:K.D_FB_TO + K.N_FB] = corr
+        assert K.memory_mode(data, K.FB_PHASE) == K.FB_HOLD
+        held, blended = data.copy(), data.copy()
+        held[K.D_FB_CLOCK] = K.FB_HOLD
+        blended[K.D_FB_CLOCK] = K.FB_PHASE
+        corrected = cfg.replace(**{CORRECTIONS[j]: float(nominal[j] + corr[j]) for j in driven})
+        plain = pack(corrected, sw.rest_state(corrected))
+        for _ in range(200):
+            y = np.zeros(K.NY)
+            y[:K.N_MECH] = rng.uniform(-1, 1, K.N_MECH)
+            t = rng.uniform(0, 0.6)
+            outs = [K.actuators(t, y, q) for q in (K.Packed(p.model, held),
+                                                    K.Packed(p.model, blended), plain)]
+            a, b, c = (np.array(o[0] + o[1] + o[2]).tobytes() for o in outs)
+            assert a == b == c
+        moving = data.copy()
+        moving[K.D_FB_TO + driven[0]] += 1e-4
+        assert K.memory_mode(moving, K.FB_PHASE) == K.FB_PHASE
+        assert K.memory_mode(moving, K.FB_TIME) == K.FB_TIME
+        phase = data.copy()
+        phase[K.D_FB_FROM + K.N_ACTUATORS + driven[0]] = 0.1
+        phase[K.D_FB_TO + K.N_ACTUATORS + driven[0]] = 0.1
+        assert K.memory_mode(phase, K.FB_PHASE) == K.FB_PHASE
+        assert K.memory_mode(p.data, K.FB_PHASE) == K.FB_OFF
+
+
 def test_a_new_target_keeps_every_stroke_and_its_rate_continuous_at_the_touchdown():
     """The stroke just before a front touchdown (gait phase s = 1, blending m0 -> m1) equals the
     one just after (s = 0, blending m1 -> m2), and so do their rates at the same dtheta_f: the
@@ -186,6 +230,50 @@ def test_gait_feedback_lqr_is_control_closed_loop_and_stabilises_the_unstable_ga
     assert cl_d["spectral_radius"] == pytest.approx(cl.spectral_radius, abs=1e-12)
     mu_open = np.array([complex(*m) for m in cl_d["open_loop_multipliers"]])
     np.testing.assert_allclose(mu_open, cl.open_loop_multipliers, rtol=0, atol=1e-12)
+
+
+@pytest.mark.numerics
+def test_gait_feedback_plot_draws_the_closed_loops_multipliers_of_the_json(tmp_path, monkeypatch):
+    """`spinewalk gait --feedback lqr --json --plot`: the figure's closed-loop points (the
+    crosses, artist ``closed_loop``) are the --json output's closed-loop multipliers exactly
+    (the same numbers drawn, not recomputed), its open-loop points (circles) the open loop's
+    cycle's non-neutral multipliers, with the unit circle and a legend naming both loops."""
+    import json
+
+    from spinewalk.plots import figures
+
+    drawn = []
+    real = figures.multipliers_figure
+
+    def keep(*args, **kwargs):
+        drawn.append(real(*args, **kwargs))
+        return drawn[-1]
+
+    monkeypatch.setattr(figures, "multipliers_figure", keep)
+    plot = tmp_path / "multipliers.png"
+    result = _gait(*UNSTABLE_SET, "--feedback", "lqr", "--feedback-on", "A_bottom,A_top",
+                   "--json", "--plot", str(plot))
+    assert result.exit_code == 0, result.output
+    d = json.loads(result.stdout)
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (fig,) = drawn
+    (ax,) = fig.axes
+    lines = ax.get_lines()
+    closed = [line for line in lines if line.get_gid() == "closed_loop"]
+    assert len(closed) == 1 and closed[0].get_marker() == "x"
+    points = np.column_stack([closed[0].get_xdata(), closed[0].get_ydata()])
+    np.testing.assert_array_equal(points, np.array(d["closed_loop"]["multipliers"]))
+    (open_loop,) = [line for line in lines if line.get_label() == "open loop"]
+    assert open_loop.get_marker() == "o"
+    neutral = np.array(d["neutral"])
+    np.testing.assert_array_equal(np.column_stack([open_loop.get_xdata(), open_loop.get_ydata()]),
+                                  np.array(d["multipliers"])[~neutral])
+    (circle,) = [line for line in lines if line.get_label().startswith("unit circle")]
+    np.testing.assert_allclose(np.hypot(circle.get_xdata(), circle.get_ydata()), 1.0, atol=1e-15)
+    legend = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert {"open loop", "closed loop"} <= set(legend)
+    # The unstable open loop lies outside the circle and the closed loop inside: both in view.
+    assert max(np.abs(ax.get_xlim()).max(), np.abs(ax.get_ylim()).max()) >= np.abs(points).max()
 
 
 @pytest.mark.numerics

@@ -26,7 +26,8 @@ _LAZY = {
     "crossing": "witness", "guards": "witness", "judge": "witness",
     "half_inertia": "impact", "impact_map": "impact", "impact_reset": "impact",
     "observe": "run", "observe_extra": "run", "simulate_kernel": "run", "RunResult": "run",
-    "step_batch": "run", "extra_actuators": "walker", "extra_lengths": "walker",
+    "advance_run": "run", "step_batch": "run", "extra_actuators": "walker",
+    "extra_lengths": "walker",
     "Options": "integrator",
     "cable": "walker", "cable_lengths": "walker", "cable_tension": "walker",
     "kinetic_gravity": "walker", "mechanics_driven": "walker", "mechanics_work": "walker",
@@ -34,7 +35,7 @@ _LAZY = {
     "strokes": "walker", "actuators": "walker", "hinge_power": "walker",
     "elastic_energy": "walker", "energy": "walker", "ground_reaction": "walker",
     "half_kinematics": "walker", "mechanics": "walker", "mechanics_full": "walker",
-    "point": "walker", "rhs": "walker",
+    "point": "walker", "rhs": "walker", "memory_mode": "walker",
 }
 _MODULES = {"integrator", "interrupt", "run", "walker", "witness", "impact", "tableau",
             "variational", "hybrid", "events"}
