@@ -227,3 +227,21 @@ def test_the_summary_table_lists_extra_tension_only_with_extra_cables():
     assert float(row.split("\u2502")[2]) > 0  # the value column, between box rules
     as_json = CliRunner().invoke(app, ["simulate", "--t-end", "0.5", "--json"])
     assert json.loads(as_json.stdout)["extra_tension_max_N"] is None
+
+
+def test_the_stepper_counts_a_driven_extra_cables_work_as_simulate_does():
+    """control.Stepper (one front step a call, the environment's and the feedback laws' runner)
+    walks the same run as simulate, so its W+ so far is simulate's W+ to the bit, the driven
+    extra cable's W_x+ included (packing.actuator_work's rule, shared by both)."""
+    from spinewalk.control.stepper import Stepper
+
+    cfg = sw.make_config(controller="phase", t_ramp=1.0, t_end=6.0,
+                         extra_cable=[{"from": "rear:H", "to": "front:H", "k": 200.0, "A": 0.01,
+                                       "psi": 1.0}])
+    whole = sw.simulate(cfg)
+    st = Stepper(cfg)
+    while not st.done:
+        st.advance()
+    assert whole.actuator_work[0] > 0.0
+    assert st.work_pos == whole.actuator_work[0]
+    assert st.trajectory().actuator_work == whole.actuator_work

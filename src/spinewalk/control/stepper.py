@@ -118,6 +118,7 @@ class Stepper:
         self.data = packed.data.copy()
         self._clock_code = K.FB_PHASE if clock == "phase" else K.FB_TIME
         self.clock = clock
+        self._driven = np.array(config.actuation.driven_actuators, dtype=int)
         self.y = start_vector(config, start)
         self._work = 0.0
         self.t = 0.0
