@@ -259,3 +259,25 @@ def test_a_rod_whose_inertia_overflows_is_a_parameter_error():
     OverflowError (the per-wheel checks compute the same products)."""
     with pytest.raises(ParameterError, match="'L'"):
         sw.make_config(L=1e300)
+
+
+def test_a_tension_only_extra_cable_gets_central_differences_not_a_wrong_exact_jacobian():
+    """A tension-only extra cable's switches are not located (docs/model.md, General spine), so
+    the variational Jacobian would miss their jumps: on a hub-to-hub tension-only cable that
+    goes slack and taut every step, it gave a largest multiplier of 0.62536 against 0.62993 by
+    central differences, with an error estimate of 2e-10. The exact Jacobian is refused with an
+    error naming the cable, and a limit cycle asked for "variational" is computed by central
+    differences (its method says so), so its multipliers are those of the map."""
+    from spinewalk.analysis.cycles import limit_cycle
+    from spinewalk.analysis.return_map import ReturnMap
+
+    cfg = sw.make_config(extra_cable=[{"from": "rear:H", "to": "front:H", "k": 300.0,
+                                       "law": "tension_only"}])
+    cycle = limit_cycle(cfg)  # jacobian="variational" asked, the default
+    assert cycle.jacobian_method == "fd" and "finite differences" in cycle.method
+    by_fd = limit_cycle(cfg, guess=cycle, jacobian="fd")
+    assert np.allclose(cycle.multipliers, by_fd.multipliers, atol=10 * by_fd.multiplier_error)
+    with pytest.raises(ParameterError, match="rear:H-front:H"):
+        ReturnMap(cfg, cycle.gap_m).linearize(cycle.fixed_point)
+    linear = sw.make_config(extra_cable=[{"from": "rear:H", "to": "front:H", "k": 300.0}])
+    assert limit_cycle(linear).jacobian_method == "variational"

@@ -11,7 +11,15 @@ import numpy as np
 
 from ..model.params import Config, ParameterError
 from .cycles import LimitCycle, limit_cycle, sort_multipliers
-from .return_map import JACOBIANS, TIGHTER, MapStep, ReturnMap, fd_steps, map_jacobian
+from .return_map import (
+    JACOBIANS,
+    TIGHTER,
+    MapStep,
+    ReturnMap,
+    fd_steps,
+    jacobian_method,
+    map_jacobian,
+)
 from .section import N_SECTION, SECTION_COORDS, GaitError, rest_gap
 
 # ---- parameters of a continuation --------------------------------------------------------------
@@ -198,7 +206,7 @@ class _ParamMap:
         if jacobian not in JACOBIANS:
             raise ParameterError(f"unknown Jacobian method '{jacobian}' (known: "
                                  f"{', '.join(JACOBIANS)})")
-        self.method = jacobian
+        self.method = jacobian_method(config, jacobian)  # fd for unlocated switches
         self.config = config
         self.param = param
         self.period = period

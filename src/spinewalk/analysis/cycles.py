@@ -37,6 +37,7 @@ from .return_map import (
     TIGHTER,
     ReturnMap,
     check_autonomous,
+    jacobian_method,
     map_jacobian,
 )
 from .section import (
@@ -300,7 +301,8 @@ def limit_cycle(config: Config | Mapping[str, Any] | None = None, period: int = 
     ``(z, gap)`` on the section. Newton shooting then solves ``P^n(z) = z``; it converges to
     unstable cycles as well, which plain simulation never shows. ``jacobian``: how Newton's and
     the multipliers' Jacobian is computed (``JACOBIANS``: "variational", the default, or "fd"
-    with step ``fd_step``).
+    with step ``fd_step``). A walker with a tension-only extra cable has no exact Jacobian (its
+    switches carry no saltation): "variational" then means "fd" (the cycle's ``method`` says so).
 
     Raises :class:`GaitError` (a ParameterError) when the guess does not walk or Newton fails.
     """
@@ -318,6 +320,7 @@ def limit_cycle(config: Config | Mapping[str, Any] | None = None, period: int = 
     if jacobian not in JACOBIANS:
         raise ParameterError(f"unknown Jacobian method '{jacobian}' (known: "
                              f"{', '.join(JACOBIANS)})")
+    jacobian = jacobian_method(config, jacobian)
     rmap = ReturnMap(config, gap, period, map_time_s)
     jac = None if jacobian == "fd" else (lambda x: rmap.jacobian(x, jacobian))
     z, residuals, _ = newton(rmap, z0, tol=tol, max_iter=max_iter, h=fd_step, jac=jac)

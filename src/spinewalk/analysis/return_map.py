@@ -40,6 +40,21 @@ STANCE_EXTENSION = 1e-3  # rad
 # and front steps (the change is then a multiple of the step length, ~0.38 m by default).
 GAP_TOL = 1e-6
 JACOBIANS = ("variational", "fd")
+
+
+def unlocated_switches(config: Config) -> list[str]:
+    """The extra cables whose tension-only law switches are not located (docs/model.md, "General
+    spine"): their slack/taut switches carry no saltation, so the variational Jacobian misses
+    their jumps and only central differences give the map's Jacobian. Their names, FROM-TO."""
+    s = config.spine
+    return [f"{c.from_}-{c.to}" for c in s.extra_cable
+            if (s.cable if c.law is None else c.law) == "tension_only"]
+
+
+def jacobian_method(config: Config, method: str) -> str:
+    """``method``, or "fd" where it is "variational" and :func:`unlocated_switches` has a
+    cable: the Jacobian a cycle of ``config`` can have exactly."""
+    return "fd" if method == "variational" and unlocated_switches(config) else method
 """How a Jacobian of the map is computed: the variational equations with saltation matrices
 (exact up to the integration error), or central finite differences with step ``fd_step``."""
 # The variational Jacobian's error estimate: the change when recomputed with tolerances this
@@ -182,7 +197,16 @@ class ReturnMap:
 
     def linearize(self, z: np.ndarray, tighter: float = 1.0) -> tuple[MapStep, np.ndarray]:
         """(step, DP^n at z) from the variational equations (``_kernel.variational``); with
-        ``tighter`` > 1 the integration tolerances are divided by it (an error estimate)."""
+        ``tighter`` > 1 the integration tolerances are divided by it (an error estimate).
+        ParameterError for a walker with a tension-only extra cable (:func:`unlocated_switches`):
+        its exact Jacobian is not available, central differences are (:meth:`jacobian`, "fd")."""
+        unlocated = unlocated_switches(self.config)
+        if unlocated:
+            raise ParameterError(f"the exact (variational) Jacobian does not cover the "
+                                 f"tension-only extra cable {unlocated[0]}: its switches are not "
+                                 f"located, so they carry no saltation; use central differences "
+                                 f"(jacobian='fd', --jacobian fd) or a linear law for it "
+                                 f"(docs/model.md, General spine)")
         self.n_jacobians += 1
         return self._run(z, True, tighter)
 
