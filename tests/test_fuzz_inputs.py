@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
@@ -344,6 +344,7 @@ def test_optimize_options(stubs, tmp_path_factory, params, objectives, constrain
                                   OBJECTIVES, CONSTRAINTS), max_size=2), VALUES), max_size=2),
               st.dictionaries(KEYS, SCALARS, max_size=2)),
     RAW_FILES))
+@example(doc={"param": {"m": [[]]}, "optimize": {}})  # choices that cannot be hashed
 def test_optimize_space_files(stubs, tmp_path_factory, doc):
     """``optimize --space FILE``: [param] and [optimize] tables of any content, parameters beside
     them, files that are not TOML: the study is opened only when all is valid, else one line

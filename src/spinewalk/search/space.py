@@ -175,10 +175,10 @@ def make_dimension(name: str, spec: str | Sequence) -> Dimension:
 
 
 def _choices(name: str, values: list, where: str) -> Dimension:
+    if not all(isinstance(v, (str, int, float, bool)) for v in values):  # before hashing them
+        raise ParameterError(f"{where}: choices must be numbers, booleans or words")
     if len(set(values)) != len(values):
         raise ParameterError(f"{where}: a choice is listed twice")
-    if not all(isinstance(v, (str, int, float, bool)) for v in values):
-        raise ParameterError(f"{where}: choices must be numbers, booleans or words")
     return Dimension(name, "choice", choices=tuple(values))
 
 
