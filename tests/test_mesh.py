@@ -95,6 +95,28 @@ def test_the_chain_solution_is_a_small_absorbing_chains_closed_form():
     assert isinstance(chain.matrix(), csr_matrix)
 
 
+def test_a_chain_that_can_walk_forever_has_an_infinite_mfpt_not_a_singular_solve():
+    """Point 1 keeps to itself with probability 1 (a class that never fails): from it, and from
+    points 0 and 2 that reach it, the expected steps are infinite, and I - Q is singular, so a
+    plain solve would print a huge finite number. Without the way into it (0 -> 0 instead of
+    0 -> 1) the start (point 2) has the closed form 1 + 0.9 * 1 / (1 - 0.5) = 2.8 steps, while
+    the stationary MFPT (of a walker that has forgotten its start, possibly in point 1) stays
+    infinite."""
+    into = M.Chain(points=3, rows=[(np.array([0, 1, 2]), np.array([1, 1, 0]),
+                                    np.array([0.5, 1.0, 0.9]))],
+                   initial=(np.array([2]), np.array([1.0])))
+    out = M.solve(into)
+    assert out["mfpt_steps"] == math.inf and out["mfpt_stationary"] == math.inf
+    assert not np.any(M.fails_surely(into.matrix()))
+    apart = M.Chain(points=3, rows=[(np.array([0, 1, 2]), np.array([0, 1, 0]),
+                                     np.array([0.5, 1.0, 0.9]))],
+                    initial=(np.array([2]), np.array([1.0])))
+    out = M.solve(apart)
+    assert out["mfpt_steps"] == pytest.approx(2.8, rel=1e-12)
+    assert out["mfpt_stationary"] == math.inf
+    assert list(M.fails_surely(apart.matrix())) == [True, False, True]
+
+
 def test_the_mesh_refuses_what_it_cannot_mesh():
     with pytest.raises(ParameterError, match="step terrain"):
         M.mesh_mfpt(make_config(terrain_sigma=0.03))
@@ -148,10 +170,10 @@ def test_the_mesh_agrees_with_monte_carlo(sigma, runs):
     seeds 0 .. runs - 1, every run failing within the 1000-step cap) widened by the mesh's own
     sampling noise: over sampling seeds 0, 1, 2 its estimate at sigma = 0.05 spreads 18.6 ..
     23.7 steps, so a factor NOISE on each side. The nearest-point mesh without its metric and risk
-    coordinate gave 31.2 here (1.7 times Monte Carlo's), which this test refuses. The
-    integrator's 1e-10 tolerances move a step's end state by ~1e-9, far below the mesh's spacing;
-    another CPU's rounding can only change which states the chaotic sampling walkers visit, i.e.
-    draw another sample of that noise."""
+    coordinate gave 31.2 here (1.7 times Monte Carlo's), which this test refuses. The mesh's
+    steps at rtol = atol = 1e-6 end within ~1e-5 of the exact state, far below the mesh's
+    spacing; another CPU's rounding can only change which states the chaotic sampling walkers
+    visit, i.e. draw another sample of that noise."""
     config = make_config(terrain="steps", terrain_sigma=sigma)
     mc = mfpt(config, runs=runs, max_steps=1000, workers=2)
     low, high = mc.estimate.ci95

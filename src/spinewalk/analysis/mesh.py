@@ -4,8 +4,9 @@
 On the step terrain (``terrain = steps``) the walker is a Markov chain on the front wheel's
 touchdowns. Its state right after one: the angles and rates (8), the feet's gap along the slope,
 the time since the rear's last forward touchdown (its stall clock), the offsets of the two stance
-feet's lines and the rear wheel's pending offset (the one its next forward touchdown meets, drawn
-at its last one). One front-to-front transition draws the front's next offset, which decides
+feet's lines, the rear wheel's pending offset (the one its next forward touchdown meets, drawn
+at its last one) and the offsets of the lines each wheel's previous foot stood on (a backward
+touchdown meets them). One front-to-front transition draws the front's next offset, which decides
 where the front lands, and at each rear touchdown in between the rear's next offset. That one
 steers the rest of the step (the rear's next leg must not have met its line by the front's
 touchdown), so it is drawn inside the step, never set afterwards: a mesh point costs a simulated
@@ -37,7 +38,13 @@ the least-squares linear map of the mean next state on the state, fitted to the 
 transitions): a difference the walker forgets in one step costs little. And a 14th coordinate
 carries the risk: the log-odds of failing on the next step, predicted by a least-squares quadratic
 fitted to the samples' exact one-step failure probabilities (the transitions give them), weighted
-by RISK_WEIGHT; so a result goes to a point about as likely to fail next as itself.
+by RISK_WEIGHT; so a result goes to a point about as likely to fail next as itself. T resolves
+few directions: on the default walker at sigma = 0.03 its singular values are 1, 0.07 and then
+below 0.04, so states differing in the others are lumped at any number of points. The previous
+feet's lines, part of the state (a backward touchdown meets them), are not coordinates: each
+point's steps start from its own, and with them as two more coordinates the mesh moved away from
+Monte Carlo (at sigma = 0.02, sampling seeds 0, 1, 2: 1254, 920, 1582 steps against 2098, 2541,
+2182 without, Monte Carlo 2087, 1795 .. 2441).
 
 With Q the transition matrix among the mesh points, the metastable MFPT is 1 / (1 - lambda_2),
 lambda_2 the largest eigenvalue of Q (the second of the whole chain, whose first, 1, is the
@@ -75,7 +82,9 @@ MEMORY = 5  # front steps of the linear map over which a snapping error is weigh
 RISK_WEIGHT = 3.0  # the risk coordinate's weight against the metric's strongest direction
 RISK_FLOOR = 1e-4  # one-step failure probabilities are clipped to [floor, 1 - floor] for the fit
 MAX_POINTS = 400_000
-N_MARKOV = 13  # coordinates of the Markov state (markov_coordinates)
+LEAK = 1e-12  # a row summing to less than 1 - LEAK leaks to failure (fails_surely)
+N_MARKOV = 13  # coordinates of the distance (markov_coordinates)
+N_LINES = 3  # its last ones: the lines' offsets [m], scaled by sigma
 _DRAWS = 3  # offsets per wheel in a transition's model vector (all 0: see _Mesh.steps)
 _CHUNK = 512  # transitions per task on the workers
 STEP_BUDGET = 2_000_000  # integrator steps a transition may take (beyond: a solver failure)
@@ -192,7 +201,9 @@ def markov_coordinates(y: np.ndarray, data: np.ndarray, phi: float) -> np.ndarra
     """The Markov state at front touchdowns (rows), unscaled: angles and rates, the feet's gap
     along the slope [m], the time since the rear's last forward touchdown [s] (the run state's
     D_LAST_STEP, kept relative to the touchdown), the front and rear stance lines' offsets and
-    the rear's pending one [m]."""
+    the rear's pending one [m]. The previous feet's lines (D_PREV, where a backward touchdown
+    lands) are left out: each point carries its own in its run state, and adding them to the
+    distance made the mesh worse (module docstring)."""
     feet = data[:, K.D_FEET:K.D_FEET + 4]
     gap = along_slope(feet[:, 2] - feet[:, 0], feet[:, 3] - feet[:, 1], phi)
     return np.column_stack([y[:, :K.N_MECH], gap, -data[:, K.D_LAST_STEP + K.REAR],
@@ -397,7 +408,7 @@ def build_chain(mesh: _Mesh, executor, samples: int, seed: int, progress=None) -
     y_s, d_s = sample(mesh, executor, samples, seed, chain)
     raw = markov_coordinates(y_s, d_s, mesh.phi)
     spread = np.maximum(raw.std(axis=0), 1e-3 * np.maximum(np.abs(raw).max(axis=0), 1e-9))
-    spread[-3:] = mesh.sigma
+    spread[-N_LINES:] = mesh.sigma
     mesh.spread = spread
     n = len(y_s)
     L = len(mesh.z)
@@ -486,11 +497,45 @@ def solve(chain: Chain) -> dict[str, float]:
         return {"lambda2": 0.0, "mfpt_stationary": 1.0, "mfpt_steps": 0.0}
     Q = chain.matrix()
     lam2 = _perron(Q)
-    visits = expected_visits(Q)
+    finite = fails_surely(Q)
+    visits = np.full(n, math.inf)
+    if np.any(finite):
+        visits[finite] = expected_visits(Q[finite][:, finite])
     to, p = chain.initial if chain.initial else (np.empty(0, dtype=int), np.empty(0))
-    steps = float(np.sum(p * visits[to]))
-    stationary = math.inf if lam2 >= 1.0 else 1.0 / (1.0 - lam2)
+    reached = p > 0
+    steps = float(np.sum(p[reached] * visits[to[reached]]))
+    stationary = (math.inf if lam2 >= 1.0 - LEAK or not np.all(finite)
+                  else 1.0 / (1.0 - lam2))
     return {"lambda2": lam2, "mfpt_stationary": stationary, "mfpt_steps": steps}
+
+
+def fails_surely(Q) -> np.ndarray:
+    """The points from which the chain fails with probability 1: those that cannot reach a set
+    of points without a way to failure (a closed class that never fails: from there, and from
+    every point that can reach it, the expected steps are infinite and (I - Q) is singular). A
+    point leaks to failure where its row sums to less than 1 - LEAK."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    n = Q.shape[0]
+
+    def reaching(targets: np.ndarray) -> np.ndarray:
+        """The points with a path to one of ``targets`` (themselves included): a search from an
+        extra node n, linked to the targets, over the reversed transitions."""
+        rev = Q.T.tocsr()
+        rows = np.concatenate([np.repeat(np.arange(n), np.diff(rev.indptr)),
+                               np.full(len(targets), n)])
+        cols = np.concatenate([rev.indices, targets])
+        graph = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + 1, n + 1))
+        found = np.zeros(n + 1, dtype=bool)
+        found[breadth_first_order(graph, n, directed=True, return_predecessors=False)] = True
+        return found[:n]
+
+    leaks = np.asarray(Q.sum(axis=1)).ravel() < 1.0 - LEAK
+    never = ~reaching(np.flatnonzero(leaks))
+    if not np.any(never):
+        return np.ones(n, dtype=bool)
+    return ~reaching(np.flatnonzero(never))
 
 
 def _perron(Q) -> float:
