@@ -179,3 +179,42 @@ def test_the_mesh_agrees_with_monte_carlo(sigma, runs):
     low, high = mc.estimate.ci95
     mesh = M.mesh_mfpt(config, samples=2000, coarse=20, workers=2).mesh
     assert low / NOISE <= mesh["mfpt_steps"] <= high * NOISE, (mesh["mfpt_steps"], low, high)
+
+
+def test_an_infinite_mesh_mfpt_is_told_for_what_it_is():
+    """A mesh without a path to failure from the start gives an infinite MFPT, which says that
+    its points miss the states the walker fails from, not that the walker never fails (Monte
+    Carlo fails at every sigma > 0 given time): each infinite one gets a warning line naming
+    its mesh, a finite one none, Monte Carlo's output none."""
+    from spinewalk.cli.mfpt import mesh_warnings
+
+    out = {"method": "mesh", "mfpt_steps": 2098.0, "mesh_points": 2000,
+           "mfpt_steps_coarse": math.inf, "mesh_points_coarse": 500}
+    (line,) = mesh_warnings(out)
+    assert "500-point mesh" in line and "mfpt_steps_coarse" in line and "--samples" in line
+    assert len(mesh_warnings({**out, "mfpt_steps": math.inf})) == 2
+    assert mesh_warnings({**out, "mfpt_steps_coarse": 21.0}) == []
+    assert mesh_warnings({"method": "mc", "mfpt_steps": None}) == []
+
+
+def test_the_mesh_command_warns_where_its_json_says_null():
+    """`spinewalk mfpt --method mesh --json` end to end on a smooth step terrain (sigma = 0.012,
+    where Monte Carlo's MFPT is above 1e4 steps and a 400-point mesh is expected to hold no path
+    to failure): stdout is one JSON object, and stderr warns exactly for the MFPTs that are null
+    there (which ones are null depends on which states the chaotic sampling visits, so the test
+    checks the agreement, not the count)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from spinewalk.cli import app
+
+    res = CliRunner().invoke(app, ["mfpt", "--method", "mesh", "--set", "terrain=steps", "--set",
+                                   "terrain_sigma=0.012", "--samples", "400", "--workers", "2",
+                                   "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    nulls = [k for k in ("mfpt_steps", "mfpt_steps_coarse") if out[k] is None]
+    assert res.stderr.count("holds no path to failure") == len(nulls)
+    for key in nulls:
+        assert f"({key} is infinite)" in res.stderr

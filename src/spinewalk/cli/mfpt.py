@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -27,6 +28,7 @@ from .common import (
     one_line,
     out_dir_interrupted,
     print_json,
+    say,
 )
 from .plotting import check_figure_path
 from .studies import DaskLocalOpt, NoProgressOpt, SchedulerOpt, WorkersOpt
@@ -131,10 +133,29 @@ def mfpt(
 
         mfpt_figure(result, plot, title=_title(params))
     out = result.to_dict()
+    for line in mesh_warnings(out):
+        say(line)
     if as_json:
         print_json(out)
         return
     _print(out, plot)
+
+
+def mesh_warnings(out: dict[str, Any]) -> list[str]:
+    """The lines that tell an infinite mesh MFPT for what it is: the mesh holds no path to
+    failure from the start, which says that its points miss the states the walker fails from,
+    not that the walker never fails (docs/how-to/rough-ground.md)."""
+    if out.get("method") != "mesh":
+        return []
+    lines = []
+    for key, points in (("mfpt_steps", "mesh_points"), ("mfpt_steps_coarse", "mesh_points_coarse")):
+        value = out.get(key)
+        if value is None or (isinstance(value, float) and math.isinf(value)):
+            lines.append(f"warning: the {out.get(points)}-point mesh holds no path to failure from "
+                         f"the start ({key} is infinite): its points miss the states this walker "
+                         f"fails from, which does not mean it never fails; use more --samples or "
+                         f"Monte Carlo (docs/how-to/rough-ground.md)")
+    return lines
 
 
 def _grid_axes(grid: list[str] | None, method: str, plot: Path | None) -> dict[str, list]:
