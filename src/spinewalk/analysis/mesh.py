@@ -518,13 +518,13 @@ def fails_surely(Q) -> np.ndarray:
     from scipy.sparse.csgraph import breadth_first_order
 
     n = Q.shape[0]
+    rev = Q.T.tocsr()
+    rev_rows = np.repeat(np.arange(n), np.diff(rev.indptr))
 
     def reaching(targets: np.ndarray) -> np.ndarray:
         """The points with a path to one of ``targets`` (themselves included): a search from an
         extra node n, linked to the targets, over the reversed transitions."""
-        rev = Q.T.tocsr()
-        rows = np.concatenate([np.repeat(np.arange(n), np.diff(rev.indptr)),
-                               np.full(len(targets), n)])
+        rows = np.concatenate([rev_rows, np.full(len(targets), n)])
         cols = np.concatenate([rev.indices, targets])
         graph = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + 1, n + 1))
         found = np.zeros(n + 1, dtype=bool)

@@ -40,6 +40,11 @@ STANCE_EXTENSION = 1e-3  # rad
 # and front steps (the change is then a multiple of the step length, ~0.38 m by default).
 GAP_TOL = 1e-6
 JACOBIANS = ("variational", "fd")
+"""How a Jacobian of the map is computed: the variational equations with saltation matrices
+(exact up to the integration error), or central finite differences with step ``fd_step``."""
+# The variational Jacobian's error estimate: the change when recomputed with tolerances this
+# many times tighter (DOP853 at rtol = atol = 1e-12 is still far from rounding).
+TIGHTER = 100.0
 
 
 def unlocated_switches(config: Config) -> list[str]:
@@ -55,11 +60,6 @@ def jacobian_method(config: Config, method: str) -> str:
     """``method``, or "fd" where it is "variational" and :func:`unlocated_switches` has a
     cable: the Jacobian a cycle of ``config`` can have exactly."""
     return "fd" if method == "variational" and unlocated_switches(config) else method
-"""How a Jacobian of the map is computed: the variational equations with saltation matrices
-(exact up to the integration error), or central finite differences with step ``fd_step``."""
-# The variational Jacobian's error estimate: the change when recomputed with tolerances this
-# many times tighter (DOP853 at rtol = atol = 1e-12 is still far from rounding).
-TIGHTER = 100.0
 
 
 def _cause_text(code: int) -> str:
