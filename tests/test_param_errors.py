@@ -25,7 +25,7 @@ def test_a_misspelt_name_is_a_parameter_error_with_the_closest_name(build, expec
 @pytest.mark.parametrize("build, words", [
     (lambda: sw.Walker(m=-1), ["invalid 'm' = -1", "(0, inf)"]),
     (lambda: sw.Spine(kappa=1.5), ["invalid 'kappa' = 1.5", "(0, 1)"]),
-    (lambda: sw.Run(t_end="long"), ["invalid 't_end'", "(0, 100000]"]),
+    (lambda: sw.Run(t_end="long"), ["invalid 't_end'", "(0, 1e+07]"]),
     (lambda: sw.Run(rtol=float("nan")), ["invalid 'rtol'"]),
     (lambda: sw.Walker(l_c=3.0), ["l_c must lie on the rod"]),
     (lambda: sw.Config(walker=3), ["invalid 'walker'"]),

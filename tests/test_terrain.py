@@ -463,6 +463,27 @@ def test_the_mfpt_command_counts_the_steps_of_its_runs():
     assert 0 < out["kernel_s"] < 60
 
 
+def test_a_monte_carlo_run_may_outlast_a_plain_runs_limit():
+    """``--max-steps 50000`` gives each run a t_end of (50000 + 2) x 5 s + 1 = 250011 s, past the
+    1e5 s a plain run may last: a run capped in front steps may last 1e7 s (its terrain is drawn
+    for its steps), so the command runs (sigma = 0.1, where the walker falls within seconds: one
+    cheap run). Past 1e7 s the cap is refused in one error; so is a plain run past 1e5 s, naming
+    max_steps_front."""
+    from spinewalk.analysis.mfpt import run_params
+
+    assert run_params(make_config(terrain_sigma=0.1), 50_000)["t_end"] == 250_011.0
+    result = CliRunner().invoke(app, ["mfpt", "--json", "--runs", "1", "--max-steps", "50000",
+                                      "--workers", "1", "--set", "terrain_sigma=0.1"])
+    assert result.exit_code == 0, (result.output, result.exception)
+    out = json.loads(result.stdout)
+    assert out["failures"] == 1 and out["max_steps"] == 50_000 and out["steps"] < 50
+    with pytest.raises(sw.ParameterError, match="lower max_steps"):
+        run_params(make_config(terrain_sigma=0.1), 2_000_000)
+    with pytest.raises(sw.ParameterError, match="max_steps_front > 0"):
+        sw.Run(t_end=2e5)
+    assert sw.Run(t_end=2e5, max_steps_front=1).t_end == 2e5
+
+
 def test_the_monte_carlo_tolerance_leaves_the_statistics_unchanged():
     """Monte Carlo integrates at rtol = atol = MC_TOLERANCE (1e-6), not the default 1e-10. What
     it estimates does not change: on the same 60 terrains (sigma = 0.05, where every run fails,

@@ -27,15 +27,13 @@ from typing import Any
 import numpy as np
 
 from ..model.codes import INVALID, OUTCOMES, WALKING
-from ..model.params import Config, ParameterError, as_config
+from ..model.params import T_END_MAX_CAPPED, Config, ParameterError, as_config
 from .mfpt_stats import MfptEstimate, mfpt_estimate
 
 METHODS = ("mc", "mesh")
 #: Default number of Monte Carlo runs and their cap in front steps.
 RUNS = 100
 MAX_STEPS = 1000
-#: The upper limit of t_end (Run.t_end); the runs' t_end is never the limit that stops them.
-_T_END_MAX = 1e5
 HISTOGRAM_BINS = 20
 #: The integrator's tolerance (rtol = atol) of the Monte Carlo runs and the mesh's steps, unless
 #: the configuration sets rtol or atol itself. A failure is a property of the terrain, not of the
@@ -102,10 +100,10 @@ def run_params(config: Config, max_steps: int) -> dict[str, Any]:
     if not isinstance(max_steps, int) or max_steps < 1:
         raise ParameterError(f"max_steps must be a number of front steps >= 1; got {max_steps!r}")
     t_end = (max_steps + 2) * config.run.stall_time + 1.0
-    if t_end > _T_END_MAX:
+    if t_end > T_END_MAX_CAPPED:
         raise ParameterError(f"max_steps = {max_steps} with stall_time = "
                              f"{config.run.stall_time:g} s would need t_end = {t_end:.4g} s, "
-                             f"above its limit {_T_END_MAX:g} s: lower max_steps or stall_time")
+                             f"above its limit {T_END_MAX_CAPPED:g} s: lower max_steps or stall_time")
     flat = config.flat()
     flat.update(max_steps_front=max_steps, t_end=t_end, output_rate=0.0, **tolerances(config))
     flat.pop("terrain_seed")

@@ -451,12 +451,20 @@ class Actuation(_Checked):
         return tuple(i for i, a in enumerate(amplitudes) if a != 0)
 
 
+#: The longest run [s] ...
+T_END_MAX = 1e5
+#: ... and the longest one capped in front steps (max_steps_front > 0), as Monte Carlo's runs
+#: are: their t_end must never be what stops them (analysis.mfpt.run_params).
+T_END_MAX_CAPPED = 1e7
+
+
 class Run(_Checked):
     """How to run: end time, integrator tolerances, outputs and the optional stop rules."""
 
     model_config = _STRICT
 
-    t_end: float = Field(40.0, gt=0, le=1e5, description="simulated time [s] (paper: 40 s)")
+    t_end: float = Field(40.0, gt=0, le=T_END_MAX_CAPPED, description="simulated time [s] "
+                         "(paper: 40 s); above 1e5 s only with max_steps_front > 0")
     rtol: float = Field(1e-10, gt=0, lt=1e-2, description="relative tolerance of DOP853; the "
                         "default closes the 40 s energy balance to ~1e-9 of E(0)")
     atol: float = Field(1e-10, gt=0, lt=1e-2, description="absolute tolerance [rad, rad/s, J]")
@@ -483,6 +491,14 @@ class Run(_Checked):
     gait_tol: float = Field(1e-6, gt=0, description="Poincare states repeating within this "
                             "(rad, rad/s, m) define the gait period")
     max_period: int = Field(8, ge=1, le=10, description="largest gait period looked for")
+
+    @model_validator(mode="after")
+    def _long_runs_count_steps(self) -> Run:
+        if self.t_end > T_END_MAX and self.max_steps_front == 0:
+            raise ValueError(f"t_end = {self.t_end:g} s is above {T_END_MAX:g} s, which only a "
+                             f"run capped in front steps may go past (max_steps_front > 0: its "
+                             f"terrain is drawn for its steps, not for its time)")
+        return self
 
 
 class Terrain(_Checked):
