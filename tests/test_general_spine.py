@@ -158,6 +158,21 @@ def test_bad_overrides_name_their_field(params, field):
 HUB_TO_HUB = {"from": "rear:H", "to": "front:H"}
 
 
+def test_an_extra_cables_unset_values_are_the_shared_ones():
+    """docs/model.md, "General spine": an extra cable's k, c and law default to the shared k, c
+    and cable; what it sets is its own. The kernel's record and the gait analysis' choice of
+    Jacobian read them through Spine.extra_law."""
+    from spinewalk.analysis.return_map import unlocated_switches
+
+    spine = sw.Spine(k=250.0, c=3.0, cable="tension_only",
+                     extra_cable=[HUB_TO_HUB, {**HUB_TO_HUB, "k": 40.0, "law": "linear"}])
+    assert tuple(spine.extra_law(0)) == (250.0, 3.0, "tension_only")
+    assert tuple(spine.extra_law(1)) == (40.0, 3.0, "linear")
+    config = sw.make_config(k=250.0, c=3.0, cable="tension_only",
+                            extra_cable=[HUB_TO_HUB, {**HUB_TO_HUB, "k": 40.0, "law": "linear"}])
+    assert unlocated_switches(config) == ["rear:H-front:H"]
+
+
 def test_an_extra_cable_without_stiffness_or_damping_changes_nothing():
     """An extra cable with k = c = 0 pulls with exactly 0: the run is the paper's to the bit."""
     base = sw.simulate(**SHORT)

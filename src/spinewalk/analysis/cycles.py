@@ -84,9 +84,8 @@ def sort_multipliers(mu: np.ndarray, vectors: np.ndarray | None = None):
 def neutral_count(config: Config) -> int:
     """Multipliers that are exactly 1 for a structural reason (see the module doc)."""
     w, s = config.walker, config.spine
-    idle = [(law.k, law.c) for law in s.laws] + [
-        (s.k if e.k is None else e.k, s.c if e.c is None else e.c) for e in s.extra_cable]
-    if all(k == 0 and c == 0 for k, c in idle):
+    laws = list(s.laws) + [s.extra_law(i) for i in range(len(s.extra_cable))]
+    if all(law.k == 0 and law.c == 0 for law in laws):
         return 5 if all(b.l_c == 0 for b in w.bodies) else 1
     return 0
 

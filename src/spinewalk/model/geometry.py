@@ -247,10 +247,9 @@ def extra_cable_records(config: Config) -> np.ndarray:
                                                           extra_cable_ends(config))):
         row = out[i]
         row[K.EX_HALF_P], row[K.EX_S_P], row[K.EX_HALF_Q], row[K.EX_S_Q] = hp, sp, hq, sq
-        row[K.EX_K] = s.k if cable.k is None else cable.k
-        row[K.EX_C] = s.c if cable.c is None else cable.c
-        law = s.cable if cable.law is None else cable.law
-        row[K.EX_LAW] = K.CABLE_TENSION_ONLY if law == "tension_only" else K.CABLE_LINEAR
+        law = s.extra_law(i)
+        row[K.EX_K], row[K.EX_C] = law.k, law.c
+        row[K.EX_LAW] = K.CABLE_TENSION_ONLY if law.law == "tension_only" else K.CABLE_LINEAR
         row[K.EX_LN] = lengths[i] if cable.natural_length is None else cable.natural_length
         row[K.EX_A], row[K.EX_PSI] = cable.A, cable.psi
         row[K.EX_SIN_PSI], row[K.EX_COS_PSI] = np.sin(cable.psi), np.cos(cable.psi)

@@ -351,6 +351,12 @@ class Spine(_Checked):
         """The four cables' laws, in cable order (:meth:`law`)."""
         return tuple(self.law(j) for j in range(4))
 
+    def extra_law(self, i: int) -> Law:
+        """Extra cable i's force law, each of its own values or the shared one."""
+        e = self.extra_cable[i]
+        return Law(self.k if e.k is None else e.k, self.c if e.c is None else e.c,
+                   self.cable if e.law is None else e.law)
+
 
 AMPLITUDES = tuple(f"A_{c}" for c in CABLE_KEYS)
 PHASES = tuple(f"psi_{c}" for c in CABLE_KEYS)
