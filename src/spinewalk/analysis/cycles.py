@@ -84,8 +84,7 @@ def sort_multipliers(mu: np.ndarray, vectors: np.ndarray | None = None):
 def neutral_count(config: Config) -> int:
     """Multipliers that are exactly 1 for a structural reason (see the module doc)."""
     w, s = config.walker, config.spine
-    laws = list(s.laws) + [s.extra_law(i) for i in range(len(s.extra_cable))]
-    if all(law.k == 0 and law.c == 0 for law in laws):
+    if all(law.k == 0 and law.c == 0 for law in s.laws + s.extra_laws):
         return 5 if all(b.l_c == 0 for b in w.bodies) else 1
     return 0
 

@@ -52,8 +52,8 @@ def unlocated_switches(config: Config) -> list[str]:
     spine"): their slack/taut switches carry no saltation, so the variational Jacobian misses
     their jumps and only central differences give the map's Jacobian. Their names, FROM-TO."""
     s = config.spine
-    return [f"{c.from_}-{c.to}" for i, c in enumerate(s.extra_cable)
-            if s.extra_law(i).law == "tension_only"]
+    return [f"{c.from_}-{c.to}" for c, law in zip(s.extra_cable, s.extra_laws)
+            if law.law == "tension_only"]
 
 
 def jacobian_method(config: Config, method: str) -> str:

@@ -150,7 +150,7 @@ def mesh_warnings(out: dict[str, Any]) -> list[str]:
     lines = []
     for key, points in (("mfpt_steps", "mesh_points"), ("mfpt_steps_coarse", "mesh_points_coarse")):
         if math.isinf(out[key]):
-            lines.append(f"warning: the {out.get(points)}-point mesh holds no path to failure from "
+            lines.append(f"warning: the {out[points]}-point mesh holds no path to failure from "
                          f"the start ({key} is infinite): its points miss the states this walker "
                          f"fails from, which does not mean it never fails; use more --samples or "
                          f"Monte Carlo (docs/how-to/rough-ground.md)")

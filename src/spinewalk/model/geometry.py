@@ -243,11 +243,10 @@ def extra_cable_records(config: Config) -> np.ndarray:
     s = config.spine
     out = np.zeros((len(s.extra_cable), K.EXTRA_SIZE))
     lengths = extra_cable_lengths(config)
-    for i, (cable, ((hp, sp), (hq, sq))) in enumerate(zip(s.extra_cable,
-                                                          extra_cable_ends(config))):
+    for i, (cable, law, ((hp, sp), (hq, sq))) in enumerate(zip(s.extra_cable, s.extra_laws,
+                                                               extra_cable_ends(config))):
         row = out[i]
         row[K.EX_HALF_P], row[K.EX_S_P], row[K.EX_HALF_Q], row[K.EX_S_Q] = hp, sp, hq, sq
-        law = s.extra_law(i)
         row[K.EX_K], row[K.EX_C] = law.k, law.c
         row[K.EX_LAW] = K.CABLE_TENSION_ONLY if law.law == "tension_only" else K.CABLE_LINEAR
         row[K.EX_LN] = lengths[i] if cable.natural_length is None else cable.natural_length

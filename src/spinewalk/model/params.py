@@ -357,6 +357,11 @@ class Spine(_Checked):
         return Law(self.k if e.k is None else e.k, self.c if e.c is None else e.c,
                    self.cable if e.law is None else e.law)
 
+    @property
+    def extra_laws(self) -> tuple[Law, ...]:
+        """The extra cables' laws, in their order (:meth:`extra_law`)."""
+        return tuple(self.extra_law(i) for i in range(len(self.extra_cable)))
+
 
 AMPLITUDES = tuple(f"A_{c}" for c in CABLE_KEYS)
 PHASES = tuple(f"psi_{c}" for c in CABLE_KEYS)
@@ -457,10 +462,10 @@ class Actuation(_Checked):
         return tuple(i for i, a in enumerate(amplitudes) if a != 0)
 
 
-#: The longest run [s] ...
+#: The longest run [s] without a cap in front steps ...
 T_END_MAX = 1e5
-#: ... and the longest one capped in front steps (max_steps_front > 0), as Monte Carlo's runs
-#: are: their t_end must never be what stops them (analysis.mfpt.run_params).
+#: ... and with one (max_steps_front > 0), as Monte Carlo's runs have: their t_end must never be
+#: what stops them (analysis.mfpt.run_params).
 T_END_MAX_CAPPED = 1e7
 
 
