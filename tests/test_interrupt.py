@@ -28,6 +28,9 @@ SETTLE_S = 1.0
 # The kernel polls for SIGINT after every accepted step (~10 us); Python then raises at once.
 # The bound leaves room for a loaded 2-core machine.
 REACT_S = 5.0
+# A child that must run to its end after the signal (SIGINT ignored, or a run in another thread)
+# needs its whole run: a few seconds of kernel time alone, many times that on a loaded machine.
+RUN_TO_END_S = 300.0
 
 
 def _child(code: str) -> subprocess.Popen:
@@ -44,11 +47,12 @@ def _wait_started(proc: subprocess.Popen) -> None:
     time.sleep(SETTLE_S)
 
 
-def _interrupt_and_collect(proc: subprocess.Popen) -> tuple[int, str, str, float]:
+def _interrupt_and_collect(proc: subprocess.Popen,
+                           timeout_s: float = REACT_S + 30) -> tuple[int, str, str, float]:
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
     try:
-        out, err = proc.communicate(timeout=REACT_S + 30)
+        out, err = proc.communicate(timeout=timeout_s)
     except subprocess.TimeoutExpired:
         proc.kill()
         out, err = proc.communicate()
@@ -128,7 +132,7 @@ def test_ignored_sigint_leaves_the_run_alone():
         print("finished", tr.outcome, tr.t_final, flush=True)
     """)
     _wait_started(proc)
-    rc, out, err, _ = _interrupt_and_collect(proc)
+    rc, out, err, _ = _interrupt_and_collect(proc, RUN_TO_END_S)
     assert rc == 0, err
     assert "finished walking 6000.0" in out, (out, err)
 
@@ -150,8 +154,12 @@ def test_sigint_while_a_worker_thread_runs_does_not_crash():
             result["tr"] = sw.simulate(t_end=12000, output_rate=0)
 
         worker = threading.Thread(target=work)
-        worker.start()
-        try:  # not join(): a KeyboardInterrupt inside join() can leave it returning early
+        # start() inside the try: it waits for the new thread to run, and on a loaded machine the
+        # worker's kernel may take the GIL before that wait returns, so the signal can land there.
+        # The thread runs either way. Not join(): a KeyboardInterrupt inside join() can leave it
+        # returning early.
+        try:
+            worker.start()
             while worker.is_alive():
                 time.sleep(0.05)
         except KeyboardInterrupt:
@@ -161,7 +169,7 @@ def test_sigint_while_a_worker_thread_runs_does_not_crash():
         print("worker", result["tr"].outcome, result["tr"].t_final, flush=True)
     """)
     _wait_started(proc)
-    rc, out, err, _ = _interrupt_and_collect(proc)
+    rc, out, err, _ = _interrupt_and_collect(proc, RUN_TO_END_S)
     assert rc == 0, (rc, out, err)
     assert "worker walking 12000.0" in out, (out, err)
     assert "main caught KeyboardInterrupt" in out, (out, err)
