@@ -218,3 +218,10 @@ def test_the_mesh_command_warns_where_its_json_says_null():
     assert res.stderr.count("holds no path to failure") == len(nulls)
     for key in nulls:
         assert f"({key} is infinite)" in res.stderr
+    # The table says "infinite" for each null, never a number.
+    from spinewalk.cli.mfpt import _summary
+
+    rows = dict(_summary(out))
+    for key, label in (("mfpt_steps", "MFPT from the start"), ("mfpt_steps_coarse",
+                                                               "coarser mesh")):
+        assert rows[label].startswith("infinite") == (out[key] is None), (key, rows[label])

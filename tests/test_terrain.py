@@ -461,6 +461,18 @@ def test_the_mfpt_command_counts_the_steps_of_its_runs():
     assert out["modes"] == modes
     assert sum(out["histogram"]["counts"]) == len(failed)
     assert 0 < out["kernel_s"] < 60
+    # The table a reader sees states the same numbers as the JSON: the estimate and its
+    # interval to 4 digits, the counts, each failure mode and cause.
+    table = CliRunner().invoke(app, [a for a in args if a != "--json"] + ["--no-progress"],
+                               env={"COLUMNS": "200"})
+    assert table.exit_code == 0, table.output
+    low, high = out["ci95"]
+    assert (f"{out['mfpt_steps']:.4g} front steps (95 %: {low:.4g} .. {high:.4g})"
+            in table.stdout)
+    assert f"6 of at most 30 front steps, {steps} steps in all" in table.stdout
+    assert f"{len(failed)}: " in table.stdout
+    for name, n in [*modes.items(), *out["causes"].items()]:
+        assert f"{name} {n}" in table.stdout or f"{name}: {n}" in table.stdout
 
 
 def test_a_monte_carlo_run_may_outlast_a_plain_runs_limit():
@@ -524,7 +536,7 @@ def test_the_mfpt_command_draws_progress_on_stderr_only():
     assert table.exit_code == 0, table.output
     assert "sweep" in table.stderr and "3/3" in table.stderr  # the bar, finished
     assert "sweep" not in table.stdout and "3/3" not in table.stdout
-    assert "mfpt_steps" in table.stdout and "mean first-passage time" in table.stdout
+    assert "MFPT" in table.stdout and "mean first-passage time" in table.stdout
     plain = CliRunner().invoke(app, [*args, "--json"], env=env)
     assert plain.exit_code == 0, plain.output
     assert set(json.loads(plain.stdout)) >= MFPT_KEYS  # stdout is the JSON document alone

@@ -222,16 +222,59 @@ def _title(params: dict[str, Any]) -> str:
             f"kappa = {c.spine.kappa:g}, k = {c.spine.k:g} N/m, c = {c.spine.c:g} N s/m")
 
 
+def _steps(value: float | None) -> str:
+    """A number of front steps for the table, to 4 significant digits, or what an infinite one
+    means (the mesh's ``null``)."""
+    if value is None or not math.isfinite(value):
+        return "infinite (no path to failure in the mesh)"
+    return f"{value:.4g} front steps"
+
+
+def _counts(counts: dict[str, int]) -> str:
+    """``{"stalled": 3, "fell": 1}`` as "stalled 3, fell 1", most first."""
+    return ", ".join(f"{name} {n}" for name, n in sorted(counts.items(), key=lambda kv: -kv[1]))
+
+
+def _summary(out: dict[str, Any]) -> list[tuple[str, str]]:
+    """The result's rows for a reader (every number, unrounded, is in ``--json``)."""
+    tol = f"rtol {out['rtol']:g}, atol {out['atol']:g}"
+    if out["method"] == "mesh":
+        rows = [("MFPT from the start", _steps(out["mfpt_steps"])),
+                ("stationary MFPT", f"{_steps(out['mfpt_stationary'])} "
+                                    f"(lambda2 = {out['lambda2']:.12g})"),
+                ("mesh", f"{out['mesh_points']} points from {out['samples']} samples, "
+                         f"{out['levels']} levels of the draws"),
+                ("coarser mesh", f"{_steps(out['mfpt_steps_coarse'])} from the start "
+                                 f"({out['mesh_points_coarse']} points)"),
+                ("simulated", f"{out['steps_simulated']} steps, {out['kernel_s']:.3g} s "
+                              f"of kernel time, {tol}")]
+        return rows
+    if out["mfpt_steps"] is None:
+        mfpt = (f"> {out['mfpt_lower']:.4g} front steps (no run failed: the 95 % lower "
+                f"bound)")
+    else:
+        low, high = out["ci95"]
+        mfpt = f"{out['mfpt_steps']:.4g} front steps (95 %: {low:.4g} .. {high:.4g})"
+    failures = str(out["failures"])
+    if out["modes"]:
+        failures += f": {_counts(out['modes'])}"
+    rows = [("MFPT", mfpt),
+            ("runs", f"{out['runs']} of at most {out['max_steps']} front steps, "
+                     f"{out['steps']} steps in all"),
+            ("failures", failures)]
+    rows += [("causes" if i == 0 else "", f"{cause}: {n}")
+             for i, (cause, n) in enumerate(sorted(out["causes"].items(), key=lambda kv: -kv[1]))]
+    rows.append(("simulated", f"{out['kernel_s']:.3g} s of kernel time, {tol}"))
+    return rows
+
+
 def _print(out: dict[str, Any], plot: Path | None) -> None:
     from rich.console import Console
 
-    table = Table(title=f"mean first-passage time ({out['method']})", show_header=False)
-    for key, value in out.items():
-        if key in ("histogram", "method"):
-            continue
-        if isinstance(value, float):
-            value = f"{value:.6g}"
-        table.add_row(key, str(value))
+    method = "mesh method" if out["method"] == "mesh" else "Monte Carlo"
+    table = Table(title=f"mean first-passage time ({method})", show_header=False)
+    for label, text in _summary(out):
+        table.add_row(label, text)
     console = Console()
     console.print(table)
     if plot is not None:
