@@ -68,7 +68,7 @@ from .. import _kernel as K
 from ..model.geometry import along_slope, rest_state
 from ..model.packing import pack, start_vector, with_ground
 from ..model.params import Config, ParameterError
-from .mfpt import tolerances
+from .mfpt_stats import MfptResult, tolerances
 
 Z_MAX = 3.5  # the quantized draws' inner bins cover [-Z_MAX, Z_MAX] standard deviations
 LEVELS = 7
@@ -589,10 +589,8 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
               radius: float = RADIUS, coarse: int = COARSE, max_points: int = MAX_POINTS):
     """The mesh method's MFPT of ``config``'s walker on its step terrain from ``samples``
     sampled touchdowns (the sampling's draws from ``seed``), and from ``samples // coarse`` for
-    the convergence check (an ``analysis.mfpt.MfptResult`` whose ``mesh`` holds the numbers)."""
+    the convergence check (an ``analysis.mfpt_stats.MfptResult`` whose ``mesh`` holds the numbers)."""
     from ..studies.executors import choose_executor
-    from .mfpt import MfptResult
-
     check_mesh_config(config)
     if not (isinstance(radius, (int, float)) and radius > 0):
         raise ParameterError(f"the mesh needs a radius > 0; got {radius!r}")

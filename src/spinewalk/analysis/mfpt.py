@@ -8,7 +8,8 @@ are a sweep over ``terrain_seed`` (:func:`spinewalk.studies.sweep.run_sweep`): p
 processes or a Dask cluster, resumable in a store, with a progress bar. A run that fails at its
 n-th front step contributes n steps, a censored one ``max_steps``; the estimate is
 :func:`spinewalk.analysis.mfpt_stats.mfpt_estimate` (S / F with its exact Poisson interval).
-The runs integrate at :data:`MC_TOLERANCE` unless the configuration sets its own (:func:`tolerances`).
+The runs integrate at :data:`.mfpt_stats.MC_TOLERANCE` unless the configuration sets its own
+(:func:`.mfpt_stats.tolerances`); :class:`.mfpt_stats.MfptResult` holds either method's result.
 
 ``method="mesh"`` computes it on the step terrain by the mesh method (:mod:`.mesh`).
 
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -28,71 +29,17 @@ import numpy as np
 
 from ..model.codes import INVALID, OUTCOMES, WALKING
 from ..model.params import T_END_MAX_CAPPED, Config, ParameterError, as_config
-from .mfpt_stats import MfptEstimate, mfpt_estimate
+from .mfpt_stats import (  # noqa: F401  (MC_TOLERANCE: re-exported, the runs' tolerance)
+    MC_TOLERANCE,
+    MfptResult,
+    mfpt_estimate,
+    tolerances,
+)
 
 METHODS = ("mc", "mesh")
 #: Default number of Monte Carlo runs and their cap in front steps.
 RUNS = 100
 MAX_STEPS = 1000
-HISTOGRAM_BINS = 20
-#: The integrator's tolerance (rtol = atol) of the Monte Carlo runs and the mesh's steps, unless
-#: the configuration sets rtol or atol itself. A failure is a property of the terrain, not of the
-#: last digits: against the default 1e-10, a run's outcome and step count agree on all but the
-#: odd run that stalls at the edge of standing still (where any perturbation decides), collapse
-#: and fall times to ~0.1 ms, the MFPT to a small part of its interval (docs/model.md,
-#: "Stochastic stability"; tests/test_terrain.py), at about half the cost of a step.
-MC_TOLERANCE = 1e-6
-
-
-@dataclass(frozen=True)
-class MfptResult:
-    """The MFPT of one walker on rough ground, in front steps."""
-
-    method: str  # "mc" or "mesh"
-    estimate: MfptEstimate | None  # Monte Carlo: the censored estimate
-    runs: int = 0
-    max_steps: int = 0
-    modes: dict[str, int] = field(default_factory=dict)  # failure outcome -> runs
-    causes: dict[str, int] = field(default_factory=dict)  # failure cause -> runs
-    steps_to_failure: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=int))
-    kernel_s: float = 0.0  # seconds spent simulating (start-up excluded)
-    mesh: dict[str, Any] | None = None  # the mesh method's numbers (:mod:`.mesh`)
-    tolerances: dict[str, float] = field(default_factory=dict)  # the runs' rtol and atol
-
-    @property
-    def mfpt_steps(self) -> float | None:
-        if self.mesh is not None:
-            return self.mesh["mfpt_steps"]
-        return self.estimate.mfpt_steps
-
-    def histogram(self, bins: int = HISTOGRAM_BINS) -> dict[str, list]:
-        """Counts of the failed runs' steps to failure in ``bins`` equal bins over [0, max_steps]."""
-        counts, edges = np.histogram(self.steps_to_failure, bins=bins,
-                                     range=(0, max(self.max_steps, 1)))
-        return {"edges": [float(e) for e in edges], "counts": [int(c) for c in counts]}
-
-    def to_dict(self) -> dict[str, Any]:
-        """One JSON-ready object (docs/reference/cli.md, ``spinewalk mfpt --json``)."""
-        if self.mesh is not None:
-            return {"method": self.method, **self.mesh, "kernel_s": self.kernel_s,
-                    **self.tolerances}
-        e = self.estimate
-        return {"method": self.method, "mfpt_steps": e.mfpt_steps, "mfpt_lower": e.mfpt_lower,
-                "ci95": list(e.ci95), "runs": self.runs, "max_steps": self.max_steps,
-                "steps": e.steps, "failures": e.failures, "modes": dict(self.modes),
-                "causes": dict(self.causes), "histogram": self.histogram(),
-                "kernel_s": self.kernel_s, **self.tolerances}
-
-
-def tolerances(config: Config) -> dict[str, float]:
-    """The integrator's ``rtol`` and ``atol`` of ``config``'s Monte Carlo runs and mesh steps:
-    its own where it sets either (``--set rtol=1e-10``), else :data:`MC_TOLERANCE` for both."""
-    run = config.run
-    if {"rtol", "atol"} & run.model_fields_set:
-        return {"rtol": run.rtol, "atol": run.atol}
-    return {"rtol": MC_TOLERANCE, "atol": MC_TOLERANCE}
-
-
 def run_params(config: Config, max_steps: int) -> dict[str, Any]:
     """The parameters of each Monte Carlo run: ``config``'s, no time series, at most
     ``max_steps`` front steps, a t_end that never binds (every step must come within

@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 def mfpt_figure(result, path: str | Path | None = None, title: str = ""):
     """A histogram of the steps to failure of ``result``'s failed runs (an
-    ``analysis.mfpt.MfptResult``), the cap drawn as a line, and the estimate in the title.
+    ``analysis.mfpt_stats.MfptResult``), the cap drawn as a line, and the estimate in the title.
     Censored runs (still walking at the cap) are counted in the legend, never drawn as data."""
     hist = result.histogram()
     fig, ax = plt.subplots(figsize=(6.4, 3.6), constrained_layout=True)
