@@ -38,7 +38,7 @@ from ..model.geometry import (  # noqa: E402
 )
 from ..model.params import ParameterError  # noqa: E402
 from .ground import SLOPE_EXTENT_M, WHEEL_COLORS, draw_ground, footholds, is_flat, run_extent  # noqa: E402
-from .trajectory import ending  # noqa: E402
+from .style import ending, require_timeseries  # noqa: E402
 
 FORMATS = (".gif", ".mp4")
 FRAME_TOL = 1e-9  # [s]: a frame time this close to the window's end still gets a frame
@@ -168,7 +168,6 @@ def walker_snapshot(traj, ax=None, seconds: float = 3.0, i: int | None = None):
     (:func:`draw_walker`), with the hubs' paths over the ``seconds`` before it (rear blue, front
     red) and, on the step terrain, the footholds placed then (dots). The view is wide enough for
     those paths. Returns the Figure."""
-    from .trajectory import require_timeseries
 
     require_timeseries(traj)
     ts = traj.timeseries

@@ -1,4 +1,5 @@
-"""What every figure shares: axis labels with units, the outcome colours, the category palette.
+"""What every figure shares: axis labels with units, the outcome colours, the category palette,
+how a run ended (for titles) and the check that a run kept a time series to draw.
 
 Labels come from the parameters' own descriptions (the unit in brackets, docs/model.md's names),
 so a swept parameter is labelled with its unit whatever it is.
@@ -10,7 +11,7 @@ import re
 
 from matplotlib.colors import hsv_to_rgb, to_rgb
 
-from ..model.params import FIELDS, SECTIONS
+from ..model.params import FIELDS, SECTIONS, ParameterError
 
 # Paper symbols of the parameters most often on an axis (the rest keep their docs/model.md name).
 SYMBOLS = {"alpha": r"$\alpha$", "kappa": r"$\kappa = d/L$", "phi": r"$\phi$", "m_l": r"$m_l$",
@@ -72,3 +73,22 @@ def contrast(color) -> str:
     """Black or white, whichever stands out against ``color`` (for outlines and halos)."""
     r, g, b = to_rgb(color)
     return "k" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "w"
+
+
+ENDINGS = {"fell": "the fall", "collapsed": "collapse", "stalled": "the stall",
+           "lifted_off": "lift-off", "diverged": "divergence"}
+
+
+def require_timeseries(traj) -> None:
+    """ParameterError unless the run kept a time series to draw."""
+    if traj.timeseries.sizes.get("time", 0) == 0:
+        raise ParameterError("this run has no time series to plot (output_rate = 0 keeps events "
+                             "only): simulate with output_rate > 0, e.g. --set output_rate=200")
+
+
+def ending(traj) -> str:
+    """'walking at t = 40 s' or 'collapse at t = 3.21 s': how and when the run ended."""
+    outcome = str(traj.outcome)
+    if outcome == "walking":
+        return f"walking at t = {traj.t_final:.3g} s"
+    return f"{ENDINGS.get(outcome, outcome)} at t = {traj.t_final:.3g} s"

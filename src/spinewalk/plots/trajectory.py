@@ -17,30 +17,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from ..model.geometry import CABLES  # noqa: E402
 from ..model.outcomes import Outcome  # noqa: E402
-from ..model.params import ParameterError  # noqa: E402
+from .animation import walker_snapshot  # noqa: E402
+from .style import ending, require_timeseries  # noqa: E402
 
 CABLE_LABELS = {"top": "top $T_f$-$T_r$", "front_side": "front side $T_r$-$A_f$",
                 "bottom": "bottom $A_f$-$A_r$", "rear_side": "rear side $A_r$-$T_f$"}
 # How a failed run ended, for titles ("phase plane up to collapse at t = 3.21 s").
-ENDINGS = {"fell": "the fall", "collapsed": "collapse", "stalled": "the stall",
-           "lifted_off": "lift-off", "diverged": "divergence"}
 PHASE_STEPS = 10  # the phase plane of a walking run shows its last 10 front steps
 NO_PERIOD_WINDOW_S = 5.0  # ... or, without a step period, its last 5 s
-
-
-def require_timeseries(traj) -> None:
-    """ParameterError unless the run kept a time series to draw."""
-    if traj.timeseries.sizes.get("time", 0) == 0:
-        raise ParameterError("this run has no time series to plot (output_rate = 0 keeps events "
-                             "only): simulate with output_rate > 0, e.g. --set output_rate=200")
-
-
-def ending(traj) -> str:
-    """'walking at t = 40 s' or 'collapse at t = 3.21 s': how and when the run ended."""
-    outcome = str(traj.outcome)
-    if outcome == "walking":
-        return f"walking at t = {traj.t_final:.3g} s"
-    return f"{ENDINGS.get(outcome, outcome)} at t = {traj.t_final:.3g} s"
 
 
 def _last(ds, seconds: float):
@@ -134,7 +118,6 @@ def trajectory_figure(traj, path: str | Path | None = None, seconds: float = 3.0
     at its last sample on the ground it walked on, with the hubs' paths over the last ``seconds``
     (:func:`spinewalk.plots.animation.walker_snapshot`). A run on the plain slope is drawn as
     always, without it."""
-    from .animation import walker_snapshot  # (animation imports this module)
     from .ground import is_flat
 
     require_timeseries(traj)
