@@ -181,19 +181,26 @@ def test_the_mesh_agrees_with_monte_carlo(sigma, runs):
     assert low / NOISE <= mesh["mfpt_steps"] <= high * NOISE, (mesh["mfpt_steps"], low, high)
 
 
-def test_an_infinite_mesh_mfpt_is_told_for_what_it_is():
+def test_an_infinite_or_unconverged_mesh_mfpt_is_told_for_what_it_is():
     """A mesh without a path to failure from the start gives an infinite MFPT, which says that
     its points miss the states the walker fails from, not that the walker never fails (Monte
     Carlo fails at every sigma > 0 given time): each infinite one gets a warning line naming
-    its mesh, a finite one none, Monte Carlo's output none."""
-    from spinewalk.cli.mfpt import mesh_warnings
+    its mesh, a finite one none, Monte Carlo's output none. Two finite resolutions more than
+    MESH_SPREAD apart (e.g. 601 and 1357 steps, the default mesh at sigma 0.03) get one line
+    saying the mesh has not converged; MESH_SPREAD (1.5) times apart or closer, none."""
+    from spinewalk.cli.mfpt import MESH_SPREAD, mesh_warnings
 
     out = {"method": "mesh", "mfpt_steps": 2098.0, "mesh_points": 2000,
            "mfpt_steps_coarse": math.inf, "mesh_points_coarse": 500}
     (line,) = mesh_warnings(out)
     assert "500-point mesh" in line and "mfpt_steps_coarse" in line and "--samples" in line
     assert len(mesh_warnings({**out, "mfpt_steps": math.inf})) == 2
-    assert mesh_warnings({**out, "mfpt_steps_coarse": 21.0}) == []
+    assert mesh_warnings({**out, "mfpt_steps_coarse": 2098.0 * MESH_SPREAD}) == []
+    assert mesh_warnings({**out, "mfpt_steps_coarse": 2098.0 / MESH_SPREAD}) == []
+    (line,) = mesh_warnings({**out, "mfpt_steps": 601.0, "mfpt_steps_coarse": 1357.0})
+    assert "601 and 1357 steps, 2.3 times apart" in line and "not converged" in line
+    assert mesh_warnings({**out, "mfpt_steps": 0.0, "mfpt_steps_coarse": 0.0}) == []
+    assert len(mesh_warnings({**out, "mfpt_steps": 0.0, "mfpt_steps_coarse": 3.0})) == 1
     assert mesh_warnings({"method": "mc", "mfpt_steps": None}) == []
 
 

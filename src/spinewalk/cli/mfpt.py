@@ -141,10 +141,15 @@ def mfpt(
     _print(out, plot)
 
 
+#: The mesh's two resolutions further apart than this factor get a warning: not converged.
+MESH_SPREAD = 1.5
+
+
 def mesh_warnings(out: dict[str, Any]) -> list[str]:
-    """The lines that tell an infinite mesh MFPT for what it is: the mesh holds no path to
+    """The lines that tell a mesh MFPT for what it is. An infinite one: the mesh holds no path to
     failure from the start, which says that its points miss the states the walker fails from,
-    not that the walker never fails (docs/how-to/rough-ground.md)."""
+    not that the walker never fails. Two finite ones more than MESH_SPREAD apart: the mesh has
+    not converged (docs/how-to/rough-ground.md)."""
     if out.get("method") != "mesh":
         return []
     lines = []
@@ -154,6 +159,16 @@ def mesh_warnings(out: dict[str, Any]) -> list[str]:
                          f"the start ({key} is infinite): its points miss the states this walker "
                          f"fails from, which does not mean it never fails; use more --samples or "
                          f"Monte Carlo (docs/how-to/rough-ground.md)")
+    fine, coarse = out["mfpt_steps"], out["mfpt_steps_coarse"]
+    if math.isfinite(fine) and math.isfinite(coarse) and max(fine, coarse) > 0:
+        low, high = sorted((fine, coarse))
+        ratio = high / low if low > 0 else math.inf  # 0: every start fails before a step
+        if ratio > MESH_SPREAD:
+            lines.append(f"warning: the {out['mesh_points']}-point and "
+                         f"{out['mesh_points_coarse']}-point meshes give {fine:.4g} and "
+                         f"{coarse:.4g} steps, {ratio:.2g} times apart: the mesh has not "
+                         f"converged; use more --samples or check it against Monte Carlo "
+                         f"(docs/how-to/rough-ground.md)")
     return lines
 
 
