@@ -188,7 +188,7 @@ def test_an_infinite_or_unconverged_mesh_mfpt_is_told_for_what_it_is():
     its mesh, a finite one none, Monte Carlo's output none. Two finite resolutions more than
     MESH_SPREAD apart (e.g. 601 and 1357 steps, the default mesh at sigma 0.03) get one line
     saying the mesh has not converged; MESH_SPREAD (1.5) times apart or closer, none."""
-    from spinewalk.cli.mfpt import MESH_SPREAD, mesh_warnings
+    from spinewalk.analysis.mesh import MESH_SPREAD, mesh_warnings
 
     out = {"method": "mesh", "mfpt_steps": 2098.0, "mesh_points": 2000,
            "mfpt_steps_coarse": math.inf, "mesh_points_coarse": 500}
@@ -202,6 +202,28 @@ def test_an_infinite_or_unconverged_mesh_mfpt_is_told_for_what_it_is():
     assert mesh_warnings({**out, "mfpt_steps": 0.0, "mfpt_steps_coarse": 0.0}) == []
     assert len(mesh_warnings({**out, "mfpt_steps": 0.0, "mfpt_steps_coarse": 3.0})) == 1
     assert mesh_warnings({"method": "mc", "mfpt_steps": None}) == []
+
+
+def test_the_python_api_warns_what_the_command_prints(monkeypatch):
+    """``spinewalk.mfpt(method="mesh")`` in Python warns (MeshWarning) with the same lines the
+    command prints, here for a chain whose fine mesh holds no path to failure (the chain built
+    and solved stand-ins: the warning depends on the numbers only)."""
+    import warnings
+
+    def solved(chain):
+        return {"lambda2": 1.0, "mfpt_stationary": math.inf,
+                "mfpt_steps": math.inf if chain.points == 400 else 30.0}
+
+    monkeypatch.setattr(M, "build_chain", lambda mesh, ex, n, seed, report: M.Chain(points=n))
+    monkeypatch.setattr(M, "solve", solved)
+    config = make_config(terrain="steps", terrain_sigma=0.02)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = M.mesh_mfpt(config, samples=400, workers=1)
+    lines = M.mesh_warnings(result.to_dict())
+    assert len(lines) == 1 and "400-point mesh holds no path to failure" in lines[0]
+    assert [str(w.message) for w in caught if w.category is M.MeshWarning] == [
+        lines[0].removeprefix("warning: ")]
 
 
 def test_the_mesh_command_warns_where_its_json_says_null():

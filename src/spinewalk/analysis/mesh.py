@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -624,8 +625,48 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
                "double_rear_steps": fine["double_rear_steps"],
                "triple_rear_steps": fine["triple_rear_steps"],
                "build_s": fine["build_s"], "build_s_coarse": rough["build_s"]}
-    return MfptResult("mesh", None, kernel_s=fine["kernel_s"] + rough["kernel_s"], mesh=numbers,
-                      tolerances=tolerances(config))
+    result = MfptResult("mesh", None, kernel_s=fine["kernel_s"] + rough["kernel_s"],
+                        mesh=numbers, tolerances=tolerances(config))
+    for line in mesh_warnings(result.to_dict()):
+        warnings.warn(line.removeprefix("warning: "), MeshWarning, stacklevel=2)
+    return result
+
+
+#: The mesh's two resolutions further apart than this factor get a warning: not converged.
+MESH_SPREAD = 1.5
+
+
+class MeshWarning(UserWarning):
+    """A mesh MFPT that is not what it seems (:func:`mesh_warnings`)."""
+
+
+def mesh_warnings(out: dict) -> list[str]:
+    """The lines that tell a mesh MFPT for what it is. An infinite one: the mesh holds no path to
+    failure from the start, which says that its points miss the states the walker fails from,
+    not that the walker never fails. Two finite ones more than MESH_SPREAD apart: the mesh has
+    not converged (docs/how-to/rough-ground.md). ``out``: the numbers of a mesh result
+    (``MfptResult.to_dict()``; anything else gives none). :func:`mesh_mfpt` warns them
+    (MeshWarning), ``spinewalk mfpt`` prints them on stderr."""
+    if out.get("method") != "mesh":
+        return []
+    lines = []
+    for key, points in (("mfpt_steps", "mesh_points"), ("mfpt_steps_coarse", "mesh_points_coarse")):
+        if math.isinf(out[key]):
+            lines.append(f"warning: the {out[points]}-point mesh holds no path to failure from "
+                         f"the start ({key} is infinite): its points miss the states this walker "
+                         f"fails from, which does not mean it never fails; use more samples "
+                         f"(--samples) or Monte Carlo (docs/how-to/rough-ground.md)")
+    fine, coarse = out["mfpt_steps"], out["mfpt_steps_coarse"]
+    if math.isfinite(fine) and math.isfinite(coarse) and max(fine, coarse) > 0:
+        low, high = sorted((fine, coarse))
+        ratio = high / low if low > 0 else math.inf  # 0: every start fails before a step
+        if ratio > MESH_SPREAD:
+            lines.append(f"warning: the {out['mesh_points']}-point and "
+                         f"{out['mesh_points_coarse']}-point meshes give {fine:.4g} and "
+                         f"{coarse:.4g} steps, {ratio:.2g} times apart: the mesh has not "
+                         f"converged; use more samples (--samples) or check it against Monte Carlo "
+                         f"(docs/how-to/rough-ground.md)")
+    return lines
 
 
 def _reporter():

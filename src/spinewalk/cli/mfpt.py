@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -90,6 +91,7 @@ def mfpt(
     the mesh method on the step terrain; docs/model.md, Stochastic stability. With --grid, the
     Monte Carlo MFPT of every design of a grid. The runs integrate at rtol = atol = 1e-6, which
     leaves the statistics unchanged (docs/model.md); --set rtol=... sets another."""
+    from ..analysis.mesh import MeshWarning, mesh_warnings
     from ..analysis.mfpt import METHODS
     from ..analysis.mfpt import mfpt as run_mfpt
 
@@ -116,10 +118,12 @@ def mfpt(
                                workers=workers, scheduler=scheduler, dask_local=dask_local,
                                store=store, progress=progress)
             else:
-                result = run_mfpt(params, runs=runs, max_steps=max_steps, seed=seed,
-                                  method=method, workers=workers, scheduler=scheduler,
-                                  dask_local=dask_local, store=store, progress=progress,
-                                  mesh_options={"levels": levels, "samples": samples})
+                with warnings.catch_warnings():  # printed below, as lines of their own
+                    warnings.simplefilter("ignore", MeshWarning)
+                    result = run_mfpt(params, runs=runs, max_steps=max_steps, seed=seed,
+                                      method=method, workers=workers, scheduler=scheduler,
+                                      dask_local=dask_local, store=store, progress=progress,
+                                      mesh_options={"levels": levels, "samples": samples})
         except ParameterError as err:
             fail(str(err))
         except OSError as err:  # a full disk under the store
@@ -139,37 +143,6 @@ def mfpt(
         print_json(out)
         return
     _print(out, plot)
-
-
-#: The mesh's two resolutions further apart than this factor get a warning: not converged.
-MESH_SPREAD = 1.5
-
-
-def mesh_warnings(out: dict[str, Any]) -> list[str]:
-    """The lines that tell a mesh MFPT for what it is. An infinite one: the mesh holds no path to
-    failure from the start, which says that its points miss the states the walker fails from,
-    not that the walker never fails. Two finite ones more than MESH_SPREAD apart: the mesh has
-    not converged (docs/how-to/rough-ground.md)."""
-    if out.get("method") != "mesh":
-        return []
-    lines = []
-    for key, points in (("mfpt_steps", "mesh_points"), ("mfpt_steps_coarse", "mesh_points_coarse")):
-        if math.isinf(out[key]):
-            lines.append(f"warning: the {out[points]}-point mesh holds no path to failure from "
-                         f"the start ({key} is infinite): its points miss the states this walker "
-                         f"fails from, which does not mean it never fails; use more --samples or "
-                         f"Monte Carlo (docs/how-to/rough-ground.md)")
-    fine, coarse = out["mfpt_steps"], out["mfpt_steps_coarse"]
-    if math.isfinite(fine) and math.isfinite(coarse) and max(fine, coarse) > 0:
-        low, high = sorted((fine, coarse))
-        ratio = high / low if low > 0 else math.inf  # 0: every start fails before a step
-        if ratio > MESH_SPREAD:
-            lines.append(f"warning: the {out['mesh_points']}-point and "
-                         f"{out['mesh_points_coarse']}-point meshes give {fine:.4g} and "
-                         f"{coarse:.4g} steps, {ratio:.2g} times apart: the mesh has not "
-                         f"converged; use more --samples or check it against Monte Carlo "
-                         f"(docs/how-to/rough-ground.md)")
-    return lines
 
 
 def _grid_axes(grid: list[str] | None, method: str, plot: Path | None) -> dict[str, list]:
