@@ -198,7 +198,7 @@ def test_an_infinite_or_unconverged_mesh_mfpt_is_told_for_what_it_is():
     assert mesh_warnings({**out, "mfpt_steps_coarse": 2098.0 * MESH_SPREAD}) == []
     assert mesh_warnings({**out, "mfpt_steps_coarse": 2098.0 / MESH_SPREAD}) == []
     (line,) = mesh_warnings({**out, "mfpt_steps": 601.0, "mfpt_steps_coarse": 1357.0})
-    assert "601 and 1357 steps, 2.3 times apart" in line and "not converged" in line
+    assert "601 and 1357 steps, 2.26 times apart" in line and "not converged" in line
     assert mesh_warnings({**out, "mfpt_steps": 0.0, "mfpt_steps_coarse": 0.0}) == []
     assert len(mesh_warnings({**out, "mfpt_steps": 0.0, "mfpt_steps_coarse": 3.0})) == 1
     assert mesh_warnings({"method": "mc", "mfpt_steps": None}) == []

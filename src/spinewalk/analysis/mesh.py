@@ -592,6 +592,7 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
     sampled touchdowns (the sampling's draws from ``seed``), and from ``samples // coarse`` for
     the convergence check (an ``analysis.mfpt_stats.MfptResult`` whose ``mesh`` holds the numbers)."""
     from ..studies.executors import choose_executor
+
     check_mesh_config(config)
     if not (isinstance(radius, (int, float)) and radius > 0):
         raise ParameterError(f"the mesh needs a radius > 0; got {radius!r}")
@@ -663,7 +664,7 @@ def mesh_warnings(out: dict) -> list[str]:
         if ratio > MESH_SPREAD:
             lines.append(f"warning: the {out['mesh_points']}-point and "
                          f"{out['mesh_points_coarse']}-point meshes give {fine:.4g} and "
-                         f"{coarse:.4g} steps, {ratio:.2g} times apart: the mesh has not "
+                         f"{coarse:.4g} steps, {ratio:.3g} times apart: the mesh has not "
                          f"converged; use more samples (--samples) or check it against Monte Carlo "
                          f"(docs/how-to/rough-ground.md)")
     return lines

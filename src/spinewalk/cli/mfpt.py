@@ -214,13 +214,13 @@ def _steps(value: float | None) -> str:
     """A number of front steps for the table, to 4 significant digits, or what an infinite one
     means (the mesh's ``null``)."""
     if value is None or not math.isfinite(value):
-        return "infinite (no path to failure in the mesh)"
+        return "infinite (mesh points without a path to failure)"
     return f"{value:.4g} front steps"
 
 
-def _counts(counts: dict[str, int]) -> str:
-    """``{"stalled": 3, "fell": 1}`` as "stalled 3, fell 1", most first."""
-    return ", ".join(f"{name} {n}" for name, n in sorted(counts.items(), key=lambda kv: -kv[1]))
+def _most_first(counts: dict[str, int]) -> list[tuple[str, int]]:
+    """``counts``' items, the largest count first."""
+    return sorted(counts.items(), key=lambda item: -item[1])
 
 
 def _summary(out: dict[str, Any]) -> list[tuple[str, str]]:
@@ -245,13 +245,13 @@ def _summary(out: dict[str, Any]) -> list[tuple[str, str]]:
         mfpt = f"{out['mfpt_steps']:.4g} front steps (95 %: {low:.4g} .. {high:.4g})"
     failures = str(out["failures"])
     if out["modes"]:
-        failures += f": {_counts(out['modes'])}"
+        failures += ": " + ", ".join(f"{mode} {n}" for mode, n in _most_first(out["modes"]))
     rows = [("MFPT", mfpt),
             ("runs", f"{out['runs']} of at most {out['max_steps']} front steps, "
                      f"{out['steps']} steps in all"),
             ("failures", failures)]
     rows += [("causes" if i == 0 else "", f"{cause}: {n}")
-             for i, (cause, n) in enumerate(sorted(out["causes"].items(), key=lambda kv: -kv[1]))]
+             for i, (cause, n) in enumerate(_most_first(out["causes"]))]
     rows.append(("simulated", f"{out['kernel_s']:.3g} s of kernel time, {tol}"))
     return rows
 
