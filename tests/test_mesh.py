@@ -5,6 +5,7 @@ of a small absorbing chain; the metric and the risk fit recover known maps; the 
 agrees with Monte Carlo's at two roughness levels; and bad requests are refused."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -177,7 +178,9 @@ def test_the_mesh_agrees_with_monte_carlo(sigma, runs):
     config = make_config(terrain="steps", terrain_sigma=sigma)
     mc = mfpt(config, runs=runs, max_steps=1000, workers=2)
     low, high = mc.estimate.ci95
-    mesh = M.mesh_mfpt(config, samples=2000, coarse=20, workers=2).mesh
+    with warnings.catch_warnings():  # the 100-point check mesh (coarse=20, to save time) is
+        warnings.simplefilter("ignore", M.MeshWarning)  # too small to agree: not tested here
+        mesh = M.mesh_mfpt(config, samples=2000, coarse=20, workers=2).mesh
     assert low / NOISE <= mesh["mfpt_steps"] <= high * NOISE, (mesh["mfpt_steps"], low, high)
 
 
@@ -208,7 +211,6 @@ def test_the_python_api_warns_what_the_command_prints(monkeypatch):
     """``spinewalk.mfpt(method="mesh")`` in Python warns (MeshWarning) with the same lines the
     command prints, here for a chain whose fine mesh holds no path to failure (the chain built
     and solved stand-ins: the warning depends on the numbers only)."""
-    import warnings
 
     def solved(chain):
         return {"lambda2": 1.0, "mfpt_stationary": math.inf,
