@@ -228,6 +228,27 @@ def test_the_python_api_warns_what_the_command_prints(monkeypatch):
         lines[0].removeprefix("warning: ")]
 
 
+def test_each_method_refuses_the_others_options():
+    """An option the chosen method would ignore is refused before any work (exit 2, one line
+    naming it): the mesh has no runs, cap, store, cluster or histogram; Monte Carlo no mesh.
+    The Python API refuses the mesh a store or a cluster the same way."""
+    from typer.testing import CliRunner
+
+    from spinewalk.cli import app
+
+    mesh = ["mfpt", "--method", "mesh", "--set", "terrain=steps", "--set", "terrain_sigma=0.05"]
+    for extra, named in ((["--runs", "5"], "--runs"), (["--max-steps", "9"], "--max-steps"),
+                         (["--store", "x.zarr"], "--store"), (["--plot", "x.png"], "--plot"),
+                         (["--dask-local", "2"], "--dask-local")):
+        res = CliRunner().invoke(app, [*mesh, *extra])
+        assert res.exit_code == 2 and f"{named}: Monte Carlo's" in res.output, res.output
+    for extra in (["--samples", "800"], ["--levels", "9"]):
+        res = CliRunner().invoke(app, ["mfpt", "--runs", "2", *extra])
+        assert res.exit_code == 2 and f"{extra[0]}: the mesh method's" in res.output, res.output
+    with pytest.raises(ParameterError, match="store: Monte Carlo's"):
+        mfpt(make_config(terrain="steps", terrain_sigma=0.05), method="mesh", store="x.zarr")
+
+
 def test_the_mesh_command_warns_where_its_json_says_null():
     """`spinewalk mfpt --method mesh --json` end to end on a smooth step terrain (sigma = 0.012,
     where Monte Carlo's MFPT is above 1e4 steps and a 400-point mesh is expected to hold no path

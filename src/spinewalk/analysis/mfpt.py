@@ -80,6 +80,12 @@ def mfpt(config: Config | Mapping[str, Any] | None = None, *, runs: int = RUNS,
     if method == "mesh":
         from .mesh import mesh_mfpt
 
+        monte_carlo = [name for name, value in (("store", store), ("scheduler", scheduler),
+                                                ("dask_local", dask_local)) if value is not None]
+        if monte_carlo:
+            raise ParameterError(f"{', '.join(monte_carlo)}: Monte Carlo's (method='mc'); the "
+                                 f"mesh method keeps no store and runs on local processes")
+
         return mesh_mfpt(config, seed=seed, workers=workers, progress=progress,
                          **dict(mesh_options or {}))
     _check_runs(runs, seed)

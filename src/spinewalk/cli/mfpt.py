@@ -68,6 +68,7 @@ def _interrupted(store: Path | None) -> str:
 
 
 def mfpt(
+    ctx: typer.Context,
     runs: RunsOpt = 100,
     max_steps: MaxStepsOpt = 1000,
     seed: SeedOpt = 0,
@@ -100,6 +101,9 @@ def mfpt(
             if method not in METHODS:
                 raise ParameterError(f"--method must be one of {', '.join(METHODS)}; got "
                                      f"'{method}'")
+            _check_method_options(ctx, method, {"--store": store, "--plot": plot,
+                                                "--scheduler": scheduler,
+                                                "--dask-local": dask_local})
             check_workers("--workers", workers)
             if plot is not None:
                 check_figure_path(plot)
@@ -143,6 +147,29 @@ def mfpt(
         print_json(out)
         return
     _print(out, plot)
+
+
+def _check_method_options(ctx: typer.Context, method: str, given: dict[str, Any]) -> None:
+    """Refuse the options of the other method, which would be ignored: the mesh method has no
+    runs, cap, store, cluster or histogram (``given``: those options' values, None when not
+    given); Monte Carlo has no mesh."""
+    def typed(name: str) -> bool:  # by name: typer carries its own copy of click's enum
+        source = ctx.get_parameter_source(name)
+        return source is not None and source.name == "COMMANDLINE"
+
+    if method == "mesh":
+        other = [flag for flag, value in given.items() if value is not None]
+        other += [flag for name, flag in (("runs", "--runs"), ("max_steps", "--max-steps"))
+                  if typed(name)]
+        if other:
+            raise ParameterError(f"{', '.join(other)}: Monte Carlo's (--method mc); the mesh "
+                                 f"method takes --samples, --levels, --seed (its sampling's) and "
+                                 f"--workers, and keeps no store or histogram")
+    else:
+        other = [flag for name, flag in (("levels", "--levels"), ("samples", "--samples"))
+                 if typed(name)]
+        if other:
+            raise ParameterError(f"{', '.join(other)}: the mesh method's (--method mesh)")
 
 
 def _grid_axes(grid: list[str] | None, method: str, plot: Path | None) -> dict[str, list]:
