@@ -541,3 +541,34 @@ def test_the_mfpt_command_draws_progress_on_stderr_only():
     assert plain.exit_code == 0, plain.output
     assert set(json.loads(plain.stdout)) >= MFPT_KEYS  # stdout is the JSON document alone
     assert "3/3" not in plain.stderr
+
+
+# ---- the gait analysis and rough ground --------------------------------------------------------
+
+
+@pytest.mark.parametrize("args", [["--set", "terrain_sigma=0.02"],
+                                  ["--set", "terrain=steps", "--set", "terrain_sigma=0.02"]])
+def test_the_gait_analysis_refuses_rough_ground_in_one_line(args):
+    """A limit cycle is a property of the plain slope: on rough ground each step depends on
+    where the feet land, so there is none to find. ``spinewalk gait`` (and every analysis built
+    on the return map) refuses such a walker before any work, in one line naming its terrain,
+    instead of reporting that the map left the cycle's family."""
+    line = refused(["gait", *args])
+    assert "plain slope" in line and "terrain_sigma = 0.02" in line and "terrain_sigma = 0" in line
+    from spinewalk.analysis.cycles import limit_cycle
+
+    with pytest.raises(ParameterError, match="rough ground"):
+        limit_cycle(make_config(terrain_sigma=0.02))
+
+
+def test_the_gait_objectives_of_a_rough_design_are_its_plain_slopes():
+    """A search on rough ground that also asks for the spectral radius gets the design's
+    plain-slope cycle's (as for gsn): the same number as the plain design's, to the bit. And
+    ``on_plain_slope`` leaves a plain configuration alone and changes nothing but the ground."""
+    from spinewalk.search.objectives import _spectral_radius
+
+    plain = make_config()
+    rough = make_config(terrain_sigma=0.03, terrain_seed=4)
+    assert plain.on_plain_slope() is plain
+    assert rough.on_plain_slope().flat() == {**rough.flat(), "terrain_sigma": 0.0}
+    assert _spectral_radius(rough) == _spectral_radius(plain) < 1

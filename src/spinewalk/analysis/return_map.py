@@ -83,7 +83,19 @@ class MapStep:
 
 
 def check_autonomous(config: Config) -> None:
-    """ParameterError for a walker clocked by time (the sine controller): it has no return map."""
+    """ParameterError for a walker that has no return map: one clocked by time (the sine
+    controller), or one on rough ground (its steps depend on where its feet land, so it has no
+    limit cycle; the gait sensitivity norm measures its response to the ground instead)."""
+    t = config.terrain
+    if t.rough:
+        what = (f"terrain_file = {t.terrain_file}" if t.terrain_file is not None
+                else f"terrain = {t.terrain}, terrain_sigma = {t.terrain_sigma:g}")
+        raise ParameterError(f"the gait analysis finds the walker's limit cycle on the plain "
+                             f"slope, and this walker is on rough ground ({what}), where each "
+                             f"step depends on where its feet land; set terrain_sigma = 0 and no "
+                             f"terrain_file (the gait sensitivity norm of spinewalk gait measures "
+                             f"the cycle's response to the ground; docs/model.md, Stochastic "
+                             f"stability)")
     if config.actuation.controller == "sine" and config.driven:
         raise ParameterError("the sine controller is clocked by time, so the walker is not "
                              "autonomous and has no return map; use controller = phase, "

@@ -632,6 +632,12 @@ class Config(_Checked):
         """A new checked Config with some parameters changed by name."""
         return make_config(self, **overrides)
 
+    def on_plain_slope(self) -> Config:
+        """This walker on the plain slope (no terrain): the ground of its limit cycle."""
+        if not self.terrain.rough:
+            return self
+        return self.replace(terrain="random", terrain_sigma=0.0, terrain_file=None)
+
 
 def unknown_name(name: str, known: Sequence[str], where: str = "", what: str = "parameter") -> str:
     """"unknown parameter 'kapa' for Spine; did you mean 'kappa'?" (or the list of known names)."""

@@ -7,7 +7,8 @@ derived measures (:data:`DERIVED`; ``paper_agreement`` grades a whole Fig. 4 swe
 design's parameters, for calibrating the paper's unstated choices, docs/reproduction/calibration.md):
 
 - ``spectral_radius``: the largest modulus of the Floquet multipliers of the period-1 limit cycle
-  found by Newton shooting from the run (docs/gait.md); below 1 the cycle is stable.
+  found by Newton shooting from the run (docs/gait.md); below 1 the cycle is stable. Like ``gsn``,
+  it is the cycle's on the plain slope, whatever terrain the design's other measures walk on.
 - ``min_slope``: the smallest slope phi [rad] at which the design still walks: bisection on phi
   over (0, phi of the design] to ``MIN_SLOPE_TOL``, each probe a full run from Eq. 22 (assumes one
   threshold: a design that walks at phi walks at every steeper slope up to phi).
@@ -63,7 +64,7 @@ DIRECTIONS = ("max", "min")
 # Derived objectives: units, natural direction, description.
 DERIVED: dict[str, tuple[str, str, str]] = {
     "spectral_radius": ("1", "min", "largest Floquet multiplier modulus of the period-1 limit "
-                        "cycle (docs/gait.md); < 1: stable"),
+                        "cycle on the plain slope (docs/gait.md); < 1: stable"),
     "min_slope": ("rad", "min", "smallest slope phi at which the design still walks "
                   "(bisection)"),
     "robustness": ("1", "max", "fraction of perturbed starts that still walk"),
@@ -300,7 +301,7 @@ def _spectral_radius(config) -> float | None:
     from ..analysis.section import GaitError
 
     try:
-        return float(limit_cycle(config).spectral_radius)
+        return float(limit_cycle(config.on_plain_slope()).spectral_radius)
     except GaitError:
         return None
 
@@ -371,8 +372,7 @@ def _gsn(config) -> float | None:
     from ..analysis.sensitivity import gait_sensitivity
 
     try:
-        plain = config.replace(terrain="random", terrain_sigma=0.0, terrain_file=None)
-        return float(gait_sensitivity(plain).gsn)
+        return float(gait_sensitivity(config.on_plain_slope()).gsn)
     except (GaitError, ParameterError):
         return None
 

@@ -196,11 +196,12 @@ def _resimulate(search: Search, best: list[dict[str, Any]], out: Path, report: S
              f"design(s) checked, {'all' if report.reproduced else 'not all'} identical; "
              f"[best.json](best.json)).", "", "![the best run](best_run.png)", ""]
     try:
-        cycle = limit_cycle(config)
+        cycle = limit_cycle(config.on_plain_slope())  # rough ground has no cycle
         (out / "cycle.json").write_text(json.dumps(_plain(cycle.to_dict()), indent=2) + "\n")
         multipliers_figure(cycle, out / "best_multipliers.png")
         report.files += [out / "cycle.json", out / "best_multipliers.png"]
-        lines += [f"Its period-1 limit cycle: spectral radius {cycle.spectral_radius:.6g} "
+        ground = " on the plain slope" if config.terrain.rough else ""
+        lines += [f"Its period-1 limit cycle{ground}: spectral radius {cycle.spectral_radius:.6g} "
                   f"({'stable' if cycle.stable else 'unstable'}), speed "
                   f"{cycle.speed_mps:.6g} m/s ([cycle.json](cycle.json)).", "",
                   "![multipliers](best_multipliers.png)", ""]
