@@ -572,3 +572,20 @@ def test_the_gait_objectives_of_a_rough_design_are_its_plain_slopes():
     assert plain.on_plain_slope() is plain
     assert rough.on_plain_slope().flat() == {**rough.flat(), "terrain_sigma": 0.0}
     assert _spectral_radius(rough) == _spectral_radius(plain) < 1
+
+
+@pytest.mark.parametrize("args, named", [
+    (["mfpt", "--set", "terrain_sigma=0.03", "--set", "terrain_seed=4"], ["terrain_seed"]),
+    (["mfpt", "--set", "terrain_sigma=0.03", "--set", "max_steps_front=9"], ["max_steps_front"]),
+    (["robustness", "--set", "terrain_sigma=0.03", "--set", "terrain_seed=2"],
+     ["terrain_sigma", "terrain_seed"]),
+])
+def test_the_rough_ground_commands_refuse_what_they_set_per_run(args, named, tmp_path):
+    """``spinewalk mfpt`` walks run i on terrain_seed = --seed + i with --max-steps; the study
+    sets its own sigmas and seeds: a --set of one of those would change nothing, so it is
+    refused before any work, in one line naming each."""
+    if args[0] == "robustness":
+        args = [*args, "--out", str(tmp_path / "study")]
+    line = refused(args)
+    assert all(f"{name} (" in line for name in named), line
+    assert not (tmp_path / "study").exists()

@@ -111,6 +111,9 @@ def mfpt(
             if store is not None and not store.exists():
                 check_output_dir(store, "--store")
             params = gather_params(config, set_, preset)
+            _refuse_run_settings(params, {
+                "terrain_seed": "run i walks on terrain_seed = --seed + i",
+                "max_steps_front": "give --max-steps"})
             make_config(**params)  # every value checked before any work
             axes = _grid_axes(grid, method, plot)
             note_compiling()
@@ -147,6 +150,16 @@ def mfpt(
         print_json(out)
         return
     _print(out, plot)
+
+
+def _refuse_run_settings(params: dict[str, Any], owned: dict[str, str]) -> None:
+    """Refuse parameters the command sets for each run itself (``owned``: name -> what sets
+    it), which a --set, --config or --preset would otherwise change without effect."""
+    given = [f"{name} ({why})" for name, why in owned.items() if name in params]
+    if given:
+        raise ParameterError(f"the command sets {', '.join(given)}; remove "
+                             f"{'it' if len(given) == 1 else 'them'} from --set, --config and "
+                             f"--preset")
 
 
 def _check_method_options(ctx: typer.Context, method: str, given: dict[str, Any]) -> None:
@@ -328,6 +341,10 @@ def robustness(
             check_out_dir(out, force, "stores")
             check_workers("--workers", workers)
             params = gather_params(config, set_, preset)
+            _refuse_run_settings(params, {
+                "terrain_sigma": "the study sets it: its sigma axis and the map's sigma",
+                "terrain_seed": "its runs walk on terrain_seed = 0, 1, ...",
+                "max_steps_front": "give --max-steps"})
             make_config(**params)  # bad parameters: exit 2 before any work
             plan = QUICK if quick else FULL
             plan = dataclasses.replace(plan, runs=runs or plan.runs,
