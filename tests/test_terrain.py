@@ -430,6 +430,16 @@ MFPT_KEYS = {"method", "mfpt_steps", "mfpt_lower", "ci95", "runs", "max_steps", 
              "failures", "modes", "causes", "histogram", "kernel_s", "rtol", "atol"}
 
 
+def test_spinewalk_mfpt_is_the_function():
+    """``spinewalk.mfpt(...)`` in Python is the command's function (not a module of that name),
+    loaded on first use; it returns what ``spinewalk mfpt --json`` prints (as a dict)."""
+    from spinewalk.analysis import mfpt as module
+
+    assert sw.mfpt is module.mfpt and "mfpt" in dir(sw)
+    out = sw.mfpt({"terrain_sigma": 0.1}, runs=2, max_steps=5, workers=1).to_dict()
+    assert MFPT_KEYS <= set(out) and out["runs"] == 2
+
+
 def test_the_mfpt_command_counts_the_steps_of_its_runs():
     """``spinewalk mfpt --json --runs 6 --max-steps 30 --seed 4 --set terrain_sigma=0.05``: the
     JSON holds the documented keys; S is the sum of n_steps_front of the six runs simulated one
@@ -589,3 +599,6 @@ def test_the_rough_ground_commands_refuse_what_they_set_per_run(args, named, tmp
     line = refused(args)
     assert all(f"{name} (" in line for name in named), line
     assert not (tmp_path / "study").exists()
+    if args[0] == "mfpt":  # the Python API the same way
+        with pytest.raises(ParameterError, match=f"mfpt sets {named[0]}"):
+            sw.mfpt({"terrain_sigma": 0.03}, **{named[0]: 4})

@@ -38,7 +38,7 @@ __all__ = ["Actuation", "Cause", "Config", "Outcome", "ParameterError", "Run", "
 
 # Functions of the layers beyond, by the module they live in (a function never shares its
 # module's name: docs/architecture.md).
-_FUNCTIONS = {"optimize": "search.study", **_NAMES}
+_FUNCTIONS = {"optimize": "search.study", "mfpt": "analysis.mfpt", **_NAMES}
 
 
 def __getattr__(name: str):

@@ -76,6 +76,11 @@ def mfpt(config: Config | Mapping[str, Any] | None = None, *, runs: int = RUNS,
     """
     if method not in METHODS:
         raise ParameterError(f"unknown method '{method}' (known: {', '.join(METHODS)})")
+    given = set(params) | (set(config) if isinstance(config, Mapping) else set())
+    owned = sorted(given & {"terrain_seed", "max_steps_front"})
+    if owned:
+        raise ParameterError(f"mfpt sets {', '.join(owned)} for each run (terrain_seed = seed "
+                             f"+ i, max_steps_front = max_steps): give seed and max_steps")
     config = as_config(config, params)
     if method == "mesh":
         from .mesh import mesh_mfpt
