@@ -64,7 +64,7 @@ def softest_walking_k(base: Mapping[str, Any], k_high: float) -> float:
     from ..simulate import simulate
 
     def walks(k: float) -> bool:
-        config = make_config(**{**base, "k": k, "terrain_sigma": 0.0, "output_rate": 0.0})
+        config = make_config(**{**base, "k": k, "output_rate": 0.0}).on_plain_slope()
         return simulate(config).outcome.value == "walking"
 
     if not walks(k_high):

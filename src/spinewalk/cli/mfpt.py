@@ -267,7 +267,7 @@ def _summary(out: dict[str, Any]) -> list[tuple[str, str]]:
     """The result's rows for a reader (every number, unrounded, is in ``--json``)."""
     tol = f"rtol {out['rtol']:g}, atol {out['atol']:g}"
     if out["method"] == "mesh":
-        rows = [("MFPT from the start", _steps(out["mfpt_steps"])),
+        return [("MFPT from the start", _steps(out["mfpt_steps"])),
                 ("stationary MFPT", f"{_steps(out['mfpt_stationary'])} "
                                     f"(lambda2 = {out['lambda2']:.12g})"),
                 ("mesh", f"{out['mesh_points']} points from {out['samples']} samples, "
@@ -276,7 +276,6 @@ def _summary(out: dict[str, Any]) -> list[tuple[str, str]]:
                                  f"({out['mesh_points_coarse']} points)"),
                 ("simulated", f"{out['steps_simulated']} steps, {out['kernel_s']:.3g} s "
                               f"of kernel time, {tol}")]
-        return rows
     if out["mfpt_steps"] is None:
         mfpt = (f"> {out['mfpt_lower']:.4g} front steps (no run failed: the 95 % lower "
                 f"bound)")
