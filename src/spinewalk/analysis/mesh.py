@@ -38,9 +38,12 @@ the least-squares linear map of the mean next state on the state, fitted to the 
 transitions): a difference the walker forgets in one step costs little. And a 14th coordinate
 carries the risk: the log-odds of failing on the next step, predicted by a least-squares quadratic
 fitted to the samples' exact one-step failure probabilities (the transitions give them), weighted
-by RISK_WEIGHT; so a result goes to a point about as likely to fail next as itself. T resolves
-few directions: on the default walker at sigma = 0.03 its singular values are 1, 0.07 and then
-below 0.04, so states differing in the others are lumped at any number of points. The previous
+by RISK_WEIGHT; so a result goes to a point about as likely to fail next as itself. On the
+default walker at sigma = 0.03 the singular values of T are 1, 0.07, 0.03, 0.02 and smaller; its
+strongest direction is nearly the hubs' distance, which the spine holds: the samples hardly
+differ in it (their variance along it is 1.4e-5 of the largest; least squares on two halves of
+them gives the same gain), but a difference in it returns some 30-fold in the next state.
+Between states that occur, the weaker directions count as much or more. The previous
 feet's lines, part of the state (a backward touchdown meets them), are not coordinates: each
 point's steps start from its own, and with them as two more coordinates the mesh moved away from
 Monte Carlo (at sigma = 0.02, sampling seeds 0, 1, 2: 1254, 920, 1582 steps against 2098, 2541,
