@@ -160,7 +160,7 @@ def test_the_risk_fit_recovers_a_quadratic_log_odds():
     assert np.all(M.predicted_risk(None, x) == 0.0)
 
 
-NOISE = 1.3  # the mesh's sampling spread at 2000 samples (docs/how-to/rough-ground.md)
+NOISE = 1.3  # the mesh's sampling spread at 2000 samples (docs/mesh.md)
 
 
 @pytest.mark.slow
