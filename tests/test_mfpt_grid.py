@@ -104,6 +104,6 @@ def test_the_report_calls_a_difference_only_where_the_intervals_part():
                "k": [{"k": 500.0, **_row(10.0, 8.0, 12.0)}],
                "c": [{"c": 5.0, **_row(10.0, 8.0, 12.0)}]}
     text = report(numbers)
-    assert "- longer: survives longer than the paper's best at sigma = [0.02]" in text
-    assert "- same: survives longer than the paper's best at sigma = [0.04]" in text
+    assert "- longer: survives longer than the paper's best at sigma = 0.02 m;" in text
+    assert "- same: survives longer than the paper's best at sigma = 0.04 m;" in text
     assert "n/a (a bound only)" in text and "3x" in text

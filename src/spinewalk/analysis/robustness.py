@@ -163,13 +163,19 @@ def _separated(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
     return a_low > b_high
 
 
+def _sigmas(values: list[float]) -> str:
+    """Sigmas as the report writes them: "0.02, 0.03 m"."""
+    return ", ".join(f"{s:g}" for s in values) + " m"
+
+
 def _verdict(better: list[float], worse: list[float]) -> str:
     if better and not worse:
-        return f"survives longer than the paper's best at sigma = {better}"
+        return f"survives longer than the paper's best at sigma = {_sigmas(better)}"
     if worse and not better:
-        return f"survives less long than the paper's best at sigma = {worse}"
+        return f"survives less long than the paper's best at sigma = {_sigmas(worse)}"
     if better and worse:
-        return f"mixed: longer than the paper's best at sigma = {better}, shorter at {worse}"
+        return (f"mixed: longer than the paper's best at sigma = {_sigmas(better)}, shorter at "
+                f"{_sigmas(worse)}")
     return "not distinguishable from the paper's best at any sigma (the 95 % intervals overlap)"
 
 
