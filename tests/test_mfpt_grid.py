@@ -50,6 +50,9 @@ def test_a_grid_cannot_sweep_what_the_runs_set():
         mfpt_grid({"terrain_seed": [0, 1]}, {"terrain_sigma": 0.03})
     with pytest.raises(ParameterError, match="needs a grid"):
         mfpt_grid({}, {"terrain_sigma": 0.03})
+    # Nor take them as fixed parameters, which each run would overwrite (as mfpt refuses them).
+    with pytest.raises(ParameterError, match="mfpt sets terrain_seed"):
+        mfpt_grid({"k": [500.0]}, {"terrain_sigma": 0.03, "terrain_seed": 3})
 
 
 def test_mfpt_grid_on_the_command_line_prints_every_design():

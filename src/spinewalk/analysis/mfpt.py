@@ -57,6 +57,16 @@ def run_params(config: Config, max_steps: int) -> dict[str, Any]:
     return flat
 
 
+def _refuse_owned(config: Config | Mapping[str, Any] | None, params: Mapping[str, Any]) -> None:
+    """ParameterError for a terrain_seed or max_steps_front among the given parameters: each
+    run sets them itself (terrain_seed = seed + i, max_steps_front = max_steps)."""
+    given = set(params) | (set(config) if isinstance(config, Mapping) else set())
+    owned = sorted(given & {"terrain_seed", "max_steps_front"})
+    if owned:
+        raise ParameterError(f"mfpt sets {', '.join(owned)} for each run (terrain_seed = seed "
+                             f"+ i, max_steps_front = max_steps): give seed and max_steps")
+
+
 def mfpt(config: Config | Mapping[str, Any] | None = None, *, runs: int = RUNS,
          max_steps: int = MAX_STEPS, seed: int = 0, method: str = "mc",
          workers: int | None = None, scheduler: str | None = None, dask_local: int | None = None,
@@ -76,11 +86,7 @@ def mfpt(config: Config | Mapping[str, Any] | None = None, *, runs: int = RUNS,
     """
     if method not in METHODS:
         raise ParameterError(f"unknown method '{method}' (known: {', '.join(METHODS)})")
-    given = set(params) | (set(config) if isinstance(config, Mapping) else set())
-    owned = sorted(given & {"terrain_seed", "max_steps_front"})
-    if owned:
-        raise ParameterError(f"mfpt sets {', '.join(owned)} for each run (terrain_seed = seed "
-                             f"+ i, max_steps_front = max_steps): give seed and max_steps")
+    _refuse_owned(config, params)
     config = as_config(config, params)
     if method == "mesh":
         from .mesh import mesh_mfpt
@@ -131,6 +137,7 @@ def mfpt_grid(grid: Mapping[str, Any], config: Config | Mapping[str, Any] | None
     if clash:
         raise ParameterError(f"the MFPT's runs set {', '.join(clash)} themselves: it cannot be a "
                              f"grid axis (--seed and --max-steps choose the runs)")
+    _refuse_owned(config, params)
     config = as_config(config, params)
     _check_runs(runs, seed)
     base = run_params(config, max_steps)
