@@ -96,6 +96,49 @@ def test_the_chain_solution_is_a_small_absorbing_chains_closed_form():
     assert isinstance(chain.matrix(), csr_matrix)
 
 
+def _metastable(n: int, eps: float, seed: int = 0, reach: int | None = None):
+    """Q = (1 - eps) P with P a random sparse row-stochastic matrix (8 successors per state,
+    anywhere, or within ``reach`` of the state on a ring, as a mesh's near neighbours): since
+    P 1 = 1, (I - Q)^-1 1 = sum_k (1 - eps)^k 1 = 1 / eps from every state, exactly."""
+    from scipy.sparse import csr_matrix
+
+    rng = np.random.default_rng(seed)
+    if reach is None:
+        cols = rng.integers(0, n, size=(n, 8))
+    else:
+        cols = (np.arange(n)[:, None] + rng.integers(-reach, reach + 1, size=(n, 8))) % n
+    w = rng.random((n, 8))
+    w /= w.sum(axis=1, keepdims=True)
+    return csr_matrix(((1 - eps) * w.ravel(), (np.repeat(np.arange(n), 8), cols.ravel())),
+                      shape=(n, n))
+
+
+@pytest.mark.parametrize("eps", [1e-2, 1e-5, 1e-7])
+def test_large_chains_visits_are_the_closed_form_of_a_uniform_leak(eps):
+    """Above the direct solver's size, the expected visits of a chain that leaks eps from every
+    state are 1 / eps everywhere (up to 1e7 steps: a metastable chain, I - Q nearly singular).
+    GMRES stops at a relative residual of 1e-12, or where that is below what double precision
+    allows, at 100 u max|x| = 100 u / eps; the error along the slow direction is the residual
+    over eps, relative to the solution's 1 / eps about the residual itself: checked to
+    max(1e-9, 1e4 u / eps), a hundredfold margin over either."""
+    u = np.finfo(float).eps
+    x = M.expected_visits(_metastable(6000, eps))
+    assert np.allclose(x, 1 / eps, rtol=max(1e-9, 1e4 * u / eps), atol=0)
+
+
+def test_the_preconditioned_fallback_gives_the_same_closed_form():
+    """The incomplete-LU-preconditioned GMRES (used where the plain one does not converge)
+    solves a chain of near neighbours on a ring (where the incomplete LU is cheap) to the
+    closed form, to the same 1e-9."""
+    from scipy.sparse import identity
+    from scipy.sparse.linalg import spilu
+
+    eps = 1e-4
+    A = (identity(6000, format="csc") - _metastable(6000, eps, seed=1, reach=4).tocsc()).tocsc()
+    x = M.gmres_visits(A, np.ones(6000), spilu(A, drop_tol=1e-7, fill_factor=20), 1e-12, 3)
+    assert x is not None and np.allclose(x, 1 / eps, rtol=1e-9, atol=0)
+
+
 def test_a_chain_that_can_walk_forever_has_an_infinite_mfpt_not_a_singular_solve():
     """Point 1 keeps to itself with probability 1 (a class that never fails): from it, and from
     points 0 and 2 that reach it, the expected steps are infinite, and I - Q is singular, so a

@@ -557,24 +557,53 @@ def _perron(Q) -> float:
 
 def expected_visits(Q, rtol: float = 1e-12) -> np.ndarray:
     """(I - Q)^-1 1: the expected visits to transient states before absorption, from each.
-    Direct (SuperLU) for small chains; for large ones GMRES with an incomplete-LU
-    preconditioner (I - Q is an M-matrix, which ILU handles well), checked by its residual."""
+    Direct (SuperLU) for small chains. For large ones GMRES, first without a preconditioner:
+    I - Q of a metastable chain has one eigenvalue near 0 (1 - lambda_2) and the others near 1
+    (the chain mixes much faster than it fails), which GMRES resolves in a few dozen iterations
+    (33 on the 8000-point mesh at sigma 0.03: 0.08 s, where an incomplete LU took 16 s for the
+    same numbers to 2e-12). Where that does not converge, with an incomplete-LU preconditioner
+    (I - Q is an M-matrix, which ILU handles well). Each checked by its residual."""
     from scipy.sparse import identity
-    from scipy.sparse.linalg import LinearOperator, gmres, spilu, spsolve
+    from scipy.sparse.linalg import spilu, spsolve
 
     n = Q.shape[0]
     A = (identity(n, format="csc") - Q.tocsc()).tocsc()
     b = np.ones(n)
     if n <= 4000:
         return np.asarray(spsolve(A, b))
-    ilu = spilu(A, drop_tol=1e-7, fill_factor=20)
-    M = LinearOperator((n, n), ilu.solve)
-    x, info = gmres(A, b, x0=ilu.solve(b), M=M, rtol=rtol, atol=0.0, restart=100,
-                    maxiter=200)
+    x = gmres_visits(A.tocsr(), b, None, rtol, PLAIN_RESTARTS)
+    if x is None:
+        x = gmres_visits(A, b, spilu(A, drop_tol=1e-7, fill_factor=20), rtol, 200)
+    if x is None:
+        raise RuntimeError("the mesh's visits did not converge (GMRES, with and without an "
+                           "incomplete-LU preconditioner)")
+    return x
+
+
+#: Restarts (of 100 iterations) of the unpreconditioned GMRES before the incomplete LU.
+PLAIN_RESTARTS = 20
+
+
+def gmres_visits(A, b: np.ndarray, ilu, rtol: float, restarts: int) -> np.ndarray | None:
+    """GMRES for A x = b (restart 100), preconditioned by ``ilu`` (scipy's ``spilu``) or by
+    nothing (None); x, or None where it stopped with a relative residual above 1e3 rtol and above
+    what double precision allows, 100 u max|x| (u the unit roundoff; the rows of A = I - Q sum
+    to at most 2 in absolute value, so b - A x is computed to about u max|x|): on a chain that
+    fails once in 1e7 steps the visits are 1e7 and a residual of 1e-12 cannot be reached. The
+    relative error of x is then about its relative residual (the error along the slow direction
+    is the residual over 1 - lambda_2, x of the size 1 / (1 - lambda_2))."""
+    from scipy.sparse.linalg import LinearOperator, gmres
+
+    n = len(b)
+    if ilu is None:
+        x, info = gmres(A, b, rtol=rtol, atol=0.0, restart=100, maxiter=restarts)
+    else:
+        x, info = gmres(A, b, x0=ilu.solve(b), M=LinearOperator((n, n), ilu.solve), rtol=rtol,
+                        atol=0.0, restart=100, maxiter=restarts)
     residual = float(np.linalg.norm(A @ x - b) / np.linalg.norm(b))
-    if info != 0 and residual > 1e3 * rtol:
-        raise RuntimeError(f"the mesh's visits did not converge (GMRES: {info}, relative "
-                           f"residual {residual:.2e})")
+    floor = 100 * np.finfo(float).eps * float(np.max(np.abs(x)))
+    if info != 0 and residual > max(1e3 * rtol, floor):
+        return None
     return x
 
 
