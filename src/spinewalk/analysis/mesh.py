@@ -586,7 +586,8 @@ PLAIN_RESTARTS = 20
 
 def gmres_visits(A, b: np.ndarray, ilu, rtol: float, restarts: int) -> np.ndarray | None:
     """GMRES for A x = b (restart 100), preconditioned by ``ilu`` (scipy's ``spilu``) or by
-    nothing (None); x, or None where it stopped with a relative residual above 1e3 rtol and above
+    nothing (None); x, or None where it is not finite or stopped with a relative residual above
+    1e3 rtol and above
     what double precision allows, 100 u max|x| (u the unit roundoff; the rows of A = I - Q sum
     to at most 2 in absolute value, so b - A x is computed to about u max|x|): on a chain that
     fails once in 1e7 steps the visits are 1e7 and a residual of 1e-12 cannot be reached. The
@@ -602,7 +603,7 @@ def gmres_visits(A, b: np.ndarray, ilu, rtol: float, restarts: int) -> np.ndarra
                         atol=0.0, restart=100, maxiter=restarts)
     residual = float(np.linalg.norm(A @ x - b) / np.linalg.norm(b))
     floor = 100 * np.finfo(float).eps * float(np.max(np.abs(x)))
-    if info != 0 and residual > max(1e3 * rtol, floor):
+    if not math.isfinite(residual) or (info != 0 and residual > max(1e3 * rtol, floor)):
         return None
     return x
 
