@@ -586,13 +586,13 @@ PLAIN_RESTARTS = 20
 
 def gmres_visits(A, b: np.ndarray, ilu, rtol: float, restarts: int) -> np.ndarray | None:
     """GMRES for A x = b (restart 100), preconditioned by ``ilu`` (scipy's ``spilu``) or by
-    nothing (None); x, or None where it is not finite or stopped with a relative residual above
-    1e3 rtol and above
-    what double precision allows, 100 u max|x| (u the unit roundoff; the rows of A = I - Q sum
-    to at most 2 in absolute value, so b - A x is computed to about u max|x|): on a chain that
-    fails once in 1e7 steps the visits are 1e7 and a residual of 1e-12 cannot be reached. The
-    relative error of x is then about its relative residual (the error along the slow direction
-    is the residual over 1 - lambda_2, x of the size 1 / (1 - lambda_2))."""
+    nothing (None); x, or None where its residual is not finite, or where it stopped with a
+    relative residual above 1e3 rtol and above what double precision allows, 100 u max|x| (u the
+    unit roundoff; the rows of A = I - Q sum to at most 2 in absolute value, so b - A x is
+    computed to about u max|x|): on a chain that fails once in 1e7 steps the visits are 1e7 and
+    a residual of 1e-12 cannot be reached. The relative error of x is then about its relative
+    residual (the error along the slow direction is the residual over 1 - lambda_2, x of the
+    size 1 / (1 - lambda_2))."""
     from scipy.sparse.linalg import LinearOperator, gmres
 
     n = len(b)
