@@ -313,6 +313,11 @@ def test_the_mesh_command_warns_where_its_json_says_null():
     assert res.stderr.count("holds no path to failure") == len(nulls)
     for key in nulls:
         assert f"({key} is infinite)" in res.stderr
+    # The points hold the phases near the start's only: the phase wanders 0.0009 m per
+    # square-root step at this sigma (docs/mesh.md), some 0.006 m over a sampling walker's 50
+    # steps, so nearly all of the 0.383 m circle is empty, far more than PHASE_EMPTY of it.
+    assert out["phase_empty_m"] > 0.5 * out["leg_spacing_m"]
+    assert "of leg phase empty" in res.stderr
     # The table says "infinite" for each null, never a number.
     from spinewalk.cli.mfpt import _summary
 
@@ -320,3 +325,35 @@ def test_the_mesh_command_warns_where_its_json_says_null():
     for key, label in (("mfpt_steps", "MFPT from the start"), ("mfpt_steps_coarse",
                                                                "coarser mesh")):
         assert rows[label].startswith("infinite") == (out[key] is None), (key, rows[label])
+
+
+def test_the_leg_phase_is_the_gap_modulo_the_leg_spacing():
+    """The phase is the gap less the start's, wrapped into [-spacing / 2, spacing / 2): a whole
+    leg spacing more or less is the same phase; the default walker's spacing is 2 R sin(pi / 8)
+    = 0.3827 m."""
+    spacing = M.leg_spacing(make_config())
+    assert spacing == pytest.approx(2 * 0.5 * math.sin(math.pi / 8), rel=1e-15)
+    gaps = 2.3 + np.array([0.0, 0.01, -0.01, spacing, -2 * spacing + 0.02, 0.5 * spacing - 1e-9])
+    phase = M.leg_phase(gaps, 2.3, spacing)
+    assert phase == pytest.approx([0.0, 0.01, -0.01, 0.0, 0.02, 0.5 * spacing - 1e-9], abs=1e-12)
+    assert np.all((-spacing / 2 <= phase) & (phase < spacing / 2))
+
+
+def test_the_largest_empty_arc_goes_round_the_circle():
+    """On a circle of length 1: points at 0.1, 0.2, 0.9 leave 0.7 empty between 0.2 and 0.9;
+    points at 0.45 and 0.55 leave 0.9 (round the back, through 0); one point the whole circle
+    less nothing (1.0), none the whole circle."""
+    assert M.largest_empty_arc(np.array([0.1, 0.2, 0.9]), 1.0) == pytest.approx(0.7)
+    assert M.largest_empty_arc(np.array([-0.05, 0.05]), 1.0) == pytest.approx(0.9)
+    assert M.largest_empty_arc(np.array([0.3]), 1.0) == pytest.approx(1.0)
+    assert M.largest_empty_arc(np.array([]), 1.0) == 1.0
+
+
+def test_a_mesh_whose_points_leave_the_phase_empty_is_warned():
+    """mesh_warnings adds the leg-phase line only where the empty arc exceeds PHASE_EMPTY of the
+    spacing (the two resolutions' MFPTs here agree, so no other line)."""
+    out = {"method": "mesh", "mfpt_steps": 100.0, "mfpt_steps_coarse": 110.0,
+           "mesh_points": 2000, "mesh_points_coarse": 500, "leg_spacing_m": 0.38}
+    assert M.mesh_warnings({**out, "phase_empty_m": 0.9 * M.PHASE_EMPTY * 0.38}) == []
+    (line,) = M.mesh_warnings({**out, "phase_empty_m": 0.3})
+    assert "leave 0.3 m of the 0.38 m of leg phase empty" in line

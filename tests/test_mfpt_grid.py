@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from spinewalk import make_config, simulate
 from spinewalk.analysis.mfpt import mfpt_grid, run_params
-from spinewalk.analysis.mfpt_stats import mfpt_estimate
+from spinewalk.analysis.mfpt_stats import hazard_change, mfpt_estimate
 from spinewalk.analysis.robustness import report
 from spinewalk.cli import app
 from spinewalk.model.params import ParameterError
@@ -43,6 +43,23 @@ def test_each_designs_mfpt_is_the_estimate_of_its_own_runs():
         got = float(ds["mfpt_steps"].values[i])
         assert (np.isnan(got) and e.mfpt_steps is None) or got == pytest.approx(e.mfpt_steps)
     assert ds.attrs["runs"] == RUNS and ds.attrs["max_steps"] == STEPS
+
+
+def test_each_designs_memory_check_is_that_of_its_own_runs():
+    """On ground rough enough that most of 12 runs fail (sigma = 0.1), each design's check of
+    memoryless failures is :func:`hazard_change` of its runs simulated one by one."""
+    runs, steps = 12, 15
+    ds = mfpt_grid({"k": [2000.0]}, {"terrain_sigma": 0.1}, runs=runs, max_steps=steps,
+                   workers=1)
+    base = run_params(make_config(terrain_sigma=0.1, k=2000.0), steps)
+    summaries = [simulate(make_config(**base, terrain_seed=seed)).summary()
+                 for seed in range(runs)]
+    want = hazard_change([s["n_steps_front"] for s in summaries],
+                         [s["outcome"] != "walking" for s in summaries])
+    assert want["memoryless"] is not None  # enough failures for a verdict
+    assert float(ds["hazard_ratio"].values[0]) == pytest.approx(want["hazard_ratio"], rel=1e-12)
+    assert float(ds["hazard_ci_low"].values[0]) == pytest.approx(want["hazard_ratio_ci95"][0],
+                                                                 rel=1e-12)
 
 
 def test_a_grid_cannot_sweep_what_the_runs_set():
@@ -110,3 +127,21 @@ def test_the_report_calls_a_difference_only_where_the_intervals_part():
     assert "- longer: survives longer than the paper's best at sigma = 0.02 m;" in text
     assert "- same: survives longer than the paper's best at sigma = 0.04 m;" in text
     assert "n/a (a bound only)" in text and "3x" in text
+    # No point carries a memory check (too few failures): none is counted as checked.
+    assert "Of the 9 points, 0 have 10 failures or more" in text
+
+
+def test_the_report_counts_the_points_whose_failures_are_not_memoryless():
+    """A point is not memoryless where its hazard ratio's interval leaves out 1 (either side);
+    an unbounded upper end (None) still holds 1."""
+    rows = [{**_row(100.0, 80.0, 120.0), "hazard_ratio": r, "hazard_ci_low": lo,
+             "hazard_ci_high": hi}
+            for r, lo, hi in ((0.5, 0.3, 0.8), (1.1, 0.7, 1.6), (3.0, 1.4, None), (2.0, 0.9, None))]
+    numbers = {"plan": {"sigmas": [0.02, 0.03, 0.04, 0.05], "runs": 10, "max_steps": 50,
+                        "sigma_map": 0.04},
+               "spines": {"best": {"points": rows}},
+               "fig4": [{"alpha": 150.0, "kappa": 0.8, **_row(10.0, 8.0, 12.0)}],
+               "k": [{"k": 500.0, **_row(10.0, 8.0, 12.0)}],
+               "c": [{"c": 5.0, **_row(10.0, 8.0, 12.0)}]}
+    assert "Of the 7 points, 4 have 10 failures or more" in report(numbers)
+    assert "at 2 of them it differs at 95 %" in report(numbers)

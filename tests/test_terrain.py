@@ -485,6 +485,31 @@ def test_the_mfpt_command_counts_the_steps_of_its_runs():
         assert f"{name} {n}" in table.stdout or f"{name}: {n}" in table.stdout
 
 
+def test_the_mfpt_command_reports_its_memory_check_as_its_runs_give_it():
+    """On ground where 12 runs of at most 15 steps mostly fail (sigma = 0.1), the JSON's memory
+    check is ``hazard_change`` of the runs simulated one by one, the table shows it in a row,
+    and the warning line is on stderr exactly where the check says not memoryless."""
+    from spinewalk.analysis.mfpt_stats import hazard_change
+
+    args = ["mfpt", "--runs", "12", "--max-steps", "15", "--workers", "1", "--set",
+            "terrain_sigma=0.1"]
+    result = CliRunner().invoke(app, args + ["--json"])
+    assert result.exit_code == 0, (result.output, result.exception)
+    out = json.loads(result.stdout)
+    runs = [sw.simulate(terrain_sigma=0.1, terrain_seed=i, max_steps_front=15, t_end=500.0,
+                        output_rate=0, rtol=MC_TOLERANCE, atol=MC_TOLERANCE).summary()
+            for i in range(12)]
+    want = hazard_change([r["n_steps_front"] for r in runs],
+                         [r["outcome"] != "walking" for r in runs])
+    assert want["memoryless"] is not None  # 10 failures or more: a verdict
+    for key, value in want.items():
+        assert out[key] == (pytest.approx(value, rel=1e-12) if key == "hazard_ratio" else value)
+    assert ("not memoryless" in result.stderr) == (want["memoryless"] is False)
+    table = CliRunner().invoke(app, args + ["--no-progress"], env={"COLUMNS": "200"})
+    assert table.exit_code == 0, table.output
+    assert f"after step {want['hazard_split_step']} over before it" in table.stdout
+
+
 def test_a_monte_carlo_run_may_outlast_a_plain_runs_limit():
     """``--max-steps 50000`` gives each run a t_end of (50000 + 2) x 5 s + 1 = 250011 s, past the
     1e5 s a plain run may last: a run capped in front steps may last 1e7 s (its terrain is drawn

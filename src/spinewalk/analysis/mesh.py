@@ -49,6 +49,14 @@ point's steps start from its own, and with them as two more coordinates the mesh
 Monte Carlo (at sigma = 0.02, sampling seeds 0, 1, 2: 1254, 920, 1582 steps against 2098, 2541,
 2182 without, Monte Carlo 2087, 1795 .. 2441).
 
+The leg phase (:func:`leg_phase`: the feet's gap modulo the leg spacing) is neutral in the return
+map, and on rough ground it wanders like a random walk by a few millimetres a step, while the
+chance of failing depends on it. A point's result keeps the point's phase unless it moved
+further than the points lie apart, so the chain's phase cannot wander as the walker's does, and
+the sampled points hold the phases near the start's only. Where the walker lives long enough to
+wander further (sigma 0.015 and below on the default walker), the chain misses the failures;
+``phase_empty_m`` reports the longest arc of the phase without a point (docs/mesh.md).
+
 With Q the transition matrix among the mesh points, the metastable MFPT is 1 / (1 - lambda_2),
 lambda_2 the largest eigenvalue of Q (the second of the whole chain, whose first, 1, is the
 absorbing state's); and the expected number of front steps from the start, counted as
@@ -89,6 +97,7 @@ MAX_POINTS = 400_000
 LEAK = 1e-12  # a row summing to less than 1 - LEAK leaks to failure (fails_surely)
 N_MARKOV = 13  # coordinates of the distance (markov_coordinates)
 N_LINES = 3  # its last ones: the lines' offsets [m], scaled by sigma
+GAP = K.N_MECH  # its column of the feet's gap along the slope (after the angles and rates)
 _DRAWS = 3  # offsets per wheel in a transition's model vector (all 0: see _Mesh.steps)
 _CHUNK = 512  # transitions per task on the workers
 STEP_BUDGET = 2_000_000  # integrator steps a transition may take (beyond: a solver failure)
@@ -127,6 +136,7 @@ class Chain:
     double_rear: int = 0  # front steps in which the rear wheel landed twice (branched)
     triple_rear: int = 0  # ... three times or more (its third offset 0)
     kernel_s: float = 0.0  # seconds the transitions took (on the workers, summed)
+    phases: list = field(default_factory=list)  # the points' leg phases [m] (leg_phase), arrays
 
     def matrix(self):
         """Q, the transient block (scipy CSR; duplicates summed)."""
@@ -213,6 +223,29 @@ def markov_coordinates(y: np.ndarray, data: np.ndarray, phi: float) -> np.ndarra
     return np.column_stack([y[:, :K.N_MECH], gap, -data[:, K.D_LAST_STEP + K.REAR],
                             data[:, K.D_OFFSET[K.FRONT]], data[:, K.D_OFFSET[K.REAR]],
                             data[:, K.D_NEXT[K.REAR]]])
+
+
+def leg_spacing(config: Config) -> float:
+    """The distance between a wheel's neighbouring feet, 2 R sin(pi / N) [m]: the period of the
+    leg phase."""
+    return 2 * config.walker.R * math.sin(math.pi / config.walker.N)
+
+
+def leg_phase(gap: np.ndarray, gap0: float, spacing: float) -> np.ndarray:
+    """The leg phase [m]: the feet's gap along the slope less the start's ``gap0``, modulo the
+    leg ``spacing``, in [-spacing / 2, spacing / 2). Where the rear foot stands within its legs'
+    cycle, seen from the front foot; neutral in the return map (multiplier 1), it wanders on
+    rough ground (docs/mesh.md, "The walker's leg phase wanders")."""
+    return (np.asarray(gap) - gap0 + spacing / 2) % spacing - spacing / 2
+
+
+def largest_empty_arc(phases: np.ndarray, spacing: float) -> float:
+    """The longest arc of the leg phase's circle (length ``spacing``) that holds none of
+    ``phases`` [m]: the whole circle without a phase."""
+    p = np.sort(np.asarray(phases, dtype=float) % spacing)
+    if p.size == 0:
+        return spacing
+    return float(max(np.max(np.diff(p), initial=0.0), p[0] + spacing - p[-1]))
 
 
 def transition_model(config: Config) -> np.ndarray:
@@ -411,6 +444,10 @@ def build_chain(mesh: _Mesh, executor, samples: int, seed: int, progress=None) -
     chain = Chain()
     y_s, d_s = sample(mesh, executor, samples, seed, chain)
     raw = markov_coordinates(y_s, d_s, mesh.phi)
+    y0, d0, *_ = _start(mesh)
+    gap0 = markov_coordinates(y0[None, :], d0[None, :], mesh.phi)[0, GAP]
+    spacing = leg_spacing(mesh.config)
+    chain.phases.append(leg_phase(raw[:, GAP], gap0, spacing))
     spread = np.maximum(raw.std(axis=0), 1e-3 * np.maximum(np.abs(raw).max(axis=0), 1e-9))
     spread[-N_LINES:] = mesh.sigma
     mesh.spread = spread
@@ -438,6 +475,8 @@ def build_chain(mesh: _Mesh, executor, samples: int, seed: int, progress=None) -
         chain.generations += 1
         if progress is not None:
             progress(chain)
+        chain.phases.append(leg_phase(markov_coordinates(frontier_y, frontier_d, mesh.phi)[:, GAP],
+                                      gap0, spacing))
         step = _transitions(mesh, chain, executor, *_branches(mesh, frontier_y, frontier_d, ids))
         frontier_y, frontier_d = _record(mesh, chain, *step)
     return chain
@@ -645,6 +684,9 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
                          "steps_simulated": chain.steps_simulated,
                          "double_rear_steps": chain.double_rear,
                          "triple_rear_steps": chain.triple_rear, "kernel_s": chain.kernel_s,
+                         "phase_empty_m": (largest_empty_arc(np.concatenate(chain.phases),
+                                                             leg_spacing(config))
+                                           if chain.phases else None),
                          "build_s": time.perf_counter() - t0}
     fine, rough = out["fine"], out["coarse"]
     numbers = {"mfpt_steps": fine["mfpt_steps"], "mfpt_stationary": fine["mfpt_stationary"],
@@ -656,6 +698,7 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
                "lambda2_coarse": rough["lambda2"], "mesh_points_coarse": rough["mesh_points"],
                "samples_coarse": rough["samples"],
                "steps_simulated": fine["steps_simulated"] + rough["steps_simulated"],
+               "leg_spacing_m": leg_spacing(config), "phase_empty_m": fine["phase_empty_m"],
                "double_rear_steps": fine["double_rear_steps"],
                "triple_rear_steps": fine["triple_rear_steps"],
                "build_s": fine["build_s"], "build_s_coarse": rough["build_s"]}
@@ -668,6 +711,9 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
 
 #: The mesh's two resolutions further apart than this factor get a warning: not converged.
 MESH_SPREAD = 1.5
+#: A mesh whose points leave an arc of the leg phase longer than this share of the leg spacing
+#: empty gets a warning: its stationary MFPT is not that of a walker that forgot its start.
+PHASE_EMPTY = 0.1
 
 
 class MeshWarning(UserWarning):
@@ -678,7 +724,9 @@ def mesh_warnings(out: dict) -> list[str]:
     """The lines that tell a mesh MFPT for what it is. An infinite one: the mesh holds no path to
     failure from the start, which says that its points miss the states the walker fails from,
     not that the walker never fails. Two finite ones more than MESH_SPREAD apart: the mesh has
-    not converged (docs/how-to/rough-ground.md). ``out``: the numbers of a mesh result
+    not converged (docs/how-to/rough-ground.md). Points that leave more than PHASE_EMPTY of the
+    leg phase's circle empty (``phase_empty_m``): the chain's stationary MFPT is not that of a
+    walker that has forgotten its start (docs/mesh.md). ``out``: the numbers of a mesh result
     (``MfptResult.to_dict()``; anything else gives none). :func:`mesh_mfpt` warns them
     (MeshWarning), ``spinewalk mfpt`` prints them on stderr."""
     if out.get("method") != "mesh":
@@ -700,6 +748,12 @@ def mesh_warnings(out: dict) -> list[str]:
                          f"{coarse:.4g} steps, {ratio:.3g} times apart: the mesh has not "
                          f"converged; use more samples (--samples) or check it against Monte Carlo "
                          f"(docs/how-to/rough-ground.md)")
+    empty, spacing = out.get("phase_empty_m"), out.get("leg_spacing_m")
+    if empty is not None and spacing and empty > PHASE_EMPTY * spacing:
+        lines.append(f"warning: the mesh's points leave {empty:.3g} m of the {spacing:.3g} m of "
+                     f"leg phase empty: its chain never enters those phases, which the walker "
+                     f"wanders into, so its stationary MFPT is that of a walker kept out of them, "
+                     f"not of one that has forgotten its start (docs/mesh.md)")
     return lines
 
 

@@ -10,6 +10,8 @@ n-th front step contributes n steps, a censored one ``max_steps``; the estimate 
 :func:`spinewalk.analysis.mfpt_stats.mfpt_estimate` (S / F with its exact Poisson interval).
 The runs integrate at :data:`.mfpt_stats.MC_TOLERANCE` unless the configuration sets its own
 (:func:`.mfpt_stats.tolerances`); :class:`.mfpt_stats.MfptResult` holds either method's result.
+S / F assumes memoryless failures; :func:`.mfpt_stats.hazard_change` checks that on the runs, and
+where it fails :func:`mfpt` warns (``MemoryWarning``), as ``spinewalk mfpt`` does on stderr.
 
 ``method="mesh"`` computes it on the step terrain by the mesh method (:mod:`.mesh`).
 
@@ -20,6 +22,7 @@ designs and the seeds), for MFPT maps and curves: a Dataset over the grid's axes
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
@@ -31,7 +34,10 @@ from ..model.codes import INVALID, OUTCOMES, WALKING
 from ..model.params import T_END_MAX_CAPPED, Config, ParameterError, as_config
 from .mfpt_stats import (  # noqa: F401  (MC_TOLERANCE: re-exported, the runs' tolerance)
     MC_TOLERANCE,
+    MemoryWarning,
     MfptResult,
+    hazard_change,
+    memory_warnings,
     mfpt_estimate,
     tolerances,
 )
@@ -106,7 +112,10 @@ def mfpt(config: Config | Mapping[str, Any] | None = None, *, runs: int = RUNS,
     ds = run_sweep({"terrain_seed": list(range(seed, seed + runs))}, base, store=store,
                    workers=workers, scheduler=scheduler, dask_local=dask_local,
                    progress=progress)
-    return replace(monte_carlo_result(ds, max_steps), tolerances=tolerances(config))
+    result = replace(monte_carlo_result(ds, max_steps), tolerances=tolerances(config))
+    for line in memory_warnings(result.to_dict()):
+        warnings.warn(line.removeprefix("warning: "), MemoryWarning, stacklevel=2)
+    return result
 
 
 #: Parameters a grid of designs cannot sweep (each design's runs set them).
@@ -125,7 +134,9 @@ def mfpt_grid(grid: Mapping[str, Any], config: Config | Mapping[str, Any] | None
 
     Returns an xarray Dataset over the grid's axes: ``mfpt_steps`` (NaN where no run failed),
     ``mfpt_lower`` (S / 3.689 there, else NaN), ``ci_low``, ``ci_high`` (NaN without a failure),
-    ``steps``, ``failures``, and ``kernel_s``, ``rtol`` and ``atol`` in its attributes.
+    ``steps``, ``failures``, the check of memoryless failures (:func:`.mfpt_stats.hazard_change`:
+    ``hazard_ratio``, ``hazard_ci_low``, ``hazard_ci_high``, NaN where it tells nothing or the
+    end is unbounded), and ``kernel_s``, ``rtol`` and ``atol`` in its attributes.
     """
     import xarray as xr
 
@@ -150,8 +161,17 @@ def mfpt_grid(grid: Mapping[str, Any], config: Config | Mapping[str, Any] | None
     steps = ds["n_steps_front"].load().sum("terrain_seed")
     dims = failed.dims
     out = {k: np.full(failed.shape, np.nan) for k in ("mfpt_steps", "mfpt_lower", "ci_low",
-                                                       "ci_high")}
+                                                       "ci_high", "hazard_ratio",
+                                                       "hazard_ci_low", "hazard_ci_high")}
+    run_steps = ds["n_steps_front"].transpose(*dims, "terrain_seed").values
+    run_failed = (outcome != WALKING).transpose(*dims, "terrain_seed").values
     for idx in np.ndindex(failed.shape):
+        memory = hazard_change(run_steps[idx], run_failed[idx])
+        if memory["memoryless"] is not None:
+            ci = memory["hazard_ratio_ci95"]
+            for key, v in (("hazard_ratio", memory["hazard_ratio"]), ("hazard_ci_low", ci[0]),
+                           ("hazard_ci_high", ci[1])):
+                out[key][idx] = np.nan if v is None else v
         e = mfpt_estimate(int(steps.values[idx]), int(failed.values[idx]))
         out["mfpt_steps"][idx] = np.nan if e.mfpt_steps is None else e.mfpt_steps
         out["mfpt_lower"][idx] = np.nan if e.mfpt_lower is None else e.mfpt_lower
@@ -168,12 +188,15 @@ def mfpt_grid(grid: Mapping[str, Any], config: Config | Mapping[str, Any] | None
 
 def grid_points(ds) -> list[dict[str, Any]]:
     """The designs of an :func:`mfpt_grid` Dataset as JSON-ready rows: each axis' value, the
-    estimate, its lower bound and interval (None where undefined), the steps and failures."""
+    estimate, its lower bound and interval, the check of memoryless failures (None where
+    undefined), the steps and failures."""
     axes = list(ds["mfpt_steps"].dims)
+    keys = ["mfpt_steps", "mfpt_lower", "ci_low", "ci_high"]
+    keys += [k for k in ("hazard_ratio", "hazard_ci_low", "hazard_ci_high") if k in ds]
     rows = []
     for idx in np.ndindex(ds["mfpt_steps"].shape):
         row = {a: ds[a].values[i].item() for a, i in zip(axes, idx)}
-        for key in ("mfpt_steps", "mfpt_lower", "ci_low", "ci_high"):
+        for key in keys:
             v = float(ds[key].values[idx])
             row[key] = None if math.isnan(v) else v
         row["steps"] = int(ds["steps"].values[idx])
@@ -216,4 +239,4 @@ def monte_carlo_result(ds, max_steps: int) -> MfptResult:
     estimate = mfpt_estimate(int(steps.sum()), int(failed.sum()))
     kernel_s = float(ds.attrs.get("kernel_s", math.nan))
     return MfptResult("mc", estimate, int(outcome.size), int(max_steps), modes, causes,
-                      steps[failed].copy(), kernel_s)
+                      steps[failed].copy(), kernel_s, memory=hazard_change(steps, failed))

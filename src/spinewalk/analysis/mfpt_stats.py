@@ -8,6 +8,15 @@ S / MFPT, so the maximum-likelihood MFPT is S / F, and the exact (Garwood) two-s
 of the Poisson mean gives the interval of the MFPT: ``[S / F_hi, S / F_lo]``, with ``F_lo, F_hi``
 from the chi-square quantiles. Without a failure only the lower bound ``S / 3.689`` is known (3.689
 is the 95 % upper limit for zero events, -ln 0.025).
+
+Whether the failures are memoryless is checked, not assumed (:func:`hazard_change`): the
+simulated steps are split in two halves of equal exposure, each run's steps up to a step m in the
+first, those after it in the second; with a constant chance per step the second half's share of
+the F failures is binomial, with the halves' exposures as its odds, and the ratio of the two
+halves' chances per step follows with its exact (Clopper-Pearson) 95 % interval. Where that
+interval excludes 1, S / F depends on the cap and is not the walker's MFPT: the default walker's
+chance of failing depends on the phase between its two wheels' legs, which wanders like a random
+walk (docs/mesh.md).
 """
 
 from __future__ import annotations
@@ -17,7 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.stats import chi2
+from scipy.stats import binomtest, chi2
 
 from ..model.params import Config
 
@@ -66,6 +75,87 @@ def mfpt_estimate(steps: int, failures: int) -> MfptEstimate:
     return MfptEstimate(steps, failures, steps / failures, None, (steps / hi, steps / lo))
 
 
+#: Failures below which :func:`hazard_change` tells nothing (its halves would hold a few each).
+MIN_FAILURES_FOR_MEMORY = 10
+
+
+def exposure_split(steps: np.ndarray) -> int:
+    """The step m that splits the runs' simulated steps in halves of equal exposure: the smallest
+    m with sum_i min(n_i, m) >= S / 2, n_i the runs' steps and S their sum."""
+    n = np.sort(np.asarray(steps, dtype=np.int64))
+    total = int(n.sum())
+    lo, hi = 0, int(n[-1]) if n.size else 0
+    while lo < hi:  # sum_i min(n_i, m) grows with m: bisect
+        m = (lo + hi) // 2
+        if 2 * int(np.minimum(n, m).sum()) >= total:
+            hi = m
+        else:
+            lo = m + 1
+    return lo
+
+
+def hazard_change(steps: np.ndarray, failed: np.ndarray) -> dict[str, Any]:
+    """Whether the runs' chance of failing per step changed over their steps (module docstring):
+    ``hazard_ratio`` (the chance per step after step ``hazard_split_step`` over the chance before
+    it; 1 for memoryless failures), its exact 95 % interval ``hazard_ratio_ci95`` (its upper end
+    None where unbounded) and ``memoryless`` (False where the interval excludes 1). All None with
+    fewer than MIN_FAILURES_FOR_MEMORY failures or no step after the split. ``steps``: each run's
+    forward front steps (a run that fails at its n-th step took n); ``failed``: whether it
+    failed."""
+    steps = np.asarray(steps, dtype=np.int64)
+    failed = np.asarray(failed, dtype=bool)
+    none = {"hazard_ratio": None, "hazard_ratio_ci95": None, "hazard_split_step": None,
+            "memoryless": None}
+    total, failures = int(steps.sum()), int(failed.sum())
+    if failures < MIN_FAILURES_FOR_MEMORY:
+        return none
+    m = exposure_split(steps)
+    early = int(np.minimum(steps, m).sum())
+    late = total - early
+    if late == 0 or early == 0:
+        return none
+    after = int(np.sum(failed & (steps > m)))  # a failure at step n <= m is the first half's
+    test = binomtest(after, failures, late / total)
+    ci = test.proportion_ci(LEVEL, method="exact")
+
+    def ratio(share: float) -> float | None:
+        return None if share >= 1.0 else share / (1.0 - share) * early / late
+
+    low, high = ratio(float(ci.low)), ratio(float(ci.high))
+    return {"hazard_ratio": ratio(after / failures), "hazard_ratio_ci95": [low, high],
+            "hazard_split_step": m,
+            "memoryless": bool(low <= 1.0 and (high is None or high >= 1.0))}
+
+
+def memory_warnings(out: dict) -> list[str]:
+    """The line that tells a Monte Carlo MFPT for what it is where its failures are not
+    memoryless (:func:`hazard_change`): with censored runs S / F depends on the cap; without, it
+    is the mean steps to failure, and only its Poisson interval rests on memoryless failures.
+    ``out``: ``MfptResult.to_dict()`` (anything else gives none). :func:`.mfpt.mfpt` warns it
+    (MemoryWarning), ``spinewalk mfpt`` prints it on stderr."""
+    if out.get("method") != "mc" or out.get("memoryless") is not False:
+        return []
+    low, high = out["hazard_ratio_ci95"]
+    ratio = out["hazard_ratio"]
+    high_text = "unbounded" if high is None else f"{high:.3g}"
+    ratio_text = "unbounded" if ratio is None else f"{ratio:.3g} times"
+    censored = out["runs"] - out["failures"]
+    head = (f"warning: the failures are not memoryless: the chance of failing per step after "
+            f"step {out['hazard_split_step']} is {ratio_text} that before it (95 % interval "
+            f"{low:.3g} .. {high_text}), ")
+    if censored == 0:
+        return [head + "but every run failed, so S / F is the mean number of steps to failure "
+                       "from the start; its interval, which assumes memoryless failures, is "
+                       "approximate (docs/how-to/rough-ground.md)"]
+    return [head + f"so S / F depends on --max-steps; {censored} of the {out['runs']} runs "
+                   f"reached it. With (almost) every run failing, S / F is the mean number of "
+                   f"steps to failure from the start (docs/how-to/rough-ground.md)"]
+
+
+class MemoryWarning(UserWarning):
+    """A Monte Carlo MFPT whose failures are not memoryless (:func:`memory_warnings`)."""
+
+
 HISTOGRAM_BINS = 20
 #: The integrator's tolerance (rtol = atol) of the Monte Carlo runs and the mesh's steps, unless
 #: the configuration sets rtol or atol itself. A failure is a property of the terrain, not of the
@@ -89,6 +179,7 @@ class MfptResult:
     steps_to_failure: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=int))
     kernel_s: float = 0.0  # seconds spent simulating (start-up excluded)
     mesh: dict[str, Any] | None = None  # the mesh method's numbers (:mod:`.mesh`)
+    memory: dict[str, Any] = field(default_factory=dict)  # Monte Carlo: :func:`hazard_change`
     tolerances: dict[str, float] = field(default_factory=dict)  # the runs' rtol and atol
 
     @property
@@ -113,7 +204,8 @@ class MfptResult:
                 "ci95": list(e.ci95), "runs": self.runs, "max_steps": self.max_steps,
                 "steps": e.steps, "failures": e.failures, "modes": dict(self.modes),
                 "causes": dict(self.causes), "histogram": self.histogram(),
-                "kernel_s": self.kernel_s, **self.tolerances}
+                **(self.memory or hazard_change([], [])), "kernel_s": self.kernel_s,
+                **self.tolerances}
 
 
 def tolerances(config: Config) -> dict[str, float]:

@@ -218,8 +218,23 @@ def report(numbers: Mapping[str, Any]) -> str:
     for name in ("k", "c"):
         cells = ", ".join(f"{name} = {r[name]:g}: {_value(r)}" for r in numbers[name])
         lines.append(f"- {cells}.")
+    points = ([r for label in labels for r in spines[label]["points"]] + list(fig4)
+              + list(numbers["k"]) + list(numbers["c"]))
+    checked = [r for r in points if r.get("hazard_ratio") is not None]
+    changed = [r for r in checked if not _memoryless(r)]
+    lines += ["", "## Are the failures memoryless?", "",
+              f"Of the {len(points)} points, {len(checked)} have 10 failures or more, enough to "
+              f"compare the chance of failing per step in the two halves of their simulated steps "
+              f"(docs/how-to/rough-ground.md); at {len(changed)} of them it differs at 95 %, and "
+              f"their S / F depends on the cap of {plan['max_steps']} steps."]
     lines.append("")
     return "\n".join(lines)
+
+
+def _memoryless(point: Mapping[str, Any]) -> bool:
+    """Whether a grid point's interval of the hazard ratio holds 1 (``mfpt_grid``)."""
+    low, high = point.get("hazard_ci_low"), point.get("hazard_ci_high")
+    return (low is None or low <= 1.0) and (high is None or high >= 1.0)
 
 
 __all__ = ["FULL", "K_SOFT_LOW", "K_SOFT_TOL", "QUICK", "VALLEY", "Plan", "designs", "report",

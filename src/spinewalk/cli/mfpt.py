@@ -88,13 +88,15 @@ def mfpt(
     as_json: JsonOpt = False,
 ) -> None:
     """Mean first-passage time on rough ground: Monte Carlo runs on independent terrains (the
-    censored maximum-likelihood estimate, its exact Poisson 95% interval, the failure modes), or
+    censored maximum-likelihood estimate, its exact Poisson 95% interval, the failure modes and a
+    check that the failures are memoryless, which the estimate assumes), or
     the mesh method on the step terrain; docs/model.md, Stochastic stability. With --grid, the
     Monte Carlo MFPT of every design of a grid. The runs integrate at rtol = atol = 1e-6, which
     leaves the statistics unchanged (docs/model.md); --set rtol=... sets another."""
     from ..analysis.mesh import MeshWarning, mesh_warnings
     from ..analysis.mfpt import METHODS
     from ..analysis.mfpt import mfpt as run_mfpt
+    from ..analysis.mfpt_stats import MemoryWarning, memory_warnings
 
     with interruptible(lambda: _interrupted(store)):
         try:
@@ -127,6 +129,7 @@ def mfpt(
             else:
                 with warnings.catch_warnings():  # printed below, as lines of their own
                     warnings.simplefilter("ignore", MeshWarning)
+                    warnings.simplefilter("ignore", MemoryWarning)
                     result = run_mfpt(params, runs=runs, max_steps=max_steps, seed=seed,
                                       method=method, workers=workers, scheduler=scheduler,
                                       dask_local=dask_local, store=store, progress=progress,
@@ -144,7 +147,7 @@ def mfpt(
 
         mfpt_figure(result, plot, title=_title(params))
     out = result.to_dict()
-    for line in mesh_warnings(out):
+    for line in mesh_warnings(out) + memory_warnings(out):
         say(line)
     if as_json:
         print_json(out)
@@ -291,6 +294,14 @@ def _summary(out: dict[str, Any]) -> list[tuple[str, str]]:
             ("failures", failures)]
     rows += [("causes" if i == 0 else "", f"{cause}: {n}")
              for i, (cause, n) in enumerate(_most_first(out["causes"]))]
+    if out.get("memoryless") is not None:
+        low, high = out["hazard_ratio_ci95"]
+        ratio = "unbounded" if out["hazard_ratio"] is None else f"{out['hazard_ratio']:.3g}"
+        high = "unbounded" if high is None else f"{high:.3g}"
+        verdict = "memoryless" if out["memoryless"] else "not memoryless"
+        rows.append(("later / earlier", f"{ratio} (95 %: {low:.3g} .. {high}), the chance of "
+                                        f"failing per step after step "
+                                        f"{out['hazard_split_step']} over before it: {verdict}"))
     rows.append(("simulated", f"{out['kernel_s']:.3g} s of kernel time, {tol}"))
     return rows
 
