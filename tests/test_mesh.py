@@ -15,6 +15,7 @@ from spinewalk import _kernel as K
 from spinewalk import make_config, simulate
 from spinewalk.analysis import mesh as M
 from spinewalk.analysis.mfpt import mfpt
+from spinewalk.analysis.mfpt_stats import MemoryWarning
 from spinewalk.model.geometry import rest_state
 from spinewalk.model.packing import pack, start_vector
 from spinewalk.model.params import ParameterError
@@ -219,7 +220,12 @@ def test_the_mesh_agrees_with_monte_carlo(sigma, runs):
     spacing; another CPU's rounding can only change which states the chaotic sampling walkers
     visit, i.e. draw another sample of that noise."""
     config = make_config(terrain="steps", terrain_sigma=sigma)
-    mc = mfpt(config, runs=runs, max_steps=1000, workers=2)
+    with warnings.catch_warnings():  # every run fails, so S / F is the runs' mean steps to
+        # failure whatever the law; at 0.05 their chance per step rises after the first steps
+        # (less spread than memoryless failures), so the Poisson interval is if anything wide
+        warnings.simplefilter("ignore", MemoryWarning)
+        mc = mfpt(config, runs=runs, max_steps=1000, workers=2)
+    assert mc.estimate.failures == runs
     low, high = mc.estimate.ci95
     with warnings.catch_warnings():  # the 100-point check mesh (coarse=20, to save time) is
         warnings.simplefilter("ignore", M.MeshWarning)  # too small to agree: not tested here
