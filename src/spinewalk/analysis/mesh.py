@@ -51,11 +51,10 @@ Monte Carlo (at sigma = 0.02, sampling seeds 0, 1, 2: 1254, 920, 1582 steps agai
 
 The leg phase (:func:`leg_phase`: the feet's gap modulo the leg spacing) is neutral in the return
 map, and on rough ground it wanders like a random walk by a few millimetres a step, while the
-chance of failing depends on it. A point's result keeps the point's phase unless it moved
-further than the points lie apart, so the chain's phase cannot wander as the walker's does, and
-the sampled points hold the phases near the start's only. Where the walker lives long enough to
-wander further (sigma 0.015 and below on the default walker), the chain misses the failures;
-``phase_empty_m`` reports the longest arc of the phase without a point (docs/mesh.md).
+chance of failing depends on it. The sampled points hold the phases near the start's only, and
+the chain cannot wander beyond its points as the walker does: where the walker lives long
+enough to wander further (sigma 0.015 and below on the default walker), the chain misses the
+failures. ``phase_empty_m`` reports the longest arc of the phase without a point (docs/mesh.md).
 
 With Q the transition matrix among the mesh points, the metastable MFPT is 1 / (1 - lambda_2),
 lambda_2 the largest eigenvalue of Q (the second of the whole chain, whose first, 1, is the
