@@ -32,9 +32,14 @@ import time
 import numpy as np
 
 from spinewalk import _kernel as K
-from spinewalk.analysis.mesh import GAP, front_steps, leg_phase, leg_spacing, markov_coordinates
-from spinewalk.model.geometry import rest_state
-from spinewalk.model.packing import pack, start_vector
+from spinewalk.analysis.mesh import (
+    GAP,
+    front_steps,
+    leg_phase,
+    leg_spacing,
+    markov_coordinates,
+    start_state,
+)
 from spinewalk.model.params import Config
 
 BINS = 8
@@ -44,10 +49,9 @@ CHAIN_LAG = 20
 
 
 def starts(config: Config, n: int, rng) -> tuple[np.ndarray, np.ndarray]:
-    start = rest_state(config)
-    d0 = np.array(pack(config, start).data)
-    d0[K.D_LAST_STEP + K.REAR] = 0.0
-    ys = np.repeat(start_vector(config, start)[None, :], n, axis=0)
+    """``n`` copies of the start, each with its own draw of the rear's first offset."""
+    y0, d0 = start_state(config)
+    ys = np.repeat(y0[None, :], n, axis=0)
     datas = np.repeat(d0[None, :], n, axis=0)
     datas[:, K.D_NEXT[K.REAR]] = config.terrain.terrain_sigma * rng.standard_normal(n)
     return ys, datas

@@ -392,13 +392,19 @@ def _branches(mesh, ys, datas, ids):
             np.repeat(ids, L))
 
 
+def start_state(config: Config) -> tuple[np.ndarray, np.ndarray]:
+    """The start as a transition's starting point: its state vector and run state, the rear's
+    stall clock starting with the run (the rear's pending offset, D_NEXT, is the caller's)."""
+    start = rest_state(config)
+    d0 = np.array(pack(config, start).data)
+    d0[K.D_LAST_STEP + K.REAR] = 0.0  # the rear's stall clock starts with the run
+    return start_vector(config, start), d0
+
+
 def _start(mesh: _Mesh):
     """The start's rows: its state, with each pair of quantized first offsets (rear, front) and
     their probability."""
-    start = rest_state(mesh.config)
-    d0 = np.array(pack(mesh.config, start).data)
-    d0[K.D_LAST_STEP + K.REAR] = 0.0  # the rear's stall clock starts with the run
-    y0 = start_vector(mesh.config, start)
+    y0, d0 = start_state(mesh.config)
     L = len(mesh.z)
     ys = np.repeat(y0[None, :], L * L, axis=0)
     datas = np.repeat(d0[None, :], L * L, axis=0)
@@ -414,7 +420,7 @@ def sample(mesh: _Mesh, executor, n: int, seed: int, chain: Chain):
     STEPS_PER_WALKER touchdowns each: long enough that they sample where the chain spends its
     time, not only the start's transient."""
     rng = np.random.default_rng(seed)
-    y0, d0, *_ = _start(mesh)
+    y0, d0 = start_state(mesh.config)
     walkers = min(n, max(MIN_WALKERS, n // STEPS_PER_WALKER))
     ys = np.repeat(y0[None, :], walkers, axis=0)
     datas = np.repeat(d0[None, :], walkers, axis=0)
@@ -443,7 +449,7 @@ def build_chain(mesh: _Mesh, executor, samples: int, seed: int, progress=None) -
     chain = Chain()
     y_s, d_s = sample(mesh, executor, samples, seed, chain)
     raw = markov_coordinates(y_s, d_s, mesh.phi)
-    y0, d0, *_ = _start(mesh)
+    y0, d0 = start_state(mesh.config)
     gap0 = markov_coordinates(y0[None, :], d0[None, :], mesh.phi)[0, GAP]
     spacing = leg_spacing(mesh.config)
     chain.phases.append(leg_phase(raw[:, GAP], gap0, spacing))

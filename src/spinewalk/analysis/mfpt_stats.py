@@ -124,7 +124,13 @@ def hazard_change(steps: np.ndarray, failed: np.ndarray) -> dict[str, Any]:
     low, high = ratio(float(ci.low)), ratio(float(ci.high))
     return {"hazard_ratio": ratio(after / failures), "hazard_ratio_ci95": [low, high],
             "hazard_split_step": m,
-            "memoryless": bool(low <= 1.0 and (high is None or high >= 1.0))}
+            "memoryless": holds_one(low, high)}
+
+
+def holds_one(low: float | None, high: float | None) -> bool:
+    """Whether an interval of the hazard ratio holds 1 (an end None: unbounded), i.e. whether the
+    failures may be memoryless."""
+    return (low is None or low <= 1.0) and (high is None or high >= 1.0)
 
 
 def memory_warnings(out: dict) -> list[str]:
@@ -179,7 +185,8 @@ class MfptResult:
     steps_to_failure: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=int))
     kernel_s: float = 0.0  # seconds spent simulating (start-up excluded)
     mesh: dict[str, Any] | None = None  # the mesh method's numbers (:mod:`.mesh`)
-    memory: dict[str, Any] = field(default_factory=dict)  # Monte Carlo: :func:`hazard_change`
+    memory: dict[str, Any] = field(  # Monte Carlo: :func:`hazard_change` (no verdict: all None)
+        default_factory=lambda: hazard_change([], []))
     tolerances: dict[str, float] = field(default_factory=dict)  # the runs' rtol and atol
 
     @property
@@ -204,7 +211,7 @@ class MfptResult:
                 "ci95": list(e.ci95), "runs": self.runs, "max_steps": self.max_steps,
                 "steps": e.steps, "failures": e.failures, "modes": dict(self.modes),
                 "causes": dict(self.causes), "histogram": self.histogram(),
-                **(self.memory or hazard_change([], [])), "kernel_s": self.kernel_s,
+                **self.memory, "kernel_s": self.kernel_s,
                 **self.tolerances}
 
 

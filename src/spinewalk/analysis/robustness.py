@@ -27,6 +27,7 @@ from typing import Any
 
 from ..model.params import ParameterError, make_config
 from .mfpt import grid_points, mfpt_grid
+from .mfpt_stats import holds_one
 
 #: The paper's worst walking design (the valley of Fig. 4).
 VALLEY = {"alpha": 120.0, "kappa": 0.6}
@@ -221,7 +222,7 @@ def report(numbers: Mapping[str, Any]) -> str:
     points = ([r for label in labels for r in spines[label]["points"]] + list(fig4)
               + list(numbers["k"]) + list(numbers["c"]))
     checked = [r for r in points if r.get("hazard_ratio") is not None]
-    changed = [r for r in checked if not _memoryless(r)]
+    changed = [r for r in checked if not holds_one(r.get("hazard_ci_low"), r.get("hazard_ci_high"))]
     lines += ["", "## Are the failures memoryless?", "",
               f"Of the {len(points)} points, {len(checked)} have 10 failures or more, enough to "
               f"compare the chance of failing per step in the two halves of their simulated steps "
@@ -229,12 +230,6 @@ def report(numbers: Mapping[str, Any]) -> str:
               f"their S / F depends on the cap of {plan['max_steps']} steps."]
     lines.append("")
     return "\n".join(lines)
-
-
-def _memoryless(point: Mapping[str, Any]) -> bool:
-    """Whether a grid point's interval of the hazard ratio holds 1 (``mfpt_grid``)."""
-    low, high = point.get("hazard_ci_low"), point.get("hazard_ci_high")
-    return (low is None or low <= 1.0) and (high is None or high >= 1.0)
 
 
 __all__ = ["FULL", "K_SOFT_LOW", "K_SOFT_TOL", "QUICK", "VALLEY", "Plan", "designs", "report",
