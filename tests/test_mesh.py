@@ -331,6 +331,7 @@ def test_the_mesh_command_warns_where_its_json_says_null():
     for key, label in (("mfpt_steps", "MFPT from the start"), ("mfpt_steps_coarse",
                                                                "coarser mesh")):
         assert rows[label].startswith("infinite") == (out[key] is None), (key, rows[label])
+    assert f"moves it {1000 * out['phase_step_m']:.3g} mm" in rows["leg phase"]
 
 
 def test_the_leg_phase_is_the_gap_modulo_the_leg_spacing():
@@ -363,3 +364,64 @@ def test_a_mesh_whose_points_leave_the_phase_empty_is_warned():
     assert M.mesh_warnings({**out, "phase_empty_m": 0.9 * M.PHASE_EMPTY * 0.38}) == []
     (line,) = M.mesh_warnings({**out, "phase_empty_m": 0.3})
     assert "leave 0.3 m of the 0.38 m of leg phase empty" in line
+
+
+def _ring(n: int, moves: dict[int, float], eps: float = 0.0):
+    """A chain on n points equally spaced round a circle: from each point to the one ``k``
+    further on with probability (1 - eps) moves[k]."""
+    rows, cols, p = [], [], []
+    for k, q in moves.items():
+        rows.append(np.arange(n))
+        cols.append((np.arange(n) + k) % n)
+        p.append(np.full(n, (1 - eps) * q))
+    return csr_matrix((np.concatenate(p), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(n, n))
+
+
+def test_the_chains_phase_wander_is_a_ring_random_walks_step():
+    """On 20 points round a circle of length 1 (spacing h = 0.05), a walk of +-h with
+    probability 1/2 each changes by a sum of independent +-h: over 200 steps its mean square is
+    200 h^2 exactly, so the wander is h, although it goes round the circle (rms 14 h against
+    the circle's 20 h): each move is taken on the circle, never as the difference of the end
+    points. Staying put with probability 1/2 halves the mean square (h / sqrt 2); leaking
+    the same eps from every point changes no surviving path's law; a chain that always fails
+    has no wander (None)."""
+    n, h = 20, 0.05
+    phases = M.leg_phase(np.arange(n) * h, 0.0, 1.0)
+    assert M.phase_wander(_ring(n, {1: 0.5, -1: 0.5}), phases, 1.0) == pytest.approx(h, rel=1e-12)
+    lazy = _ring(n, {1: 0.25, -1: 0.25, 0: 0.5}, eps=0.01)
+    assert M.phase_wander(lazy, phases, 1.0) == pytest.approx(h / math.sqrt(2), rel=1e-12)
+    assert M.phase_wander(_ring(n, {1: 0.5}, eps=1.0), phases, 1.0) is None
+
+
+def test_the_meshs_phase_step_is_the_walkers_on_the_real_terrain():
+    """phase_step_m, the leg phase's rms change over the mesh's transitions (quantized draws,
+    from its sampled states), is the walker's own: 100 walkers on the unquantized step terrain
+    from the start (their first 40 front steps, those before a failure) at sigma 0.03 give
+    0.0054 m. Both sample walkers' first steps; the quantized draws keep the normal's variance
+    and their fourth moment is 3.08 against 3 (2.5 % on a mean square that is second order in
+    the draws), and the 400-point mesh's value spreads 2 % over sampling seeds 0, 1, 2
+    (0.00530 .. 0.00539): 10 % is three times both together. The chain's own moves are
+    reported beside it (phase_snap_m, phase_wander_m; docs/mesh.md measures them)."""
+    sigma, walkers = 0.03, 100
+    config = make_config(terrain="steps", terrain_sigma=sigma)
+    rng = np.random.default_rng(7)
+    y0, d0 = M.start_state(config)
+    ys, ds = np.repeat(y0[None], walkers, axis=0), np.repeat(d0[None], walkers, axis=0)
+    ds[:, K.D_NEXT[K.REAR]] = sigma * rng.standard_normal(walkers)
+    gap = M.markov_coordinates(ys, ds, config.walker.phi)[:, M.GAP]
+    alive, moves = np.ones(walkers, dtype=bool), []
+    for _ in range(40):
+        outcome, cause, _, ys, ds, _ = M.front_steps(config, ys, ds,
+                                                     sigma * rng.standard_normal(walkers),
+                                                     sigma * rng.standard_normal((walkers, 2)))
+        alive &= (outcome == K.WALKING) & (cause == K.EndCause.FRONT_STEPS.value)
+        after = M.markov_coordinates(ys, ds, config.walker.phi)[:, M.GAP]
+        moves.append(M.leg_phase(after - gap, 0.0, M.leg_spacing(config))[alive])
+        gap = after
+    walker = float(np.sqrt(np.mean(np.concatenate(moves) ** 2)))
+    with warnings.catch_warnings():  # a 400-point mesh at 0.03 is not converged: its MFPT
+        warnings.simplefilter("ignore", M.MeshWarning)  # is not what this test checks
+        out = M.mesh_mfpt(config, samples=400, workers=2).mesh
+    assert out["phase_step_m"] == pytest.approx(walker, rel=0.10), (out["phase_step_m"], walker)
+    assert out["phase_snap_m"] > 0 and out["phase_wander_m"] > 0

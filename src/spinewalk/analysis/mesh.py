@@ -54,7 +54,11 @@ map, and on rough ground it wanders like a random walk by a few millimetres a st
 chance of failing depends on it. The sampled points hold the phases near the start's only, and
 the chain cannot wander beyond its points as the walker does: where the walker lives long
 enough to wander further (sigma 0.015 and below on the default walker), the chain misses the
-failures. ``phase_empty_m`` reports the longest arc of the phase without a point (docs/mesh.md).
+failures. Nor does the chain carry the phase it has: a result's nearest point is picked by the
+other coordinates, and its phase differs from the result's by several times the walker's step.
+``phase_empty_m`` reports the longest arc of the phase without a point; ``phase_step_m``,
+``phase_snap_m`` and ``phase_wander_m`` how far the walker's step, the snapping to the nearest
+point and the chain over PHASE_LAG steps move it (docs/mesh.md).
 
 With Q the transition matrix among the mesh points, the metastable MFPT is 1 / (1 - lambda_2),
 lambda_2 the largest eigenvalue of Q (the second of the whole chain, whose first, 1, is the
@@ -135,7 +139,22 @@ class Chain:
     double_rear: int = 0  # front steps in which the rear wheel landed twice (branched)
     triple_rear: int = 0  # ... three times or more (its third offset 0)
     kernel_s: float = 0.0  # seconds the transitions took (on the workers, summed)
-    phases: list = field(default_factory=list)  # the points' leg phases [m] (leg_phase), arrays
+    phases: np.ndarray = field(default_factory=lambda: np.empty(0))  # the points' leg phases [m]
+    # Over the transitions among points, probability-weighted: the squared change of the leg
+    # phase in the walker's step, and between its result and the point it goes to; their weight.
+    phase_step_ss: float = 0.0
+    phase_snap_ss: float = 0.0
+    phase_weight: float = 0.0
+
+    def phase_moves(self) -> tuple[float, float] | tuple[None, None]:
+        """The root-mean-square change of the leg phase [m] in the walker's step (result less
+        the point it started from) and in the chain's snapping (the point it goes to less the
+        result), over the transitions among points, weighted by their probabilities: how far
+        the chain moves the phase beyond what the walker does (docs/mesh.md)."""
+        if not self.phase_weight > 0:
+            return None, None
+        return (math.sqrt(self.phase_step_ss / self.phase_weight),
+                math.sqrt(self.phase_snap_ss / self.phase_weight))
 
     def matrix(self):
         """Q, the transient block (scipy CSR; duplicates summed)."""
@@ -166,6 +185,14 @@ class _Mesh:
         self.risk = None  # the risk coordinate's quadratic coefficients (None: not fitted yet)
         self.coords = np.empty((0, N_MARKOV + 1))
         self.tree = None
+        y0, d0 = start_state(config)
+        self.gap0 = markov_coordinates(y0[None, :], d0[None, :], self.phi)[0, GAP]
+        self.phases = np.empty(0)  # the points' leg phases [m]
+
+    def phase_of(self, y: np.ndarray, data: np.ndarray) -> np.ndarray:
+        """The states' leg phases [m] (:func:`leg_phase`, from the start's gap), rows."""
+        return leg_phase(markov_coordinates(y, data, self.phi)[:, GAP], self.gap0,
+                         leg_spacing(self.config))
 
     def scaled(self, y: np.ndarray, data: np.ndarray) -> np.ndarray:
         """:func:`markov_coordinates` over their spread among the samples (the offsets over
@@ -245,6 +272,36 @@ def largest_empty_arc(phases: np.ndarray, spacing: float) -> float:
     if p.size == 0:
         return spacing
     return float(max(np.max(np.diff(p), initial=0.0), p[0] + spacing - p[-1]))
+
+
+#: Front steps over which the chain's wandering of the leg phase is measured (phase_wander).
+PHASE_LAG = 200
+
+
+def phase_wander(Q, phases: np.ndarray, spacing: float, lag: int = PHASE_LAG) -> float | None:
+    """The root-mean-square change of the leg phase [m] along the chain's paths of ``lag``
+    steps that do not fail, from its points taken alike, over the square root of ``lag``: for a
+    random walk, its change per step at any lag. Each transition moves the phase by the
+    difference of its two points' ``phases`` on the circle of length ``spacing``, and a path's
+    change is the sum of its moves, so the phase may go round the circle. ``Q``: the transitions
+    among the points (:meth:`Chain.matrix`). None where every path fails within ``lag``."""
+    Q = Q.tocoo()
+    move = leg_phase(phases[Q.col] - phases[Q.row], 0.0, spacing)
+    from scipy.sparse import csr_matrix
+
+    shape = Q.shape
+    D1 = csr_matrix((Q.data * move, (Q.row, Q.col)), shape=shape)
+    D2 = csr_matrix((Q.data * move ** 2, (Q.row, Q.col)), shape=shape)
+    Q = Q.tocsr()
+    alive = np.ones(shape[0])  # P_i(no failure in n steps)
+    first = np.zeros(shape[0])  # E_i[change; no failure]
+    second = np.zeros(shape[0])  # E_i[change^2; no failure]
+    for _ in range(lag):
+        alive, first, second = (Q @ alive, D1 @ alive + Q @ first,
+                                D2 @ alive + 2 * (D1 @ first) + Q @ second)
+    if not np.sum(alive) > 0:
+        return None
+    return math.sqrt(max(float(np.sum(second) / np.sum(alive)), 0.0) / lag)
 
 
 def transition_model(config: Config) -> np.ndarray:
@@ -372,15 +429,24 @@ def _transitions(mesh, chain, executor, ys, datas, fronts, weights, sources):
 
 
 def _record(mesh, chain, yb, db, wb, sb):
-    """Send the steps' results to their mesh points, record the transitions and return the new
-    points' states."""
+    """Send the steps' results to their mesh points, record the transitions (and how they move
+    the leg phase) and return the new points' states."""
     to, new = mesh.assign(yb, db)
     chain.points = len(mesh.coords)
+    phase = mesh.phase_of(yb, db)
+    mesh.phases = np.concatenate([mesh.phases, phase[new]])
     start = sb < 0
     if np.any(start):
         chain.initial = (to[start], wb[start])
-    if np.any(~start):
-        chain.rows.append((sb[~start], to[~start], wb[~start]))
+    inner = ~start
+    if np.any(inner):
+        chain.rows.append((sb[inner], to[inner], wb[inner]))
+        spacing, w = leg_spacing(mesh.config), wb[inner]
+        step = leg_phase(phase[inner] - mesh.phases[sb[inner]], 0.0, spacing)
+        snap = leg_phase(mesh.phases[to[inner]] - phase[inner], 0.0, spacing)
+        chain.phase_step_ss += float(np.sum(w * step ** 2))
+        chain.phase_snap_ss += float(np.sum(w * snap ** 2))
+        chain.phase_weight += float(np.sum(w))
     return yb[new], db[new]
 
 
@@ -449,10 +515,7 @@ def build_chain(mesh: _Mesh, executor, samples: int, seed: int, progress=None) -
     chain = Chain()
     y_s, d_s = sample(mesh, executor, samples, seed, chain)
     raw = markov_coordinates(y_s, d_s, mesh.phi)
-    y0, d0 = start_state(mesh.config)
-    gap0 = markov_coordinates(y0[None, :], d0[None, :], mesh.phi)[0, GAP]
-    spacing = leg_spacing(mesh.config)
-    chain.phases.append(leg_phase(raw[:, GAP], gap0, spacing))
+    mesh.phases = mesh.phase_of(y_s, d_s)
     spread = np.maximum(raw.std(axis=0), 1e-3 * np.maximum(np.abs(raw).max(axis=0), 1e-9))
     spread[-N_LINES:] = mesh.sigma
     mesh.spread = spread
@@ -480,10 +543,9 @@ def build_chain(mesh: _Mesh, executor, samples: int, seed: int, progress=None) -
         chain.generations += 1
         if progress is not None:
             progress(chain)
-        chain.phases.append(leg_phase(markov_coordinates(frontier_y, frontier_d, mesh.phi)[:, GAP],
-                                      gap0, spacing))
         step = _transitions(mesh, chain, executor, *_branches(mesh, frontier_y, frontier_d, ids))
         frontier_y, frontier_d = _record(mesh, chain, *step)
+    chain.phases = mesh.phases
     return chain
 
 
@@ -689,9 +751,7 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
                          "steps_simulated": chain.steps_simulated,
                          "double_rear_steps": chain.double_rear,
                          "triple_rear_steps": chain.triple_rear, "kernel_s": chain.kernel_s,
-                         "phase_empty_m": (largest_empty_arc(np.concatenate(chain.phases),
-                                                             leg_spacing(config))
-                                           if chain.phases else None),
+                         **_phase_numbers(chain, leg_spacing(config)),
                          "build_s": time.perf_counter() - t0}
     fine, rough = out["fine"], out["coarse"]
     numbers = {"mfpt_steps": fine["mfpt_steps"], "mfpt_stationary": fine["mfpt_stationary"],
@@ -704,6 +764,8 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
                "samples_coarse": rough["samples"],
                "steps_simulated": fine["steps_simulated"] + rough["steps_simulated"],
                "leg_spacing_m": leg_spacing(config), "phase_empty_m": fine["phase_empty_m"],
+               "phase_step_m": fine["phase_moves"][0], "phase_snap_m": fine["phase_moves"][1],
+               "phase_wander_m": fine["phase_wander_m"],
                "double_rear_steps": fine["double_rear_steps"],
                "triple_rear_steps": fine["triple_rear_steps"],
                "build_s": fine["build_s"], "build_s_coarse": rough["build_s"]}
@@ -712,6 +774,16 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
     for line in mesh_warnings(result.to_dict()):
         warnings.warn(line.removeprefix("warning: "), MeshWarning, stacklevel=2)
     return result
+
+
+def _phase_numbers(chain: Chain, spacing: float) -> dict:
+    """How the chain's points cover the leg phase and how it moves it (docs/mesh.md); None
+    where the chain holds no points' phases."""
+    if len(chain.phases) != chain.points or chain.points == 0:
+        return {"phase_empty_m": None, "phase_moves": (None, None), "phase_wander_m": None}
+    return {"phase_empty_m": largest_empty_arc(chain.phases, spacing),
+            "phase_moves": chain.phase_moves(),
+            "phase_wander_m": phase_wander(chain.matrix(), chain.phases, spacing)}
 
 
 #: The mesh's two resolutions further apart than this factor get a warning: not converged.

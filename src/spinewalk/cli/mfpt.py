@@ -266,6 +266,19 @@ def _most_first(counts: dict[str, int]) -> list[tuple[str, int]]:
     return sorted(counts.items(), key=lambda item: -item[1])
 
 
+def _phase_row(out: dict[str, Any]) -> str:
+    """How the mesh's chain moves the leg phase against the walker (docs/mesh.md), in mm."""
+    from ..analysis.mesh import PHASE_LAG
+
+    def mm(key: str) -> str:
+        return "-" if out.get(key) is None else f"{1000 * out[key]:.3g} mm"
+
+    return (f"the walker's step moves it {mm('phase_step_m')} (rms), the snapping to the "
+            f"nearest point {mm('phase_snap_m')}; the chain {mm('phase_wander_m')} per "
+            f"square-root step over {PHASE_LAG} steps; {mm('phase_empty_m')} of "
+            f"{mm('leg_spacing_m')} holds no point")
+
+
 def _summary(out: dict[str, Any]) -> list[tuple[str, str]]:
     """The result's rows for a reader (every number, unrounded, is in ``--json``)."""
     tol = f"rtol {out['rtol']:g}, atol {out['atol']:g}"
@@ -277,6 +290,7 @@ def _summary(out: dict[str, Any]) -> list[tuple[str, str]]:
                          f"{out['levels']} levels of the draws"),
                 ("coarser mesh", f"{_steps(out['mfpt_steps_coarse'])} from the start "
                                  f"({out['mesh_points_coarse']} points)"),
+                ("leg phase", _phase_row(out)),
                 ("simulated", f"{out['steps_simulated']} steps, {out['kernel_s']:.3g} s "
                               f"of kernel time, {tol}")]
     if out["mfpt_steps"] is None:
