@@ -285,10 +285,10 @@ def phase_wander(Q, phases: np.ndarray, spacing: float, lag: int = PHASE_LAG) ->
     difference of its two points' ``phases`` on the circle of length ``spacing``, and a path's
     change is the sum of its moves, so the phase may go round the circle. ``Q``: the transitions
     among the points (:meth:`Chain.matrix`). None where every path fails within ``lag``."""
-    Q = Q.tocoo()
-    move = leg_phase(phases[Q.col] - phases[Q.row], 0.0, spacing)
     from scipy.sparse import csr_matrix
 
+    Q = Q.tocoo()
+    move = leg_phase(phases[Q.col] - phases[Q.row], 0.0, spacing)
     shape = Q.shape
     D1 = csr_matrix((Q.data * move, (Q.row, Q.col)), shape=shape)
     D2 = csr_matrix((Q.data * move ** 2, (Q.row, Q.col)), shape=shape)
