@@ -398,11 +398,12 @@ def test_the_meshs_phase_step_is_the_walkers_on_the_real_terrain():
     """phase_step_m, the leg phase's rms change over the mesh's transitions (quantized draws,
     from its sampled states), is the walker's own: 100 walkers on the unquantized step terrain
     from the start (their first 40 front steps, those before a failure) at sigma 0.03 give
-    0.0054 m. Both sample walkers' first steps; the quantized draws keep the normal's variance
-    and their fourth moment is 3.08 against 3 (2.5 % on a mean square that is second order in
-    the draws), and the 400-point mesh's value spreads 2 % over sampling seeds 0, 1, 2
-    (0.00530 .. 0.00539): 10 % is three times both together. The chain's own moves are
-    reported beside it (phase_snap_m, phase_wander_m; docs/mesh.md measures them)."""
+    0.0052 m (0.00535 from 200 walkers: 3 % between the two). Both sample walkers' first steps;
+    the quantized draws keep the normal's variance and their fourth moment is 3.08 against 3
+    (2.5 % on a mean square that is second order in the draws), and the 400-point mesh's value
+    spreads 2 % over sampling seeds 0, 1, 2 (0.00530 .. 0.00539): 10 % is more than twice the
+    three together in quadrature. The chain's own moves are reported beside it (phase_snap_m,
+    phase_wander_m; docs/mesh.md measures them)."""
     sigma, walkers = 0.03, 100
     config = make_config(terrain="steps", terrain_sigma=sigma)
     rng = np.random.default_rng(7)
