@@ -187,12 +187,12 @@ class _Mesh:
         self.tree = None
         y0, d0 = start_state(config)
         self.gap0 = markov_coordinates(y0[None, :], d0[None, :], self.phi)[0, GAP]
+        self.spacing = leg_spacing(config)
         self.phases = np.empty(0)  # the points' leg phases [m]
 
     def phase_of(self, y: np.ndarray, data: np.ndarray) -> np.ndarray:
         """The states' leg phases [m] (:func:`leg_phase`, from the start's gap), rows."""
-        return leg_phase(markov_coordinates(y, data, self.phi)[:, GAP], self.gap0,
-                         leg_spacing(self.config))
+        return leg_phase(markov_coordinates(y, data, self.phi)[:, GAP], self.gap0, self.spacing)
 
     def scaled(self, y: np.ndarray, data: np.ndarray) -> np.ndarray:
         """:func:`markov_coordinates` over their spread among the samples (the offsets over
@@ -441,9 +441,9 @@ def _record(mesh, chain, yb, db, wb, sb):
     inner = ~start
     if np.any(inner):
         chain.rows.append((sb[inner], to[inner], wb[inner]))
-        spacing, w = leg_spacing(mesh.config), wb[inner]
-        step = leg_phase(phase[inner] - mesh.phases[sb[inner]], 0.0, spacing)
-        snap = leg_phase(mesh.phases[to[inner]] - phase[inner], 0.0, spacing)
+        w = wb[inner]
+        step = leg_phase(phase[inner] - mesh.phases[sb[inner]], 0.0, mesh.spacing)
+        snap = leg_phase(mesh.phases[to[inner]] - phase[inner], 0.0, mesh.spacing)
         chain.phase_step_ss += float(np.sum(w * step ** 2))
         chain.phase_snap_ss += float(np.sum(w * snap ** 2))
         chain.phase_weight += float(np.sum(w))
@@ -764,8 +764,7 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
                "samples_coarse": rough["samples"],
                "steps_simulated": fine["steps_simulated"] + rough["steps_simulated"],
                "leg_spacing_m": leg_spacing(config), "phase_empty_m": fine["phase_empty_m"],
-               "phase_step_m": fine["phase_moves"][0], "phase_snap_m": fine["phase_moves"][1],
-               "phase_wander_m": fine["phase_wander_m"],
+               **{key: fine[key] for key in ("phase_step_m", "phase_snap_m", "phase_wander_m")},
                "double_rear_steps": fine["double_rear_steps"],
                "triple_rear_steps": fine["triple_rear_steps"],
                "build_s": fine["build_s"], "build_s_coarse": rough["build_s"]}
@@ -779,10 +778,11 @@ def mesh_mfpt(config: Config, *, seed: int = 0, workers: int | None = None,
 def _phase_numbers(chain: Chain, spacing: float) -> dict:
     """How the chain's points cover the leg phase and how it moves it (docs/mesh.md); None
     where the chain holds no points' phases."""
-    if len(chain.phases) != chain.points or chain.points == 0:
-        return {"phase_empty_m": None, "phase_moves": (None, None), "phase_wander_m": None}
-    return {"phase_empty_m": largest_empty_arc(chain.phases, spacing),
-            "phase_moves": chain.phase_moves(),
+    if len(chain.phases) == 0:
+        return dict.fromkeys(("phase_empty_m", "phase_step_m", "phase_snap_m", "phase_wander_m"))
+    step, snap = chain.phase_moves()
+    return {"phase_empty_m": largest_empty_arc(chain.phases, spacing), "phase_step_m": step,
+            "phase_snap_m": snap,
             "phase_wander_m": phase_wander(chain.matrix(), chain.phases, spacing)}
 
 
