@@ -8,12 +8,14 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 import psutil
 import pytest
 
+from spinewalk.studies import _processes as P
 from spinewalk.studies import executors as E
 from spinewalk.studies import sweep as S
 
@@ -219,6 +221,27 @@ def test_a_second_ctrl_c_stops_a_multiprocess_sweep_at_once(tmp_path):
     assert not (partial["outcome"].values == S.ERROR).any()
     ds = S.resume_sweep(store, workers=2)
     assert ds.attrs["points_computed_now"] == left and S.pending_points(ds) == 0
+
+
+def test_killing_a_pool_leaves_no_thread_for_the_interpreters_exit_to_wake():
+    """At exit, CPython writes to the wake-up pipe of every pool thread still alive while that
+    thread closes the pipe itself: a race that printed "Exception ignored ... Bad file
+    descriptor" after a Ctrl-C on a slow machine. ``kill_pool`` must return only once the
+    pool's manager thread has ended (the pool drops its reference to it on shutdown, so it must
+    be taken first: without that, 8 of 10 pools here still had it running)."""
+    ctx = P.mp_context()
+    P.start_forkserver(ctx)
+    for _ in range(5):
+        with P.without_main():
+            pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+            pool.submit(time.sleep, 60)
+        deadline = time.monotonic() + 30
+        while not pool._processes and time.monotonic() < deadline:
+            time.sleep(0.01)
+        manager = pool._executor_manager_thread
+        assert manager is not None and manager.is_alive()
+        P.kill_pool(pool)
+        assert not manager.is_alive()
 
 
 BASIN_SETUP = "import numpy as np\nfrom spinewalk.analysis.basins import basin"

@@ -6,6 +6,7 @@ is inside the numba kernel, which a test cannot arrange inside pytest's own proc
 
 from __future__ import annotations
 
+import ctypes
 import importlib
 import os
 import signal
@@ -14,6 +15,7 @@ import sys
 import textwrap
 import time
 
+import numba
 import pytest
 
 import spinewalk as sw
@@ -173,6 +175,73 @@ def test_sigint_while_a_worker_thread_runs_does_not_crash():
     assert rc == 0, (rc, out, err)
     assert "worker walking 12000.0" in out, (out, err)
     assert "main caught KeyboardInterrupt" in out, (out, err)
+
+
+class _LoadRunsACallback:
+    """A stand-in numba dispatcher, never called before: loading its code runs ``during_load``
+    inside a callback from C, as llvmlite's object cache does while numba loads a kernel. Python
+    prints an exception raised in such a callback and drops it."""
+
+    def __init__(self, during_load):
+        self.signatures: list = []
+        self.loaded_for = None
+        self.ran = False
+        self._callback = ctypes.CFUNCTYPE(None)(during_load)
+
+    @staticmethod
+    def py_func(x, scale=2.0):
+        return x * scale
+
+    def typeof_pyval(self, value):
+        return numba.typeof(value)
+
+    def compile(self, signature):
+        self._callback()
+        self.loaded_for = signature
+        self.signatures.append(signature)
+
+    def __call__(self, *args):
+        self.ran = True
+        return self.py_func(*args)
+
+
+def test_a_sigint_dropped_while_the_code_loads_still_stops_the_run(monkeypatch):
+    """A Ctrl-C landing in a callback from C while a kernel's code loads was printed there as an
+    ignored exception and lost: the run then went to its end (a 20000 s CLI run, 70 s, ignored
+    Ctrl-C). The load is a step of its own: a SIGINT during it raises KeyboardInterrupt before
+    the run starts, printing nothing; the load is complete (the next call runs at once), and
+    it was for the call's own signature (the omitted parameter as numba types it)."""
+    from spinewalk._kernel.interrupt import call_deferring_sigint
+
+    reported = []
+    monkeypatch.setattr(sys, "unraisablehook", reported.append)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        kernel = _LoadRunsACallback(lambda: signal.raise_signal(signal.SIGINT))
+        with pytest.raises(KeyboardInterrupt):
+            call_deferring_sigint(kernel, 1.5)
+        assert not kernel.ran and reported == []
+        assert kernel.loaded_for == (numba.float64, numba.types.Omitted(2.0))
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        assert call_deferring_sigint(kernel, 1.5) == (3.0, 0) and kernel.ran
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def test_without_a_sigint_errors_in_the_load_are_reported_as_before(monkeypatch):
+    """The load hides nothing that is not an interrupt: an error in a callback with no SIGINT
+    reaches ``sys.unraisablehook`` and the run goes on."""
+    from spinewalk._kernel.interrupt import call_deferring_sigint
+
+    reported = []
+    monkeypatch.setattr(sys, "unraisablehook", reported.append)
+
+    def broken():
+        raise ValueError("a callback's own error")
+
+    kernel = _LoadRunsACallback(broken)
+    assert call_deferring_sigint(kernel, 1.5) == (3.0, 0) and kernel.ran
+    assert [type(r.exc_value) for r in reported] == [ValueError]
 
 
 def test_cli_simulate_interrupted_exits_130_not_a_crash():

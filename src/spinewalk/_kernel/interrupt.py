@@ -24,11 +24,20 @@ The cure has two halves:
   ``signal.raise_signal`` so that whatever handler is installed runs (the default one raises
   ``KeyboardInterrupt``); if that handler returns, ``KeyboardInterrupt`` is raised anyway, since
   the run was cut short.
+
+A dispatcher's first call in a process first loads its code (numba's cache) or compiles it, in
+Python code; that is done as a step of its own (:func:`_load`) before the run, with the user's
+handler left to act (a Ctrl-C there stops the load). Part of the load runs inside callbacks from
+C (llvmlite's object cache), where Python prints the ``KeyboardInterrupt`` raised and drops it:
+the load then went on and the run would have gone to its end. So a SIGINT that reached the
+handler during the load raises ``KeyboardInterrupt`` once the load returns, before the run.
 """
 
 from __future__ import annotations
 
+import inspect
 import signal
+import sys
 import threading
 
 from llvmlite import ir
@@ -59,13 +68,17 @@ def interrupt_pending():
 
 
 class _Recorder:
-    """A SIGINT handler that only counts, installed while a kernel runs."""
+    """A SIGINT handler that counts, installed while a kernel runs; with ``delegate``, it also
+    calls that handler (the user's), as while a kernel's code loads."""
 
-    def __init__(self) -> None:
+    def __init__(self, delegate=None) -> None:
         self.count = 0
+        self.delegate = delegate
 
     def __call__(self, signum, frame) -> None:
         self.count += 1
+        if self.delegate is not None:
+            self.delegate(signum, frame)
 
 
 def call_deferring_sigint(kernel, *args):
@@ -75,25 +88,59 @@ def call_deferring_sigint(kernel, *args):
     arrived while its results were boxed). Outside the main thread, or where SIGINT is ignored or
     left to the OS (SIG_IGN, SIG_DFL), the handler is left alone and n_late is 0. ``kernel`` is a
     numba dispatcher called with the same argument types each time (a call that must compile a
-    new signature would hold back a SIGINT that arrives while it compiles until the run's end).
+    new signature would hold back a SIGINT that arrives while it compiles until the run's end);
+    its first call in a process loads its code first (:func:`_load`), where a SIGINT raises
+    ``KeyboardInterrupt``.
     """
-    recorder = _Recorder()
-    previous = None
-    # A dispatcher's first call in a process runs Python code before the kernel starts (loading
-    # numba's cache, or compiling): a SIGINT recorded there would wait for the whole run. So the
-    # user's handler stays in place until the code is loaded (that call's boxing is unguarded).
-    loaded = bool(getattr(kernel, "signatures", True))
-    if loaded and threading.current_thread() is threading.main_thread():
+    current = None
+    if threading.current_thread() is threading.main_thread():
         current = signal.getsignal(signal.SIGINT)
-        if callable(current):
-            previous = current
-            signal.signal(signal.SIGINT, recorder)
+    if not callable(current):
+        return kernel(*args), 0
+    if not getattr(kernel, "signatures", True):
+        _load(kernel, args, current)
+    recorder = _Recorder()
+    signal.signal(signal.SIGINT, recorder)
     try:
         result = kernel(*args)
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGINT, current)
     return result, recorder.count
+
+
+def _load(kernel, args, handler) -> None:
+    """Load (from numba's cache) or compile ``kernel``'s code for ``args``' types, without
+    running it, with ``handler`` acting on SIGINT and each SIGINT counted. A SIGINT whose handler
+    ran and yet the load returned (the ``KeyboardInterrupt`` was dropped inside a callback from
+    C, or the handler only records) raises ``KeyboardInterrupt`` here: the run does not start.
+    Once a SIGINT arrived, what Python reports as unraisable during the load (the
+    ``KeyboardInterrupt`` dropped in a callback, an error of a finalizer it cut short) is not
+    printed: it is the interrupt, raised here."""
+    watcher = _Recorder(delegate=handler)
+    unraisable = sys.unraisablehook
+
+    def hook(what) -> None:
+        if not watcher.count:
+            unraisable(what)
+
+    sys.unraisablehook = hook
+    signal.signal(signal.SIGINT, watcher)
+    try:
+        kernel.compile(_argument_types(kernel, args))
+    finally:
+        signal.signal(signal.SIGINT, handler)
+        sys.unraisablehook = unraisable
+    if watcher.count:
+        raise KeyboardInterrupt
+
+
+def _argument_types(kernel, args) -> tuple:
+    """The signature a call ``kernel(*args)`` compiles for: each argument's type, and
+    ``Omitted(default)`` for each parameter left to its default (as numba's dispatcher types a
+    call)."""
+    given = [kernel.typeof_pyval(a) for a in args]
+    params = list(inspect.signature(kernel.py_func).parameters.values())[len(args):]
+    return (*given, *(types.Omitted(p.default) for p in params))
 
 
 def redeliver_sigint() -> None:

@@ -182,6 +182,10 @@ def kill_pool(pool: ProcessPoolExecutor) -> None:
     the pool's manager thread nor the interpreter's exit, which joins it - waits for a task to
     finish. CPython keeps the workers in ``_processes`` (3.14 adds ``kill_workers()``)."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
+    # Taken before shutdown(wait=False), which drops the pool's reference to its manager thread.
+    # That thread must be joined here: left running, it closes its wake-up pipe while the
+    # interpreter's exit writes to it ("Exception ignored ... Bad file descriptor").
+    manager = getattr(pool, "_executor_manager_thread", None)
     for proc in procs:
         with contextlib.suppress(OSError, ValueError, AttributeError):
             proc.kill()
@@ -189,6 +193,5 @@ def kill_pool(pool: ProcessPoolExecutor) -> None:
     for proc in procs:
         with contextlib.suppress(OSError, ValueError, AttributeError, AssertionError):
             proc.join(JOIN_TIMEOUT_S)
-    manager = getattr(pool, "_executor_manager_thread", None)
     if manager is not None and manager.is_alive():
         manager.join(JOIN_TIMEOUT_S)

@@ -254,7 +254,7 @@ class LocalProcesses(Executor):
         queued[slot].clear()
         pool, self.pools[slot] = self.pools[slot], None
         if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
+            kill_pool(pool)  # its worker is dead; this reaps it and joins the pool's thread
         self.stats.worker_restarts += 1
         if not lost:
             return  # it died idle: nothing to redo
