@@ -187,13 +187,12 @@ class _LoadRunsACallback:
         self.loaded_for = None
         self.ran = False
         self._callback = ctypes.CFUNCTYPE(None)(during_load)
+        real = numba.njit(self.py_func)  # numba's own typing of a call, never compiled here
+        self.typeof_pyval, self.fold_argument_types = real.typeof_pyval, real.fold_argument_types
 
     @staticmethod
     def py_func(x, scale=2.0):
         return x * scale
-
-    def typeof_pyval(self, value):
-        return numba.typeof(value)
 
     def compile(self, signature):
         self._callback()

@@ -35,7 +35,6 @@ handler during the load raises ``KeyboardInterrupt`` once the load returns, befo
 
 from __future__ import annotations
 
-import inspect
 import signal
 import sys
 import threading
@@ -126,21 +125,14 @@ def _load(kernel, args, handler) -> None:
     sys.unraisablehook = hook
     signal.signal(signal.SIGINT, watcher)
     try:
-        kernel.compile(_argument_types(kernel, args))
+        # The call's own signature, the defaulted parameters as Omitted (numba's own folding).
+        given = tuple(kernel.typeof_pyval(a) for a in args)
+        kernel.compile(kernel.fold_argument_types(given, {})[1])
     finally:
         signal.signal(signal.SIGINT, handler)
         sys.unraisablehook = unraisable
     if watcher.count:
         raise KeyboardInterrupt
-
-
-def _argument_types(kernel, args) -> tuple:
-    """The signature a call ``kernel(*args)`` compiles for: each argument's type, and
-    ``Omitted(default)`` for each parameter left to its default (as numba's dispatcher types a
-    call)."""
-    given = [kernel.typeof_pyval(a) for a in args]
-    params = list(inspect.signature(kernel.py_func).parameters.values())[len(args):]
-    return (*given, *(types.Omitted(p.default) for p in params))
 
 
 def redeliver_sigint() -> None:
